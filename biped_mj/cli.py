@@ -175,6 +175,17 @@ def cmd_rollout(args) -> int:
     return 0
 
 
+def grid_name(text: str) -> str:
+    """argparse type: a paper grid (train, val, test) or a sub-grid such as sub2_val."""
+    from .grid import is_grid_name
+
+    if not is_grid_name(text):
+        raise argparse.ArgumentTypeError(
+            f"unknown grid {text!r}: train, val, test, or sub<K>_<grid> (every K-th u0 and "
+            "ramp, e.g. sub2_val)")
+    return text
+
+
 COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[Any], int]]] = {}
 
 
@@ -230,6 +241,7 @@ PLUGINS = (
     "biped_mj.pid_data",
     "biped_mj.train_cli",
     "biped_mj.evaluate",
+    "biped_mj.results",
     "biped_mj.demo",
 )
 

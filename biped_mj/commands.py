@@ -15,13 +15,15 @@ from .cli import (
     _limit,
     _pos_float,
     build_model_params,
+    grid_name,
 )
 
 
 # ----------------------------------------------------------------------------- grid
 def _grid_args(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--grid", choices=["train", "val", "test"], help="one of the paper's grids")
+    src.add_argument("--grid", type=grid_name, metavar="GRID",
+                     help="one of the paper's grids (train, val, test) or a sub-grid (sub2_val)")
     src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, terrain_seed, "
                      "mass_scale, torque_limit]")  # fmt: skip
     p.add_argument("--controller", choices=["cpg"], default="cpg")
@@ -50,7 +52,8 @@ def grid_configs_from_args(args) -> tuple[list, dict]:
             fixed[key] = v
     if args.grid:
         cfgs = grid_configs(args.grid, **fixed)
-        desc = {"grid": args.grid, **PAPER_GRIDS[args.grid].__dict__, "fixed": fixed}
+        base = args.grid.rpartition("_")[2]
+        desc = {"grid": args.grid, **PAPER_GRIDS[base].__dict__, "fixed": fixed}
     else:
         cfgs = read_configs_csv(args.configs)
         if fixed:

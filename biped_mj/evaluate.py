@@ -18,12 +18,16 @@ is one, else its latest checkpoint.
 Checkpoint selection (the paper's Fig. 9 and its choice of the network)::
 
     biped-mj eval --pipeline torque --checkpoint runs/torque_l2-0.5_m199/ --select \
-        [--grids val] [--final train,val,test] [--out RUN/selection.csv] [--plot RUN/selection.png]
+        [--grids val] [--track train,test] [--final train,val,test] [--out RUN/selection.csv] \
+        [--plot RUN/selection.png]
 
 evaluates EVERY recorded checkpoint of the run on the selection set(s) ``--grids`` (paper
 grid names or configuration CSVs, comma-separated; default ``val``), selects the one that
 walks the most configurations (summed over the selection sets; ties go to the earliest
-epoch), then evaluates it on ``--final`` (default ``train,val,test``; ``none`` to skip).
+epoch), then evaluates it on ``--final``. Sets given with ``--track`` are evaluated at every
+checkpoint too and drawn against epoch (the paper's Fig. 9 has train, val and test curves)
+but take no part in the choice. The selected checkpoint is evaluated on ``--final``
+(default ``train,val,test``; ``none`` to skip).
 Written: the selection table (one row per checkpoint: epoch, walks/n/rate per set, train
 and val loss, selected flag), a plot of success rate vs epoch, ``RUN/selected.pt`` (a copy of
 the chosen checkpoint, atomic) and ``RUN/selected.json`` (its epoch, scores, approximation
@@ -52,7 +56,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .cli import COMMANDS, UsageError, _add_model_args, _limit, _pos_float, build_model_params
+from .cli import (
+    COMMANDS,
+    UsageError,
+    _add_model_args,
+    _limit,
+    _pos_float,
+    build_model_params,
+    grid_name,
+)
 
 #: keep in step with biped_mj.nn_pipelines.PIPELINES (this module must import light)
 PIPELINE_NAMES = ("torque", "nn+pid", "nn+nn")
@@ -146,14 +158,14 @@ def config_set(item: str, fixed: dict[str, Any]) -> tuple[str, list]:
     import dataclasses
 
     from .configs import read_configs_csv
-    from .grid import grid_configs
+    from .grid import grid_configs, is_grid_name
 
-    if item in GRID_NAMES:
+    if is_grid_name(item):
         return item, grid_configs(item, **fixed)
     p = Path(item)
     if p.suffix != ".csv":
-        raise UsageError(f"configuration set {item!r} is neither a grid ({', '.join(GRID_NAMES)}) "
-                         "nor a .csv file")  # fmt: skip
+        raise UsageError(f"configuration set {item!r} is neither a grid ({', '.join(GRID_NAMES)}, "
+                         "sub2_val, ...) nor a .csv file")  # fmt: skip
     cfgs = read_configs_csv(p)
     if fixed:
         cfgs = [dataclasses.replace(c, **fixed) for c in cfgs]
@@ -295,7 +307,8 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
                    help="checkpoint file or run directory (torque or position network)")
     p.add_argument("--replacement", default=None, help="PID-replacement network (nn+nn)")
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--grid", choices=GRID_NAMES, help="one of the paper's grids")
+    src.add_argument("--grid", type=grid_name, metavar="GRID",
+                     help="one of the paper's grids (train, val, test) or a sub-grid (sub2_val)")
     src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, ...]")
     p.add_argument("--seconds", type=_pos_float, default=10.0)
     p.add_argument("--roughness", type=float, default=None, help="for every configuration (m)")
@@ -327,6 +340,9 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     s.add_argument("--grids", default=None,
                    help="selection sets, comma-separated grid names or CSVs (default: --grid / "
                         "--configs, else val)")  # fmt: skip
+    s.add_argument("--track", default=None,
+                   help="sets evaluated at EVERY checkpoint and plotted against epoch, but not "
+                        "used to select (the paper's Fig. 9 curves for train and test)")
     s.add_argument("--final", default="train,val,test",
                    help="sets the selected checkpoint is evaluated on ('none' to skip)")
     s.add_argument("--plot", default=None, help="success-vs-epoch PNG (default: beside --out)")
@@ -449,6 +465,8 @@ def _cmd_select(args, pid, body, opts) -> int:
     sel_sets = _set_list(sel_text, fixed)
     if not sel_sets:
         raise UsageError("no selection set")
+    track_sets = [st for st in _set_list(args.track, fixed)
+                  if st[0] not in {lb for lb, _ in sel_sets}]
     final_sets = _set_list(args.final, fixed)
     table = Path(args.out) if args.out else run_dir / "selection.csv"
     if table.suffix != ".csv":
@@ -480,7 +498,7 @@ def _cmd_select(args, pid, body, opts) -> int:
         row: dict[str, Any] = {"epoch": epoch, "checkpoint": path.name,
                                "train_loss": net.info.get("loss"),
                                "val_loss": net.info.get("val_loss"), "eval_seconds": 0.0}
-        for label, cfgs in sel_sets:
+        for label, cfgs in sel_sets + track_sets:
             res_path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
             job = _job(args, factory, label, cfgs, body, opts)
             rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, args, body, opts,
@@ -492,12 +510,15 @@ def _cmd_select(args, pid, body, opts) -> int:
             print(_line(f"epoch {epoch:>6} {label}", sc, wall, reused), flush=True)
         rows_out.append(row)
     labels = [lb for lb, _ in sel_sets]
+    track_labels = [lb for lb, _ in track_sets]
     best = max(rows_out, key=lambda r: (sum(r[f"{lb}_walks"] for lb in labels), -r["epoch"]))
     b_epoch = best["epoch"]
     b_net = nets[b_epoch]
     factory = factory_for(b_net)
     final_scores: dict[str, dict[str, Any]] = {lb: {k: best[f"{lb}_{k}"] for k in
                                                     ("walks", "n", "rate")} for lb in labels}
+    for label, _ in track_sets:
+        final_scores[label] = {k: best[f"{label}_{k}"] for k in ("walks", "n", "rate")}
     for label, cfgs in final_sets:
         res_path = eval_dir / f"{label}_epoch{b_epoch:06d}.csv"
         job = _job(args, factory, label, cfgs, body, opts)
@@ -522,13 +543,15 @@ def _cmd_select(args, pid, body, opts) -> int:
                   + f" ({time.time() - t0:.1f} s)")  # fmt: skip
         except (FileNotFoundError, ValueError) as e:
             print(f"note: no approximation MSE ({e})")
-    all_labels = labels + [lb for lb, _ in final_sets if lb not in labels]
+    all_labels = labels + track_labels + [lb for lb, _ in final_sets
+                                          if lb not in labels + track_labels]
     _write_table(table, rows_out, all_labels, {
         "run": str(run_dir), "pipeline": args.pipeline, "selection_sets": labels,
+        "tracked_sets": track_labels,
         "final_sets": [lb for lb, _ in final_sets], "seconds": args.seconds,
         "criterion": "most walks summed over the selection sets; ties: earliest epoch",
         "selected_epoch": b_epoch})  # fmt: skip
-    _plot_selection(plot, rows_out, labels, [lb for lb, _ in final_sets], b_epoch,
+    _plot_selection(plot, rows_out, labels + track_labels, [lb for lb, _ in final_sets], b_epoch,
                     f"{run_dir.name}: success vs epoch")  # fmt: skip
     src = b_net.path
     atomic_write_bytes(run_dir / "selected.pt", src.read_bytes())
@@ -542,6 +565,7 @@ def _cmd_select(args, pid, body, opts) -> int:
         "other_network": None if other is None else other.describe(),
         "pid": pid,
         "selection_sets": labels,
+        "tracked_sets": track_labels,
         "criterion": "most walks summed over the selection sets; ties: earliest epoch",
         "scores": final_scores,
         "mse": mse,

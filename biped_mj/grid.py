@@ -19,6 +19,7 @@ import csv
 import dataclasses
 import json
 import math
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -56,12 +57,32 @@ PAPER_GRIDS = {
 }
 
 
+#: ``sub<K>_<grid>``: every K-th u0 and every K-th ramp of a paper grid (from the first point);
+#: ``sub2_val`` is the 225-configuration quarter of the validation grid
+SUBGRID = re.compile(r"^sub([1-9][0-9]*)_(train|val|test)$")
+
+
+def is_grid_name(name: str) -> bool:
+    """A paper grid (``train``, ``val``, ``test``) or a sub-grid of one (``sub2_val``)."""
+    return name in PAPER_GRIDS or SUBGRID.match(name) is not None
+
+
 def grid_points(name: str, tol: float = 1e-9) -> np.ndarray:
-    """(N, 2) [u0, ramp_deg] of a paper grid, u0-major, coincidences with earlier grids removed."""
+    """(N, 2) [u0, ramp_deg] of a paper grid, u0-major, coincidences with earlier grids removed.
+
+    ``sub<K>_<grid>`` takes every K-th u0 and ramp value of the grid (a quarter for K = 2):
+    the cheap stand-in for a full grid when evaluating many checkpoints.
+    """
+    stride = 1
+    m = SUBGRID.match(name)
+    if m:
+        stride, name = int(m.group(1)), m.group(2)
     if name not in PAPER_GRIDS:
-        raise ValueError(f"unknown grid {name!r} (known: {', '.join(PAPER_GRIDS)})")
+        raise ValueError(f"unknown grid {name!r} (known: {', '.join(PAPER_GRIDS)}, or "
+                         "sub<K>_<grid> such as sub2_val)")  # fmt: skip
     spec = PAPER_GRIDS[name]
     u, r = spec.values()
+    u, r = u[::stride], r[::stride]
     pts = np.stack(np.meshgrid(u, r, indexing="ij"), axis=-1).reshape(-1, 2)
     for other in spec.exclude:
         ou, orr = PAPER_GRIDS[other].values()

@@ -438,3 +438,20 @@ def test_cli_grid_errors(tmp_path, case, capsys):
     assert set(tmp_path.iterdir()) == before  # no results, no map, no parts folder
     err = capsys.readouterr().err
     assert "error" in err and len(err.strip().splitlines()) == 1
+
+
+def test_sub_grids_take_every_kth_point() -> None:
+    from biped_mj.grid import PAPER_GRIDS, grid_points
+
+    full = grid_points("val")
+    quarter = grid_points("sub2_val")
+    assert len(quarter) == 15 * 15
+    u, r = PAPER_GRIDS["val"].values()
+    assert set(np.round(quarter[:, 0], 9)) == set(np.round(u[::2], 9))
+    assert set(np.round(quarter[:, 1], 9)) == set(np.round(r[::2], 9))
+    # a sub-grid is a subset of its grid, and sub1 is the grid itself
+    keys = {tuple(p) for p in np.round(full, 9)}
+    assert all(tuple(p) in keys for p in np.round(quarter, 9))
+    assert np.array_equal(grid_points("sub1_test"), grid_points("test"))
+    with pytest.raises(ValueError, match="sub0_val"):
+        grid_points("sub0_val")

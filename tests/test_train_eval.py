@@ -414,3 +414,63 @@ def test_select_over_checkpoints(runs, data, tmp_path, capsys) -> None:
     assert resolve_checkpoint(run) == run / "selected.pt"
     (run / "selected.pt").unlink()
     assert resolve_checkpoint(run).name == "ckpt_epoch000003.pt"
+
+
+def test_select_tracks_sets_without_selecting_on_them(runs, data, tmp_path) -> None:
+    """--track sets are evaluated at every checkpoint (Fig. 9) but the choice uses --grids only."""
+    import shutil
+
+    from biped_mj.evaluate import read_selection_table
+
+    run = runs["torque"]
+    other = tmp_path / "other.csv"
+    shutil.copy(data["configs"], other)
+    table = tmp_path / "sel_track.csv"
+    args = ["eval", "--pipeline", "torque", "--checkpoint", str(run), "--select",
+            "--grids", str(data["configs"]), "--track", str(other), "--final", "none",
+            "--seconds", "0.2", "--threads", "1", "--no-mse", "--out", str(table),
+            "--eval-dir", str(tmp_path / "ev")]  # fmt: skip
+    assert main(args) == 0
+    rows = read_selection_table(table)
+    assert all(r["other_n"] == 2 and r["two_n"] == 2 for r in rows)
+    assert (tmp_path / "ev" / "other_epoch000002.csv").exists()
+    best = max(rows, key=lambda r: (r["two_walks"], -r["epoch"]))
+    assert next(r for r in rows if r["selected"])["epoch"] == best["epoch"]
+    sel = json.loads((run / "selected.json").read_text())
+    assert sel["selection_sets"] == ["two"] and sel["tracked_sets"] == ["other"]
+    assert set(sel["scores"]) == {"two", "other"}
+    header = [ln for ln in table.read_text().splitlines() if ln.startswith("# tracked_sets")]
+    assert header == ['# tracked_sets: ["other"]']
+
+
+def test_results_against_the_cpg(runs, tmp_path, capsys) -> None:
+    """`biped-mj results`: a selection, the CPG on the same configurations, table and maps."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(runs["torque"], run, ignore=shutil.ignore_patterns("selected*", "eval"))
+    sel_set = tmp_path / "tiny_val.csv"
+    sel_set.write_text("u0,ramp_deg\n4.5,0\n6,2\n")
+    cpg_dir = tmp_path / "cpg"
+    assert main(["grid", "--configs", str(sel_set), "--seconds", "0.2", "--threads", "1",
+                 "--out", str(cpg_dir / "cpg_mujoco_val.csv")]) == 0  # fmt: skip
+    assert main(["eval", "--pipeline", "torque", "--checkpoint", str(run), "--select",
+                 "--grids", str(sel_set), "--final", "none", "--seconds", "0.2", "--no-mse",
+                 "--threads", "1"]) == 0  # fmt: skip
+    capsys.readouterr()
+    out = tmp_path / "t.md"
+    assert main(["results", str(run), "--cpg", str(cpg_dir), "--out", str(out),
+                 "--maps", str(tmp_path / "maps")]) == 0  # fmt: skip
+    text = out.read_text()
+    assert "| run | L2 |" in text and "tiny_val" in text
+    line = [ln for ln in text.splitlines() if "tiny_val" in ln][0]
+    assert "/2 (" in line  # both counts are out of the 2 configurations
+    assert (tmp_path / "maps" / "run_tiny_val.png").stat().st_size > 0
+    # CPG results simulated for another duration are refused, naming both durations
+    assert main(["grid", "--configs", str(sel_set), "--seconds", "0.1", "--threads", "1",
+                 "--no-resume", "--out", str(cpg_dir / "cpg_mujoco_val.csv")]) == 0  # fmt: skip
+    assert main(["results", str(run), "--cpg", str(cpg_dir)]) == 2
+    assert "0.1 s" in capsys.readouterr().err
+    # a run without a selection is a clear error
+    assert main(["results", str(tmp_path), "--cpg", str(cpg_dir)]) == 2
+    assert "selected.json" in capsys.readouterr().err

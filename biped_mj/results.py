@@ -1,0 +1,288 @@
+"""Success tables of trained pipelines beside the CPG on the same configurations, and the paper.
+
+A trained pipeline's walking success means little alone: the paper always reads it against
+the CPG that produced the training data (its Tables 5, 7 and 8 mark in bold the cells that beat
+the CPG). :func:`compare` therefore matches the rows of a pipeline's evaluation with the CPG's
+rows of the SAME configurations (u0, ramp angle, roughness, mass scale, torque limit), and
+reports both success counts, their ratio and the split of the configurations into walked by
+both / by the network only / by the CPG only / by neither. This is what makes a sub-grid
+evaluation (e.g. the quarter grids ``out/grids/sub2_*.csv``) comparable with the CPG.
+
+``biped-mj results RUN [RUN ...] --cpg out/grids --out table.md [--maps DIR]`` reads each
+run's ``selected.json`` (written by ``biped-mj eval --select``) and its per-set results, and
+writes one Markdown table: one row per run and split with the run's success, the CPG's on the
+same configurations, the ratio, and the paper's cell and ratio where the paper has one.
+``--maps`` draws the comparison maps (the paper's Figs. 11 and 14).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .cli import COMMANDS, UsageError
+
+SPLITS = ("train", "val", "test")
+
+#: the paper's CPG success (%), Table 2
+PAPER_CPG = {"train": 32.1, "val": 21.67, "test": 15.91}
+#: Table 5, torque scenario: (L2, M) -> (train, val, test) %; missing cells are not in the paper
+PAPER_TABLE5 = {
+    (0.0, 1): (29.03, 24.44, 11.51), (0.0, 40): (27.9, 14.11, 10.32),
+    (0.0, 199): (30.4, 18.44, 9.68), (0.0005, 1): (28.06, 19.44, 12.04),
+    (0.005, 1): (28.55, 28.11, 17.96), (0.005, 40): (30.73, 18.56, 15.16),
+    (0.005, 199): (24.44, 17.67, 11.29), (0.05, 1): (14.76, 35.0, 24.41),
+    (0.05, 40): (35.65, 13.44, 15.81), (0.05, 199): (48.47, 22.33, 23.66),
+    (0.5, 1): (4.19, 10.89, 2.69), (0.5, 40): (44.35, 30.44, 25.91),
+    (0.5, 199): (53.06, 31.22, 33.55),
+}  # fmt: skip
+#: Table 7, position scenario (NN + PID)
+PAPER_TABLE7 = {
+    (0.0, 40): (59.76, 46.0, 41.61), (0.0, 199): (49.03, 45.56, 34.84),
+    (0.005, 40): (62.1, 53.0, 37.96), (0.005, 199): (53.15, 44.56, 40.75),
+    (0.05, 40): (68.87, 56.22, 38.39), (0.05, 199): (71.69, 64.67, 55.16),
+    (0.5, 40): (39.35, 22.67, 14.62), (0.5, 199): (69.84, 39.56, 31.08),
+}  # fmt: skip
+#: the NN + NN pipeline with the selected position network (Table 8, roughness 0)
+PAPER_NN_NN = (75.4, 68.0, 55.48)
+
+
+def split_of(label: str) -> str | None:
+    """The paper split a set label refers to ('sub2_val' -> 'val'), or None."""
+    hits = [s for s in SPLITS if re.search(rf"(^|[_\-.]){s}($|[_\-.])", label)]
+    return hits[0] if len(hits) == 1 else None
+
+
+def _key(row: dict[str, Any]) -> tuple:
+    return tuple(round(float(row.get(k, d)), 9) for k, d in
+                 (("u0", 0), ("ramp_deg", 0), ("roughness", 0), ("mass_scale", 1),
+                  ("torque_limit", math.inf)))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Walking success of a pipeline and of the CPG on one set of configurations."""
+
+    label: str
+    n: int
+    walks: int
+    cpg_walks: int
+    both: int
+    only_net: int
+    only_cpg: int
+
+    @property
+    def rate(self) -> float:
+        return self.walks / self.n if self.n else math.nan
+
+    @property
+    def cpg_rate(self) -> float:
+        return self.cpg_walks / self.n if self.n else math.nan
+
+    @property
+    def ratio(self) -> float:
+        return self.walks / self.cpg_walks if self.cpg_walks else math.inf
+
+
+def compare(rows: list[dict[str, Any]], cpg_rows: list[dict[str, Any]],
+            label: str = "") -> Comparison:  # fmt: skip
+    """Match a pipeline's result rows with the CPG's rows of the same configurations.
+
+    Raises ValueError naming the first configuration the CPG results lack.
+    """
+    cpg = {_key(r): bool(r["success"]) for r in cpg_rows}
+    both = only_net = only_cpg = walks = cw = 0
+    for r in rows:
+        k = _key(r)
+        if k not in cpg:
+            raise ValueError(f"{label or 'results'}: the CPG results have no configuration "
+                             f"u0={r['u0']:g}, ramp_deg={r['ramp_deg']:g} "
+                             f"(roughness {r.get('roughness', 0):g}); give the CPG grid that "
+                             "contains it")  # fmt: skip
+        a, b = bool(r["success"]), cpg[k]
+        walks += a
+        cw += b
+        both += a and b
+        only_net += a and not b
+        only_cpg += b and not a
+    return Comparison(label, len(rows), walks, cw, both, only_net, only_cpg)
+
+
+def comparison_map(rows, cpg_rows, path: str | Path, title: str = "") -> None:
+    """Success map of a pipeline against the CPG (the paper's Figs. 11, 14), atomically.
+
+    Markers: walked by both, by the network only, by the CPG only, by neither.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .io import atomic_path
+
+    cpg = {_key(r): bool(r["success"]) for r in cpg_rows}
+    u = np.array([r["u0"] for r in rows])
+    ramp = np.array([r["ramp_deg"] for r in rows])
+    a = np.array([bool(r["success"]) for r in rows])
+    b = np.array([cpg[_key(r)] for r in rows])
+    c = compare(rows, cpg_rows, title)
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    for mask, style, name in (
+        (~a & ~b, dict(marker="x", c="0.7", s=12, linewidths=0.7), "neither"),
+        (a & b, dict(marker="s", c="tab:green", s=16), "both"),
+        (a & ~b, dict(marker="^", c="tab:blue", s=20), "network only"),
+        (~a & b, dict(marker="v", c="tab:red", s=20), "CPG only"),
+    ):
+        ax.scatter(u[mask], ramp[mask], label=f"{name} ({int(mask.sum())})", **style)
+    ax.set_xlabel("speed excitation u0")
+    ax.set_ylabel("ramp angle (deg, + uphill)")
+    ax.set_title(f"{title}\nnetwork {c.walks}/{c.n} ({100 * c.rate:.2f} %), "
+                 f"CPG {c.cpg_walks}/{c.n} ({100 * c.cpg_rate:.2f} %)".strip(),
+                 fontsize=10)  # fmt: skip
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def _run_info(run: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(selected.json, the selected checkpoint's training config) of a run directory."""
+    sel_path = run / "selected.json"
+    if not sel_path.exists():
+        raise UsageError(f"{run}: no selected.json (run `biped-mj eval --select` first)")
+    sel = json.loads(sel_path.read_text())
+    cfg: dict[str, Any] = {}
+    try:
+        import torch
+
+        ck = torch.load(run / "selected.pt", map_location="cpu", weights_only=False)
+        cfg = dict(ck.get("train_config") or {})
+        cfg["arch"] = (ck.get("metadata") or {}).get("arch")
+    except (FileNotFoundError, RuntimeError, KeyError):
+        pass
+    return sel, cfg
+
+
+def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float) -> list[dict[str, Any]]:
+    from .evaluate import read_header
+    from .grid import read_results
+
+    path = cpg_dir / f"cpg_mujoco_{split}.csv"
+    if split not in cache:
+        if not path.exists():
+            raise UsageError(f"no CPG results {path} (run `biped-mj grid --grid {split} --out "
+                             f"{path}`)")  # fmt: skip
+        cache[split] = (read_results(path), read_header(path).get("seconds"))
+    rows, cpg_seconds = cache[split]
+    if cpg_seconds is not None and abs(float(cpg_seconds) - float(seconds)) > 1e-9:
+        raise UsageError(f"{path} was simulated for {cpg_seconds} s but the network for "
+                         f"{seconds} s: the verdicts are not comparable")  # fmt: skip
+    return rows
+
+
+def paper_cell(pipeline: str, l2: float | None, m: int | None) -> tuple | None:
+    """The paper's (train, val, test) % for a pipeline's (L2, M) cell, or None."""
+    if pipeline == "torque" and l2 is not None:
+        return PAPER_TABLE5.get((float(l2), int(m or 0)))
+    if pipeline == "nn+pid" and l2 is not None:
+        return PAPER_TABLE7.get((float(l2), int(m or 0)))
+    if pipeline == "nn+nn":
+        return PAPER_NN_NN
+    return None
+
+
+def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None = None,
+                  cache: dict | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """One row per evaluated split of a run's selected checkpoint, compared with the CPG."""
+    from .grid import read_results
+
+    run, cpg_dir = Path(run), Path(cpg_dir)
+    cache = {} if cache is None else cache
+    sel, cfg = _run_info(run)
+    epoch = int(sel["epoch"])
+    eval_dir = Path(sel["table"]).parent / "eval" if "table" in sel else run / "eval"
+    if not eval_dir.is_dir():
+        eval_dir = run / "eval"
+    pipeline = sel.get("pipeline", "?")
+    l2, m = cfg.get("l2"), cfg.get("batch_size")
+    paper = paper_cell(pipeline, l2, m)
+    out = []
+    for label in sel.get("scores", {}):
+        split = split_of(label)
+        if split is None:
+            continue
+        path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
+        if not path.exists():
+            raise UsageError(f"{run}: missing {path}")
+        rows = read_results(path)
+        cpg_rows = _cpg_rows(cpg_dir, split, cache, sel.get("seconds", 10.0))
+        c = compare(rows, cpg_rows, f"{run.name} {label}")
+        if maps is not None:
+            comparison_map(rows, cpg_rows, Path(maps) / f"{run.name}_{label}.png",
+                           f"{run.name} (epoch {epoch}) vs CPG, {label}")  # fmt: skip
+        p = None if paper is None else paper[SPLITS.index(split)]
+        out.append({
+            "run": run.name, "pipeline": pipeline, "arch": cfg.get("arch"), "l2": l2,
+            "batch_size": m, "epoch": epoch, "set": label, "split": split, "n": c.n,
+            "walks": c.walks, "rate": c.rate, "cpg_walks": c.cpg_walks, "cpg_rate": c.cpg_rate,
+            "ratio": c.ratio, "only_net": c.only_net, "only_cpg": c.only_cpg,
+            "paper": p, "paper_ratio": None if p is None else p / PAPER_CPG[split],
+            "mse": (sel.get("mse") or {}).get(split),
+        })  # fmt: skip
+    return out
+
+
+def table_markdown(rows: list[dict[str, Any]]) -> str:
+    """The rows of :func:`summarise_run` as one Markdown table."""
+    head = ("| run | L2 | M | epoch | set | walks | CPG, same configs | ratio | network only / "
+            "CPG only | MSE | paper | paper ratio |\n|---|---|---|---|---|---|---|---|---|---|"
+            "---|---|\n")  # fmt: skip
+
+    def f(v, fmt):
+        return "" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+    body = "".join(
+        f"| {r['run']} | {f(r['l2'], 'g')} | {f(r['batch_size'], 'd')} | {r['epoch']} | "
+        f"{r['set']} | {r['walks']}/{r['n']} ({100 * r['rate']:.2f} %) | "
+        f"{r['cpg_walks']}/{r['n']} ({100 * r['cpg_rate']:.2f} %) | {r['ratio']:.2f} | "
+        f"{r['only_net']} / {r['only_cpg']} | {f(r['mse'], '.3g')} | "
+        f"{'' if r['paper'] is None else format(r['paper'], '.2f') + ' %'} | "
+        f"{f(r['paper_ratio'], '.2f')} |\n"
+        for r in rows
+    )
+    return head + body
+
+
+def _args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("runs", nargs="+", help="run directories with selected.json")
+    p.add_argument("--cpg", default="out/grids",
+                   help="folder with the CPG's cpg_mujoco_{train,val,test}.csv")
+    p.add_argument("--out", "-o", default=None, help="Markdown table (default: print only)")
+    p.add_argument("--maps", default=None, help="folder for the comparison maps (PNG)")
+
+
+def cmd_results(args) -> int:
+    """Success of selected networks beside the CPG on the same configurations, and the paper."""
+    from .io import atomic_write_text
+
+    cache: dict = {}
+    rows = []
+    for run in args.runs:
+        rows += summarise_run(run, args.cpg, args.maps, cache)
+    text = table_markdown(rows)
+    print(text, end="")
+    if args.out:
+        atomic_write_text(args.out, text)
+        print(f"wrote {args.out}")
+    return 0
+
+
+COMMANDS["results"] = (_args, cmd_results)
