@@ -340,6 +340,9 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     s.add_argument("--grids", default=None,
                    help="selection sets, comma-separated grid names or CSVs (default: --grid / "
                         "--configs, else val)")  # fmt: skip
+    s.add_argument("--epochs", default=None, metavar="FIRST[:STEP]",
+                   help="only checkpoints with epoch >= FIRST (and a multiple of STEP), to keep "
+                        "a long run's selection affordable")
     s.add_argument("--track", default=None,
                    help="sets evaluated at EVERY checkpoint and plotted against epoch, but not "
                         "used to select (the paper's Fig. 9 curves for train and test)")
@@ -379,8 +382,9 @@ def cmd_eval(args) -> int:
     body, opts, _ = build_model_params(args.set, args.option, args.cpg_preset)
     if args.select:
         return _cmd_select(args, pid, body, opts)
-    if args.grids:
-        raise UsageError("--grids is for --select; give --grid or --configs")
+    if args.grids or args.track or args.epochs:
+        raise UsageError("--grids, --track and --epochs are for --select; give --grid or "
+                         "--configs")  # fmt: skip
     if not (args.grid or args.configs):
         raise UsageError("give --grid NAME or --configs FILE.csv (or --select)")
     if not args.out:
@@ -446,6 +450,17 @@ def _note_options(net, opts) -> None:
 # ----------------------------------------------------------------------------- selection
 
 
+def _epoch_filter(text: str) -> tuple[int, int]:
+    """``"FIRST[:STEP]"`` -> (first, step)."""
+    try:
+        parts = [int(v) for v in text.split(":")]
+    except ValueError:
+        parts = []
+    if len(parts) not in (1, 2) or parts[0] < 0 or (len(parts) == 2 and parts[1] < 1):
+        raise UsageError(f"--epochs needs FIRST or FIRST:STEP (integers, STEP >= 1), got {text!r}")
+    return parts[0], parts[1] if len(parts) == 2 else 1
+
+
 def _cmd_select(args, pid, body, opts) -> int:
     from .io import atomic_write_bytes, atomic_write_text
     from .nn_pipelines import LoadedNet, make_factory
@@ -458,6 +473,11 @@ def _cmd_select(args, pid, body, opts) -> int:
     ckpts = list_checkpoints(run_dir)
     if not ckpts:
         raise UsageError(f"{run_dir}: no checkpoints (ckpt_epoch*.pt) to select from")
+    if args.epochs is not None:
+        first, step = _epoch_filter(args.epochs)
+        ckpts = [(e, p) for e, p in ckpts if e >= first and e % step == 0]
+        if not ckpts:
+            raise UsageError(f"{run_dir}: no checkpoint matches --epochs {args.epochs}")
     fixed = _fixed_settings(args)
     if args.grids and (args.grid or args.configs):
         raise UsageError("give the selection sets either with --grids or with --grid/--configs")

@@ -50,6 +50,7 @@ LayerSpec = tuple[str, int]
 State = tuple[tuple[torch.Tensor, torch.Tensor], ...]
 
 LAYER_TYPES = ("lstm", "tanh")
+INITS = ("pytorch", "matlab")
 ARCHITECTURE_NAMES = ("c1", "c2", "c3", "c4", "c5", "ffn3", "ffn5")
 
 
@@ -65,6 +66,11 @@ class NetConfig:
             ``"tanh"`` (a fully connected layer with tanh activation), e.g.
             ``[("lstm", 50)]`` or ``[("lstm", 50), ("tanh", 10), ("lstm", 50)]``.
         dropout: dropout probability applied to every LSTM layer's output in training mode.
+        init: weight initialisation. ``"pytorch"``: PyTorch's defaults (uniform +-1/sqrt(fan)
+            everywhere). ``"matlab"``: the defaults of MATLAB's Deep Learning Toolbox, which the
+            paper used: Glorot-uniform input and fully connected weights, orthogonal recurrent
+            weights, the LSTM forget-gate bias at 1 and every other bias at 0 (see
+            :func:`init_matlab`).
     """
 
     kind: NetKind
@@ -72,6 +78,7 @@ class NetConfig:
     n_out: int
     layers: list[LayerSpec] = field(default_factory=list)
     dropout: float = 0.0
+    init: str = "pytorch"
 
     def __post_init__(self) -> None:
         self.layers = [(str(t), int(n)) for t, n in self.layers]
@@ -99,6 +106,8 @@ class NetConfig:
         if not 0.0 <= float(self.dropout) < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout!r}")
         self.dropout = float(self.dropout)
+        if self.init not in INITS:
+            raise ValueError(f"unknown init {self.init!r} (expected one of {INITS})")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python form (lists, str, int, float) for checkpoints and JSON."""
@@ -108,6 +117,7 @@ class NetConfig:
             "n_out": self.n_out,
             "layers": [[t, n] for t, n in self.layers],
             "dropout": self.dropout,
+            "init": self.init,
         }
 
     @classmethod
@@ -119,6 +129,7 @@ class NetConfig:
             n_out=d["n_out"],
             layers=[(t, n) for t, n in d["layers"]],
             dropout=d.get("dropout", 0.0),
+            init=d.get("init", "pytorch"),
         )
 
 
@@ -339,9 +350,46 @@ class SequenceNet(nn.Module):
 
 
 def build(config: NetConfig) -> SequenceNet:
-    """The network described by ``config`` (PyTorch default initialisation; seed torch first
-    for a reproducible one)."""
-    return SequenceNet(config)
+    """The network described by ``config``, initialised as ``config.init`` says (seed torch
+    first for a reproducible one)."""
+    net = SequenceNet(config)
+    if config.init == "matlab":
+        init_matlab(net)
+    return net
+
+
+def _glorot_(w: torch.Tensor, fan_in: int, fan_out: int) -> None:
+    bound = math.sqrt(6.0 / (fan_in + fan_out))
+    with torch.no_grad():
+        w.uniform_(-bound, bound)
+
+
+def init_matlab(net: nn.Module) -> None:
+    """Re-initialise in place with MATLAB's defaults (``lstmLayer``, ``fullyConnectedLayer``).
+
+    LSTM (gate rows i, f, g, o in PyTorch's order): input weights (4H x in) Glorot-uniform with
+    fan-in = in and fan-out = 4H; recurrent weights (4H x H) orthogonal (Q of the QR of a normal
+    matrix); ``unit-forget-gate`` bias: 1 for the forget gate, 0 elsewhere (PyTorch's two bias
+    vectors sum, so the hidden-hidden one is 0). Fully connected (tanh and regression) layers:
+    Glorot-uniform weights, zero biases. Draws from torch's global generator.
+    """
+    for m in net.modules():
+        if isinstance(m, nn.LSTM):
+            h = m.hidden_size
+            for k in range(m.num_layers):
+                w_ih = getattr(m, f"weight_ih_l{k}")
+                _glorot_(w_ih, w_ih.shape[1], 4 * h)
+                nn.init.orthogonal_(getattr(m, f"weight_hh_l{k}"))
+                with torch.no_grad():
+                    b = getattr(m, f"bias_ih_l{k}")
+                    b.zero_()
+                    b[h : 2 * h] = 1.0
+                    getattr(m, f"bias_hh_l{k}").zero_()
+        elif isinstance(m, nn.Linear):
+            _glorot_(m.weight, m.in_features, m.out_features)
+            with torch.no_grad():
+                if m.bias is not None:
+                    m.bias.zero_()
 
 
 def weight_parameters(module: nn.Module) -> list[nn.Parameter]:

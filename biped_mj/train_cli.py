@@ -25,6 +25,7 @@ hyper-parameters required; ``--epochs`` may grow). The default ``--out`` is
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -37,6 +38,8 @@ from .cli import COMMANDS, UsageError
 #: the names of :data:`biped_mj.nets.ARCHITECTURE_NAMES` (kept here: this module must import
 #: light; a test checks they agree)
 ARCH_NAMES = ("c1", "c2", "c3", "c4", "c5", "ffn3", "ffn5")
+#: keep in step with biped_mj.nets.INITS (this module must import light)
+INITS = ("pytorch", "matlab")
 SCENARIOS = ("torque", "position", "pid")
 
 
@@ -84,11 +87,30 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lr", type=_pos_float, default=1e-3, help="Adam learning rate")
     p.add_argument("--dropout", type=_dropout, default=0.0, help="LSTM-output dropout, [0, 1)")
+    p.add_argument("--init", choices=INITS, default="pytorch",
+                   help="weight initialisation: PyTorch's defaults, or MATLAB's (Glorot inputs, "
+                        "orthogonal recurrent weights, forget-gate bias 1), which the paper used")
+    p.add_argument("--horizon", default=None, metavar="START:EPOCHS",
+                   help="sequence-length curriculum: train the first EPOCHS epochs on the first "
+                        "START..T steps (growing linearly), then on whole sequences; e.g. 100:200")
     p.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
     p.add_argument("--no-val", action="store_true", help="do not evaluate the val split")
     p.add_argument("--out", "-o", default=None, help="run directory (checkpoints, log.csv)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _horizon(text: str | None) -> tuple[int, int]:
+    """``"START:EPOCHS"`` -> (start, epochs); None -> (0, 0) (no curriculum)."""
+    if text is None:
+        return 0, 0
+    try:
+        a, b = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise UsageError(f"--horizon needs START:EPOCHS (two integers), got {text!r}") from None
+    if a < 1 or b < 1:
+        raise UsageError(f"--horizon START and EPOCHS must be >= 1, got {text!r}")
+    return a, b
 
 
 def default_out(args) -> Path:
@@ -97,6 +119,8 @@ def default_out(args) -> Path:
         name += f"_{args.arch}"
     if args.dropout:
         name += f"_d{args.dropout:g}"
+    if getattr(args, "init", "pytorch") != "pytorch":
+        name += f"_{args.init}"
     if args.seed:
         name += f"_s{args.seed}"
     return Path("runs") / name
@@ -193,9 +217,12 @@ def cmd_train(args) -> int:
         xv, yv, _ = ds.split("val")
         data["val"] = (xv, yv)
     net_config = architecture(args.arch, len(ds.input_names), len(ds.output_names), args.dropout)
+    net_config = dataclasses.replace(net_config, init=args.init)
+    h_start, h_epochs = _horizon(args.horizon)
     config = TrainConfig(scenario=args.scenario, l2=args.l2, batch_size=args.batch_size,
                          epochs=args.epochs, lr=args.lr, save_every=args.save_every,
-                         seed=args.seed, device=args.device)  # fmt: skip
+                         seed=args.seed, device=args.device, horizon_start=h_start,
+                         horizon_epochs=h_epochs)  # fmt: skip
     n_weights = count_parameters(build(net_config))
     p_train = x.shape[0]
     print(f"train {args.scenario} {args.arch} ({n_weights} weights) on {data_path}: "

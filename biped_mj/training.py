@@ -66,7 +66,7 @@ from biped_mj.nets import NetConfig, SequenceNet, build, weight_parameters
 CHECKPOINT_FORMAT = "biped-mj-checkpoint"
 CHECKPOINT_FORMAT_VERSION = 1
 CHECKPOINT_RE = re.compile(r"^ckpt_epoch(\d{6,})\.pt$")
-LOG_COLUMNS = ("epoch", "loss", "val_loss", "seconds", "elapsed_s", "epochs_per_s")
+LOG_COLUMNS = ("epoch", "loss", "val_loss", "seconds", "elapsed_s", "epochs_per_s", "horizon")
 
 #: Train-config fields that may differ between a run and the checkpoint it resumes from.
 RESUMABLE_CHANGES = frozenset({"epochs", "save_every", "device"})
@@ -87,6 +87,12 @@ class TrainConfig:
         device: ``"auto"`` (CUDA when available, else CPU), ``"cpu"``, ``"cuda"`` or
             ``"cuda:N"``.
         dt: time step of the patterns in seconds (eq. 15's ``dt``; 100 Hz data).
+        horizon_start, horizon_epochs: an optional curriculum on the sequence length. With
+            ``horizon_epochs > 0``, epoch ``e`` (1-based) of the first ``horizon_epochs`` trains
+            on the first ``horizon(e)`` time steps of every pattern only, growing linearly from
+            ``horizon_start`` to the full length (:meth:`horizon`); later epochs use whole
+            sequences, as the paper. Off by default (0, 0). The validation loss always covers
+            the whole sequence.
     """
 
     scenario: str
@@ -98,6 +104,16 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"
     dt: float = 0.01
+    horizon_start: int = 0
+    horizon_epochs: int = 0
+
+    def horizon(self, epoch: int, length: int) -> int:
+        """Time steps of the loss in (1-based) ``epoch`` for sequences of ``length`` steps."""
+        if self.horizon_epochs <= 0 or epoch > self.horizon_epochs:
+            return length
+        start = min(max(self.horizon_start, 1), length)
+        frac = (epoch - 1) / self.horizon_epochs
+        return int(round(start + (length - start) * frac))
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str):
@@ -108,6 +124,11 @@ class TrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            setattr(self, name, int(value))
+        for name in ("horizon_start", "horizon_epochs"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
             setattr(self, name, int(value))
         if not (isinstance(self.lr, int | float) and math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"lr must be a finite number > 0, got {self.lr!r}")
@@ -417,12 +438,15 @@ def _split(
 def _check_resume(
     ckpt: dict[str, Any], path: Path, config: TrainConfig, net_config: NetConfig
 ) -> None:
-    if ckpt["net_config"] != net_config.to_dict():
+    # (older checkpoints lack fields added since: compare with the defaults filled in)
+    if NetConfig.from_dict(ckpt["net_config"]).to_dict() != net_config.to_dict():
         raise ValueError(
             f"cannot resume from {path}: its net_config {ckpt['net_config']} "
             f"differs from {net_config.to_dict()}"
         )
     old = ckpt.get("train_config") or {}
+    if old:
+        old = TrainConfig.from_dict(old).to_dict()
     new = config.to_dict()
     changed = sorted(k for k in new if k not in RESUMABLE_CHANGES and old.get(k) != new[k])
     if changed:
@@ -541,9 +565,11 @@ def train(
             model.train()
             perm = torch.randperm(n_patterns, generator=shuffle_gen)
             total = 0.0
+            steps = config.horizon(epoch, x_dev.shape[1])
             for i in range(0, n_patterns, config.batch_size):
                 idx = perm[i : i + config.batch_size].to(device)
-                loss, _ = objective(model, x_dev[idx], y_dev[idx], config.dt, config.l2, n_patterns)
+                loss, _ = objective(model, x_dev[idx, :steps], y_dev[idx, :steps], config.dt,
+                                    config.l2, n_patterns)  # fmt: skip
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
@@ -562,6 +588,7 @@ def train(
                     "seconds": seconds,
                     "elapsed_s": elapsed,
                     "epochs_per_s": 1.0 / seconds if seconds > 0 else None,
+                    "horizon": steps,
                 }
             )
             if epoch % config.save_every == 0 or epoch == config.epochs:

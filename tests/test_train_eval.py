@@ -474,3 +474,21 @@ def test_results_against_the_cpg(runs, tmp_path, capsys) -> None:
     # a run without a selection is a clear error
     assert main(["results", str(tmp_path), "--cpg", str(cpg_dir)]) == 2
     assert "selected.json" in capsys.readouterr().err
+
+
+def test_select_epoch_filter(runs, data, tmp_path, capsys) -> None:
+    import shutil
+
+    from biped_mj.evaluate import read_selection_table
+
+    run = tmp_path / "run"
+    shutil.copytree(runs["torque"], run, ignore=shutil.ignore_patterns("selected*", "eval"))
+    base = ["eval", "--pipeline", "torque", "--checkpoint", str(run), "--select",
+            "--grids", str(data["configs"]), "--final", "none", "--seconds", "0.1", "--no-mse",
+            "--threads", "1", "--out", str(tmp_path / "s.csv")]  # fmt: skip
+    assert main(base + ["--epochs", "3"]) == 0
+    assert [r["epoch"] for r in read_selection_table(tmp_path / "s.csv")] == [3]
+    assert main(base + ["--epochs", "9"]) == 2
+    assert "--epochs 9" in capsys.readouterr().err
+    assert main(base + ["--epochs", "x:1"]) == 2
+    assert "'x:1'" in capsys.readouterr().err

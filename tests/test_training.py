@@ -214,6 +214,8 @@ def test_not_a_checkpoint(tmp_path: Path) -> None:
         ("save_every", -2),
         ("lr", 0.0),
         ("device", "tpu"),
+        ("horizon_start", -1),
+        ("horizon_epochs", -3),
     ],
 )
 def test_bad_train_config(field: str, value: object) -> None:
@@ -231,3 +233,59 @@ def test_data_shape_mismatch(tmp_path: Path) -> None:
             tmp_path,
             progress=False,
         )
+
+
+def test_horizon_curriculum(tmp_path: Path) -> None:
+    """The loss covers the first horizon(e) steps, growing to the whole sequence."""
+    cfg = _config(horizon_start=10, horizon_epochs=4, epochs=6, l2=0.0)
+    assert [cfg.horizon(e, 50) for e in range(1, 7)] == [10, 20, 30, 40, 50, 50]
+    assert _config().horizon(1, 50) == 50  # off by default
+    train(cfg, architecture("c1", N_IN, N_OUT), _data(), METADATA, tmp_path, progress=False)
+    with open(tmp_path / "log.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["horizon"]) for r in rows] == [10, 20, 30, 40, 50, 50]
+    # the first epoch's loss sums 10 steps only: well below a whole-sequence epoch's
+    full = tmp_path / "full"
+    train(_config(epochs=1, l2=0.0), architecture("c1", N_IN, N_OUT), _data(), METADATA, full,
+          progress=False)  # fmt: skip
+    assert float(rows[0]["loss"]) < 0.5 * _losses(full)[0]
+
+
+def test_matlab_initialisation() -> None:
+    """Glorot inputs, orthogonal recurrent weights, forget-gate bias 1, zero other biases."""
+    torch.manual_seed(0)
+    cfg = architecture("c1", N_IN, N_OUT)
+    cfg.init = "matlab"
+    net = build(cfg)
+    lstm = net.hidden[0]
+    h = lstm.hidden_size
+    w_hh = lstm.weight_hh_l0.detach()
+    assert torch.allclose(w_hh.T @ w_hh, torch.eye(h), atol=1e-5)
+    bound = (6.0 / (N_IN + 4 * h)) ** 0.5
+    assert lstm.weight_ih_l0.abs().max() <= bound
+    b = lstm.bias_ih_l0.detach()
+    assert torch.all(b[h : 2 * h] == 1) and torch.all(b[:h] == 0) and torch.all(b[2 * h :] == 0)
+    assert torch.all(lstm.bias_hh_l0 == 0) and torch.all(net.regression.bias == 0)
+    # the choice is part of the config, so a checkpoint rebuilds the same network
+    from biped_mj.nets import NetConfig
+
+    assert NetConfig.from_dict(cfg.to_dict()).init == "matlab"
+    assert NetConfig.from_dict({k: v for k, v in cfg.to_dict().items() if k != "init"}).init \
+        == "pytorch"  # fmt: skip
+    with pytest.raises(ValueError, match="keras"):
+        NetConfig("lstm", 3, 2, [("lstm", 5)], init="keras")
+
+
+def test_resume_from_checkpoint_without_newer_fields(tmp_path: Path) -> None:
+    """A checkpoint written before a config field existed still resumes (defaults filled in)."""
+    cfg = _config(epochs=2)
+    net_cfg = architecture("c1", N_IN, N_OUT)
+    train(cfg, net_cfg, _data(), METADATA, tmp_path, progress=False)
+    path = tmp_path / "ckpt_epoch000002.pt"
+    ck = load_checkpoint(path)
+    del ck["net_config"]["init"]
+    for k in ("horizon_start", "horizon_epochs"):
+        del ck["train_config"][k]
+    torch.save(ck, path)
+    train(_config(epochs=3), net_cfg, _data(), METADATA, tmp_path, progress=False)
+    assert load_checkpoint(tmp_path / "ckpt_epoch000003.pt")["epoch"] == 3
