@@ -133,6 +133,52 @@ def _parse_torques(text: str) -> tuple[float, ...]:
     return vals
 
 
+def _add_controller_args(p: argparse.ArgumentParser) -> None:
+    """``--controller`` (CPG, zero, constant torques or a trained network pipeline) and its
+    ``--torques``, ``--checkpoint``, ``--replacement`` and ``--pid-*`` options."""
+    from .evaluate import add_pid_args
+    from .rollout import CONTROLLERS
+
+    p.add_argument("--controller", choices=CONTROLLERS, default="cpg",
+                   help="cpg: Taga's CPG; zero; constant: --torques; torque: torque network; "
+                        "nn+pid: position network + PID; nn+nn: position network + "
+                        "PID-replacement network")  # fmt: skip
+    p.add_argument("--torques", default=None,
+                   help='Tr1..Tr6 (N m) for --controller constant, e.g. "10,-10,5,-5,0,0"')
+    p.add_argument("--checkpoint", default=None,
+                   help="torque (torque) or position (nn+pid, nn+nn) network: a checkpoint file "
+                        "or a run directory (its selected.pt, else its latest checkpoint)")
+    p.add_argument("--replacement", default=None,
+                   help="PID-replacement network for --controller nn+nn (file or run directory)")
+    add_pid_args(p)
+
+
+def _controller_fields(args) -> dict[str, Any]:
+    """The RolloutSpec fields chosen by :func:`_add_controller_args`'s options."""
+    from .evaluate import _pid_from_args
+
+    if args.torques and args.controller != "constant":
+        raise UsageError(f"--torques only applies to --controller constant, not "
+                         f"{args.controller!r}")  # fmt: skip
+    return {"controller": args.controller,
+            "torques": _parse_torques(args.torques) if args.torques else (0.0,) * 6,
+            "checkpoint": args.checkpoint, "replacement": args.replacement,
+            "pid": _pid_from_args(args, args.controller, "--controller")}  # fmt: skip
+
+
+def _pipeline_line(spec) -> str | None:
+    """One line naming the network(s) a pipeline spec loaded (None for the other controllers)."""
+    f = spec.pipeline_factory()
+    if f is None:
+        return None
+    d = f.description
+    nets = [d["checkpoint"]] + ([d["replacement"]] if d.get("replacement") else [])
+    text = " + ".join(f"{n['path']} (epoch {n['epoch']})" for n in nets)
+    if d.get("pid"):
+        text += " + PID " + ", ".join(f"{k}={v}" for k, v in d["pid"].items())
+    return f"{spec.controller}: {text}"
+
+
 def _progress_bar(total: int, desc: str):
     from tqdm import tqdm
 
@@ -150,16 +196,17 @@ def cmd_rollout(args) -> int:
 
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = _config(args)
-    spec = RolloutSpec(engine=args.engine, controller=args.controller, config=cfg,
-                       seconds=args.seconds, every=args.every, body=body, options=opts,
-                       cpg=cpg.with_overrides({"u0": cfg.u0}),
-                       torques=_parse_torques(args.torques) if args.torques else (0.0,) * 6,
-                       integrator=args.integrator)  # fmt: skip
+    spec = RolloutSpec(engine=args.engine, config=cfg, seconds=args.seconds, every=args.every,
+                       body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}),
+                       integrator=args.integrator, **_controller_fields(args))  # fmt: skip
     out = Path(args.out)
     if out.suffix != ".npz":
         raise UsageError(f"--out must end in .npz, got {args.out!r}")
     if args.plot and Path(args.plot).suffix != ".png":
         raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    line = _pipeline_line(spec)  # loads the networks (and checks them) before simulating
+    if line:
+        print(line, flush=True)
     bar = _progress_bar(int(round(spec.seconds / spec.dt)), f"{args.engine} rollout")
     traj, res = run(spec, progress=bar.update)
     bar.close()
@@ -201,9 +248,7 @@ def register(name: str, add_args: Callable[[argparse.ArgumentParser], None]):
 
 def _rollout_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
-    p.add_argument("--controller", choices=["cpg", "zero", "constant"], default="cpg")
-    p.add_argument("--torques", default=None,
-                   help='Tr1..Tr6 (N m) for --controller constant, e.g. "10,-10,5,-5,0,0"')
+    _add_controller_args(p)
     _add_config_args(p)
     p.add_argument("--seconds", type=_pos_float, default=3.0)
     p.add_argument("--every", type=int, default=10, help="record every N physics steps")

@@ -182,13 +182,16 @@ def _set_list(text: str | None, fixed: dict[str, Any]) -> list[tuple[str, list]]
     return sets
 
 
-def _pid_from_args(args) -> dict[str, Any] | None:
+def _pid_from_args(args, pipeline: str | None = None,
+                   flag: str = "--pipeline") -> dict[str, Any] | None:  # fmt: skip
+    """PID settings from the options of :func:`add_pid_args` (None unless ``pipeline``, default
+    ``args.pipeline``, is nn+pid; ``flag`` names the option choosing it in errors)."""
     given = any(getattr(args, k) is not None for k in
                 ("pid_gains", "pid_rate", "pid_reference", "pid_sign", "pid_torque_limit",
                  "pid_json"))  # fmt: skip
-    if args.pipeline != "nn+pid":
+    if (args.pipeline if pipeline is None else pipeline) != "nn+pid":
         if given:
-            raise UsageError("the --pid-* options only apply to --pipeline nn+pid")
+            raise UsageError(f"the --pid-* options only apply to {flag} nn+pid")
         return None
     from .pid_data import DEFAULT_PID
 
@@ -299,6 +302,18 @@ def _line(what: str, sc: dict[str, Any], wall: float, reused: bool) -> str:
 # ----------------------------------------------------------------------------- CLI
 
 
+def add_pid_args(p: argparse.ArgumentParser) -> None:
+    """The ``--pid-*`` options of the nn+pid pipeline (read by :func:`_pid_from_args`)."""
+    g = p.add_argument_group("PID (nn+pid)")
+    g.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: biped_mj DEFAULT_PID)")
+    g.add_argument("--pid-rate", type=_pos_float, default=None, help="PID rate (Hz)")
+    g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
+    g.add_argument("--pid-sign", choices=["stable", "paper", "stable_ankle"], default=None)
+    g.add_argument("--pid-torque-limit", type=_limit, default=None, help="PID output clip (N m)")
+    g.add_argument("--pid-json", default=None,
+                   help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report)")
+
+
 def _eval_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pipeline", choices=PIPELINE_NAMES, required=True,
                    help="torque: torque net; nn+pid: position net + PID; nn+nn: position net + "
@@ -325,14 +340,7 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
     p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
     p.add_argument("--no-resume", action="store_true", help="ignore partial/earlier results")
-    g = p.add_argument_group("PID (nn+pid)")
-    g.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: biped_mj DEFAULT_PID)")
-    g.add_argument("--pid-rate", type=_pos_float, default=None, help="PID rate (Hz)")
-    g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
-    g.add_argument("--pid-sign", choices=["stable", "paper", "stable_ankle"], default=None)
-    g.add_argument("--pid-torque-limit", type=_limit, default=None, help="PID output clip (N m)")
-    g.add_argument("--pid-json", default=None,
-                   help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report)")
+    add_pid_args(p)
     s = p.add_argument_group("checkpoint selection")
     s.add_argument("--select", nargs="?", const="checkpoint", choices=["checkpoint", "replacement"],
                    default=None, help="evaluate every checkpoint of the run directory given as "

@@ -59,9 +59,13 @@ def split_of(label: str) -> str | None:
 
 
 def _key(row: dict[str, Any]) -> tuple:
-    return tuple(round(float(row.get(k, d)), 9) for k, d in
-                 (("u0", 0), ("ramp_deg", 0), ("roughness", 0), ("mass_scale", 1),
-                  ("torque_limit", math.inf)))  # fmt: skip
+    """The configuration of a result row; a blank (NaN) field means its default."""
+    out = []
+    for k, d in (("u0", 0.0), ("ramp_deg", 0.0), ("roughness", 0.0), ("mass_scale", 1.0),
+                 ("torque_limit", math.inf)):  # fmt: skip
+        v = float(row.get(k, d))
+        out.append(d if math.isnan(v) else round(v, 9))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -236,6 +240,8 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
             "ratio": c.ratio, "only_net": c.only_net, "only_cpg": c.only_cpg,
             "paper": p, "paper_ratio": None if p is None else p / PAPER_CPG[split],
             "mse": (sel.get("mse") or {}).get(split),
+            "curriculum": (f"{cfg['horizon_start']}:{cfg['horizon_epochs']}"
+                           if cfg.get("horizon_epochs") else None),
         })  # fmt: skip
     return out
 
@@ -250,7 +256,8 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
         return "" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
     body = "".join(
-        f"| {r['run']} | {f(r['l2'], 'g')} | {f(r['batch_size'], 'd')} | {r['epoch']} | "
+        f"| {r['run']}{'' if not r.get('curriculum') else ' (horizon ' + r['curriculum'] + ')'}"
+        f" | {f(r['l2'], 'g')} | {f(r['batch_size'], 'd')} | {r['epoch']} | "
         f"{r['set']} | {r['walks']}/{r['n']} ({100 * r['rate']:.2f} %) | "
         f"{r['cpg_walks']}/{r['n']} ({100 * r['cpg_rate']:.2f} %) | {r['ratio']:.2f} | "
         f"{r['only_net']} / {r['only_cpg']} | {f(r['mse'], '.3g')} | "

@@ -5,7 +5,9 @@ and velocities (from q for the MuJoCo engine); ``q``, ``qd`` (T, 6) generalized 
 absolute angles; ``torque`` (T, 6) Tr1..Tr6 (N m) applied over the following step;
 ``ground_force`` (T, 4) Fg1..Fg4 (N); ``contact`` (T, 2); ``cpg_u``, ``cpg_v`` (T, 12) when the
 CPG drives; and ``meta``: a JSON string with every parameter and option used, the engine, the
-verdict of the success test and the package version.
+verdict of the success test and the package version. When a trained network pipeline drives
+(``torque``, ``nn+pid``, ``nn+nn``), ``meta["pipeline"]`` is its description: the checkpoint
+file(s) actually loaded with their epochs, and the PID settings for ``nn+pid``.
 """
 
 from __future__ import annotations
@@ -27,12 +29,21 @@ from .io import atomic_write_bytes
 from .params import DT, BodyParams, Options, q_to_x
 from .simulate import ConstantController, SimResult, ZeroController, simulate
 
-CONTROLLERS = ("cpg", "zero", "constant")
+#: keep PIPELINES in step with biped_mj.nn_pipelines.PIPELINES (this module must import light)
+PIPELINES = ("torque", "nn+pid", "nn+nn")
+CONTROLLERS = ("cpg", "zero", "constant", *PIPELINES)
 
 
 @dataclass
 class RolloutSpec:
-    """Everything that defines a rollout (defaults: the paper's model, Taga's CPG)."""
+    """Everything that defines a rollout (defaults: the paper's model, Taga's CPG).
+
+    For a network pipeline (``controller`` in :data:`PIPELINES`), ``checkpoint`` is the torque
+    network (``torque``) or the position network (``nn+pid``, ``nn+nn``): a checkpoint file or
+    a run directory; ``replacement`` the PID-replacement network (``nn+nn`` only); ``pid`` the
+    PID settings (``nn+pid`` only; default :data:`biped_mj.pid_data.DEFAULT_PID`). The
+    networks are loaded once per spec (:meth:`pipeline_factory`).
+    """
 
     engine: str = "mujoco"
     controller: str = "cpg"
@@ -45,16 +56,66 @@ class RolloutSpec:
     torques: tuple[float, ...] = (0.0,) * 6
     dt: float = DT
     integrator: str = "RK4"
+    checkpoint: str | Path | None = None
+    replacement: str | Path | None = None
+    pid: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        self._check_pipeline()
         if not (math.isfinite(self.seconds) and 0 < self.seconds <= 600):
             raise ValueError(f"seconds must be in (0, 600], got {self.seconds!r}")
         if int(self.every) != self.every or self.every < 1:
             raise ValueError(f"every must be a positive integer, got {self.every!r}")
         if len(self.torques) != 6 or not all(math.isfinite(t) for t in self.torques):
             raise ValueError(f"torques must be 6 finite numbers, got {self.torques!r}")
+        self._factory = None
+
+    def _check_pipeline(self) -> None:
+        c = self.controller
+        if c not in PIPELINES:
+            for name in ("checkpoint", "replacement", "pid"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name} only applies to a network pipeline "
+                                     f"{PIPELINES}, not to controller {c!r}")  # fmt: skip
+            return
+        if self.checkpoint is None:
+            raise ValueError(f"controller {c!r} needs a checkpoint (the "
+                             f"{'torque' if c == 'torque' else 'position'} network)")
+        if c == "nn+nn" and self.replacement is None:
+            raise ValueError("controller 'nn+nn' needs a replacement (the PID-replacement "
+                             "network)")  # fmt: skip
+        if c != "nn+nn" and self.replacement is not None:
+            raise ValueError(f"controller {c!r} takes no replacement network (nn+nn does), got "
+                             f"{str(self.replacement)!r}")  # fmt: skip
+        if c != "nn+pid" and self.pid is not None:
+            raise ValueError(f"PID settings only apply to controller 'nn+pid', not {c!r}")
+        for name in ("checkpoint", "replacement"):
+            path = getattr(self, name)
+            if path is not None and not Path(path).exists():
+                raise ValueError(f"{name} {str(path)!r}: no such checkpoint file or run "
+                                 "directory")  # fmt: skip
+
+    def replace(self, **changes: Any) -> RolloutSpec:
+        """:func:`dataclasses.replace`, keeping the loaded networks when neither the pipeline
+        nor the body changes."""
+        new = dataclasses.replace(self, **changes)
+        if not set(changes) & {"controller", "checkpoint", "replacement", "pid", "body"}:
+            new._factory = self._factory
+        return new
+
+    def pipeline_factory(self):
+        """The network pipeline's ``configs -> controller`` factory (networks loaded on the
+        first call, then kept); None for the CPG, zero and constant controllers."""
+        if self.controller not in PIPELINES:
+            return None
+        if self._factory is None:
+            from .nn_pipelines import make_factory
+
+            self._factory = make_factory(self.controller, self.checkpoint, self.replacement,
+                                         self.pid, self.body)  # fmt: skip
+        return self._factory
 
     def meta(self) -> dict[str, Any]:
         return {
@@ -70,6 +131,8 @@ class RolloutSpec:
             "options": dataclasses.asdict(self.options),
             "cpg": self.cpg.to_dict() if self.controller == "cpg" else None,
             "torques": list(self.torques) if self.controller == "constant" else None,
+            "pipeline": (self.pipeline_factory().description
+                         if self.controller in PIPELINES else None),  # fmt: skip
             "package": "biped-mj",
             "version": __version__,
         }
@@ -80,6 +143,8 @@ def make_controller(spec: RolloutSpec, n: int = 1):
         cpg = CPG(spec.cpg, n=n, u0=spec.config.u0, options=spec.options)
         cpg.physics_rate = True
         return cpg
+    if spec.controller in PIPELINES:
+        return spec.pipeline_factory()([spec.config] * n)
     if spec.controller == "zero":
         return ZeroController()
     return ConstantController(np.array(spec.torques))

@@ -23,6 +23,9 @@ def test_compare_counts_and_ratio() -> None:
     c = compare(net, cpg, "x")
     assert (c.n, c.walks, c.cpg_walks, c.both, c.only_net, c.only_cpg) == (4, 2, 2, 1, 1, 1)
     assert c.ratio == 1.0 and c.rate == 0.5
+    # a blank field (NaN, as in CSVs without a torque limit) means the default
+    assert compare([_row(2, 0, 1, torque_limit=float("inf"))],
+                   [_row(2, 0, 0, torque_limit=float("nan"))]).cpg_walks == 0  # fmt: skip
     # a different roughness is a different configuration
     with pytest.raises(ValueError, match="u0=2"):
         compare([_row(2, 0, 1, roughness=0.01)], cpg, "x")

@@ -492,3 +492,127 @@ def test_select_epoch_filter(runs, data, tmp_path, capsys) -> None:
     assert "--epochs 9" in capsys.readouterr().err
     assert main(base + ["--epochs", "x:1"]) == 2
     assert "'x:1'" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- rollout / video
+
+
+def _pipeline_args(runs, pipeline: str) -> list[str]:
+    net = runs["torque"] if pipeline == "torque" else runs["position"]
+    extra = {"torque": [], "nn+pid": ["--pid-rate", "200", "--pid-reference", "hold"],
+             "nn+nn": ["--replacement", str(runs["pid"])]}[pipeline]  # fmt: skip
+    return ["--controller", pipeline, "--checkpoint", str(net), *extra]
+
+
+@pytest.mark.parametrize(("pipeline", "engine"), [("torque", "mujoco"), ("torque", "reference"),
+                                                  ("nn+pid", "mujoco"), ("nn+nn", "mujoco")])
+def test_rollout_with_network_pipeline(runs, tmp_path, monkeypatch, capsys, pipeline,
+                                       engine) -> None:  # fmt: skip
+    from biped_mj.nn_pipelines import LoadedNet, resolve_checkpoint
+    from biped_mj.viz.rerun_log import load_traj
+
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "traj.npz"
+    seconds = 0.1 if engine == "mujoco" else 0.03
+    rc = main(["rollout", "--engine", engine, *_pipeline_args(runs, pipeline), "--u0", "4.5",
+               "--seconds", str(seconds), "--every", "50", "-o", str(out)])  # fmt: skip
+    assert rc == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["traj.npz"]
+    text = capsys.readouterr().out
+    assert text.startswith(f"{pipeline}: ") and "(epoch " in text and "wrote" in text
+    with np.load(out) as z:
+        meta = json.loads(str(z["meta"]))
+        torque, t = z["torque"], z["t"]
+    assert meta["controller"] == pipeline and meta["cpg"] is None
+    desc = meta["pipeline"]
+    assert desc["controller"] == pipeline
+    ckpt = resolve_checkpoint(runs["torque" if pipeline == "torque" else "position"])
+    assert desc["checkpoint"]["path"] == str(ckpt)
+    assert desc["checkpoint"]["epoch"] == LoadedNet.load(ckpt).epoch > 0
+    assert desc["checkpoint"]["scenario"] == ("torque" if pipeline == "torque" else "position")
+    if pipeline == "nn+nn":
+        assert desc["replacement"]["path"] == str(resolve_checkpoint(runs["pid"]))
+    else:
+        assert "replacement" not in desc
+    if pipeline == "nn+pid":
+        assert desc["pid"]["rate_hz"] == 200.0 and desc["pid"]["reference"] == "hold"
+    else:
+        assert "pid" not in desc
+    assert len(t) == round(seconds / 1e-4 / 50) + 1
+    assert np.isfinite(torque[:-1]).all() and np.abs(torque[:-1]).max() > 0  # the network drove
+    assert load_traj(out)["meta"]["pipeline"] == desc  # the Rerun loader reads it
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--controller", "torque"], "needs a checkpoint"),
+        (["--controller", "nn+nn", "--checkpoint", "POSITION"], "replacement"),
+        (["--controller", "torque", "--checkpoint", "TORQUE", "--replacement", "PID"],
+         "'torque' takes no replacement"),
+        (["--controller", "torque", "--checkpoint", "NOPE"], "no-such.pt"),
+        (["--controller", "nn+nn", "--checkpoint", "POSITION", "--replacement", "NOPE"],
+         "no-such.pt"),
+        (["--controller", "torque", "--checkpoint", "POSITION"], "torque pipeline"),
+        (["--controller", "torque", "--checkpoint", "TORQUE", "--pid-rate", "200"],
+         "--controller nn+pid"),
+        (["--controller", "nn+pid", "--checkpoint", "POSITION", "--pid-reference", "x"],
+         "--pid-reference"),
+        (["--checkpoint", "TORQUE"], "'cpg'"),
+        (["--controller", "torque", "--checkpoint", "TORQUE", "--torques", "1,1,1,1,1,1"],
+         "--torques"),
+    ],
+)
+def test_rollout_pipeline_bad_combinations_exit_2(runs, tmp_path, monkeypatch, capsys, args,
+                                                  fragment) -> None:  # fmt: skip
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    paths = {"TORQUE": str(runs["torque"]), "POSITION": str(runs["position"]),
+             "PID": str(runs["pid"]), "NOPE": str(tmp_path / "no-such.pt")}  # fmt: skip
+    argv = ["rollout", "--seconds", "0.05", "-o", str(work / "traj.npz"),
+            *(paths.get(a, a) for a in args)]  # fmt: skip
+    try:
+        rc = main(argv)
+    except SystemExit as e:  # argparse's own checks (choices)
+        rc = e.code
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("biped-mj") and "error" in err, err
+    assert fragment in err, err
+    assert list(work.iterdir()) == []
+
+
+def test_video_with_network_pipeline(runs, tmp_path, capsys) -> None:
+    import imageio_ffmpeg
+
+    out = tmp_path / "nn.mp4"
+    rc = main(["video", *_pipeline_args(runs, "nn+pid"), "--u0", "4.5", "--seconds", "0.1",
+               "--fps", "20", "--width", "64", "--height", "48", "-o", str(out)])  # fmt: skip
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert text.startswith("nn+pid: ") and "wrote" in text
+    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["nn.mp4"]
+    bad = tmp_path / "bad.mp4"
+    assert main(["video", "--controller", "nn+pid", "-o", str(bad)]) == 2
+    assert "needs a checkpoint" in capsys.readouterr().err and not bad.exists()
+
+
+def test_rollout_spec_pipeline_checks(runs, tmp_path) -> None:
+    from biped_mj import nn_pipelines, rollout
+
+    assert rollout.PIPELINES == nn_pipelines.PIPELINES
+    with pytest.raises(ValueError, match="'torque' needs a checkpoint"):
+        rollout.RolloutSpec(controller="torque")
+    with pytest.raises(ValueError, match="no-such.pt"):
+        rollout.RolloutSpec(controller="nn+pid", checkpoint=tmp_path / "no-such.pt")
+    with pytest.raises(ValueError, match="PID settings only apply"):
+        rollout.RolloutSpec(controller="torque", checkpoint=runs["torque"], pid={})
+    with pytest.raises(ValueError, match="'cpg'"):
+        rollout.RolloutSpec(replacement=runs["pid"])
+    spec = rollout.RolloutSpec(controller="torque", checkpoint=runs["torque"], seconds=0.1)
+    f = spec.pipeline_factory()
+    assert spec.replace(every=5).pipeline_factory() is f  # the networks are loaded once
+    assert isinstance(rollout.make_controller(spec), nn_pipelines.TorqueNN)
+    assert rollout.RolloutSpec().pipeline_factory() is None

@@ -42,7 +42,6 @@ atomically: a temporary ``.mp4`` beside the target, renamed over it when complet
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -409,7 +408,7 @@ def record_video(
     _check_size(width, height)
     if not (math.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be a positive number, got {fps!r}")
-    spec = dataclasses.replace(spec, every=frame_every(fps, spec.dt))
+    spec = spec.replace(every=frame_every(fps, spec.dt))  # keeps loaded networks
     t0 = time.perf_counter()
     traj, res = run(spec, progress=progress)
     sim_s = time.perf_counter() - t0
@@ -422,14 +421,9 @@ def record_video(
 
 def add_video_args(p) -> None:
     """The ``video`` sub-command's arguments (with ``biped_mj.cli``'s shared helpers)."""
-    from biped_mj.cli import _add_config_args, _add_model_args, _pos_float
+    from biped_mj.cli import _add_config_args, _add_controller_args, _add_model_args, _pos_float
 
-    p.add_argument("--controller", choices=["cpg", "zero", "constant"], default="cpg")
-    p.add_argument(
-        "--torques",
-        default=None,
-        help='Tr1..Tr6 (N m) for --controller constant, e.g. "10,-10,5,-5,0,0"',
-    )
+    _add_controller_args(p)
     _add_config_args(p)
     p.add_argument("--seconds", type=_pos_float, default=3.0, help="simulated (= video) time")
     p.add_argument("--fps", type=_pos_float, default=30.0)
@@ -441,7 +435,13 @@ def add_video_args(p) -> None:
 
 def video_main(args) -> int:
     """Simulate a rollout and render it to an MP4 (side view tracking the hip, slope shown)."""
-    from biped_mj.cli import UsageError, _config, _parse_torques, build_model_params
+    from biped_mj.cli import (
+        UsageError,
+        _config,
+        _controller_fields,
+        _pipeline_line,
+        build_model_params,
+    )
     from biped_mj.rollout import RolloutSpec
 
     if Path(args.out).suffix.lower() != ".mp4":
@@ -452,10 +452,12 @@ def video_main(args) -> int:
         raise UsageError(str(e)) from None
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = _config(args)
-    torques = _parse_torques(args.torques) if getattr(args, "torques", None) else (0.0,) * 6
-    spec = RolloutSpec(controller=args.controller, config=cfg, seconds=args.seconds, body=body,
-                       options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}),
-                       torques=torques)  # fmt: skip
+    spec = RolloutSpec(config=cfg, seconds=args.seconds, body=body, options=opts,
+                       cpg=cpg.with_overrides({"u0": cfg.u0}),
+                       **_controller_fields(args))  # fmt: skip
+    line = _pipeline_line(spec)  # loads the networks (and checks them) before simulating
+    if line:
+        print(line, flush=True)
     info = record_video(spec, args.out, fps=args.fps, width=args.width, height=args.height)
     r = info["success"]
     print(f"{'walks' if r['success'] else 'fails (' + str(r['reason']) + ')'}; "
