@@ -602,6 +602,7 @@ def _cmd_select(args, pid, body, opts) -> int:
         "fixed": fixed,
         "table": str(table),
         "plot": str(plot),
+        "eval_dir": str(eval_dir),
         "train_loss": b_net.info.get("loss"),
         "val_loss": b_net.info.get("val_loss"),
         "wall_seconds": round(time.time() - t_all, 1),

@@ -212,9 +212,7 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
     cache = {} if cache is None else cache
     sel, cfg = _run_info(run)
     epoch = int(sel["epoch"])
-    eval_dir = Path(sel["table"]).parent / "eval" if "table" in sel else run / "eval"
-    if not eval_dir.is_dir():
-        eval_dir = run / "eval"
+    eval_dir = Path(sel.get("eval_dir") or run / "eval")
     pipeline = sel.get("pipeline", "?")
     l2, m = cfg.get("l2"), cfg.get("batch_size")
     paper = paper_cell(pipeline, l2, m)
