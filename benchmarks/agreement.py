@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from biped_mj.agreement import trajectory
-from biped_mj.configs import RunConfig
-from biped_mj.params import DT
+from biped_mj.experiments.agreement import trajectory
+from biped_mj.physics.config import RunConfig
+from biped_mj.physics.params import DT
 
 CPG_CASES = [RunConfig(u0=4.0, ramp_deg=0.0), RunConfig(u0=4.5, ramp_deg=-2.8),
              RunConfig(u0=6.0, ramp_deg=4.2)]  # fmt: skip

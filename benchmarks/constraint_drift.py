@@ -29,9 +29,9 @@ import time
 
 import numpy as np
 
-from biped_mj.cpg import CPG, CPGParams
-from biped_mj.params import DT, Options
-from biped_mj.reference import ReferenceEngine
+from biped_mj.control.cpg import CPG, CPGParams
+from biped_mj.physics.params import DT, Options
+from biped_mj.physics.reference import ReferenceEngine
 
 THRESHOLDS = (1e-6, 1e-3)  # m
 LOW_HIP = 0.6  # m, the paper's minimum hip height

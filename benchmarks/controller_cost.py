@@ -4,7 +4,7 @@
         [--torque checkpoints/torque.pt] [--position checkpoints/position.pt]
         [--replacement checkpoints/pid_replacement.pt]
 
-Runs :func:`biped_mj.grid.run_grid` on the same N configurations of the training grid (evenly
+Runs :func:`biped_mj.experiments.grid.run_grid` on the same N configurations of the training grid (evenly
 spaced over its u0-major points) with the CPG and with each network pipeline whose checkpoint
 exists (torque network; position network + PID; position network + PID-replacement network),
 in this order, in one process, and prints for each: wall time, simulated physics steps,
@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from biped_mj.configs import RunConfig
-from biped_mj.grid import cpg_factory, grid_points, run_grid
-from biped_mj.nn_pipelines import make_factory
+from biped_mj.control.pipelines import make_factory
+from biped_mj.experiments.grid import cpg_factory, grid_points, run_grid
+from biped_mj.physics.config import RunConfig
 
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 

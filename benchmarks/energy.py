@@ -22,9 +22,9 @@ import time
 
 import numpy as np
 
-from biped_mj.mujoco_engine import MujocoEngine
-from biped_mj.params import BodyParams, Options, initial_q
-from biped_mj.reference import ReferenceEngine
+from biped_mj.physics.mujoco_engine import MujocoEngine
+from biped_mj.physics.params import BodyParams, Options, initial_q
+from biped_mj.physics.reference import ReferenceEngine
 
 FREE = BodyParams(b1=0.0, b2=0.0, bk=0.0, kk=0.0, kg=0.0, bg=0.0)
 QD0 = np.array([0.3, 0.5, 2.0, -1.5, 1.0, -2.0])

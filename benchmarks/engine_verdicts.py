@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 from collections import Counter
 
-from biped_mj.grid import read_results
+from biped_mj.experiments.grid import read_results
 
 
 def _key(r: dict) -> tuple[int, int]:

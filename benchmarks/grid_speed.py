@@ -9,7 +9,7 @@ Measures, on the same machine and thread count:
     ``batch.step(nstep=K)`` with no controller (sim-steps/s), the same batch stepped one
     ``batch.step()`` call per step (what the engine does), and single-thread ``mujoco.mj_step``
     (us/step, in C with ``nstep`` and from a Python loop);
-(b) the CPG grid sweep: :func:`biped_mj.grid.run_grid` on N configurations of the training grid
+(b) the CPG grid sweep: :func:`biped_mj.experiments.grid.run_grid` on N configurations of the training grid
     (evenly spaced over its 1240 u0-major points, so every u0 and every ramp of the 40 x 31 grid
     is represented), ``--seconds`` long. Its rate counts only the steps actually simulated
     (``GridResult.sim_steps``, which early exit shrinks) over the wall time (engine
@@ -34,11 +34,11 @@ import time
 import mujoco
 import numpy as np
 
-from biped_mj.configs import RunConfig
-from biped_mj.grid import cpg_factory, grid_points, run_grid
-from biped_mj.model import build_model
-from biped_mj.mujoco_engine import MujocoEngine
-from biped_mj.params import DT
+from biped_mj.experiments.grid import cpg_factory, grid_points, run_grid
+from biped_mj.physics.config import RunConfig
+from biped_mj.physics.model import build_model
+from biped_mj.physics.mujoco_engine import MujocoEngine
+from biped_mj.physics.params import DT
 
 TRAIN_SECONDS = 10.0  #: the paper's run length
 TARGET = 0.70

@@ -22,9 +22,9 @@ import time
 
 import torch
 
-from biped_mj.datasets_io import read_dataset
-from biped_mj.nets import architecture, build, count_parameters
-from biped_mj.training import TrainConfig, resolve_device, train
+from biped_mj.learning.dataset_files import read_dataset
+from biped_mj.learning.nets import architecture, build, count_parameters
+from biped_mj.learning.training import TrainConfig, resolve_device, train
 
 
 def main() -> None:

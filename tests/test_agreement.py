@@ -14,16 +14,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from biped_mj import agreement
-from biped_mj.configs import RunConfig
-from biped_mj.params import DT
+from biped_mj.experiments import agreement
+from biped_mj.physics.config import RunConfig
+from biped_mj.physics.params import DT
 
 CPG_CASES = [RunConfig(u0=4.0, ramp_deg=0.0), RunConfig(u0=4.5, ramp_deg=-2.8),
              RunConfig(u0=6.0, ramp_deg=4.2)]  # fmt: skip
 
 
 def trajectory(engine: str, configs: list[RunConfig], seconds: float, cpg: bool) -> np.ndarray:
-    """q (T, n, 6) every 1 ms, one MuJoCo thread (see biped_mj.agreement.trajectory)."""
+    """q (T, n, 6) every 1 ms, one MuJoCo thread (see biped_mj.experiments.agreement.trajectory)."""
     return agreement.trajectory(engine, configs, seconds, DT, cpg=cpg, nthread=1)
 
 

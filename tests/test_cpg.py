@@ -1,4 +1,4 @@
-"""The CPG (biped_mj.cpg) against the model page, section "The CPG".
+"""The CPG (biped_mj.control.cpg) against the model page, section "The CPG".
 
 Checks: the Matsuoka neuron pair's known behaviour (sustained anti-phase oscillation, period,
 amplitude proportional to u0, no oscillation without adaptation), the weight matrix, the signs
@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from biped_mj.cpg import (
+from biped_mj.control.cpg import (
     CPG,
     CPGParams,
     ankle_gate,
@@ -24,7 +24,7 @@ from biped_mj.cpg import (
     preset,
     torques,
 )
-from biped_mj.params import Options
+from biped_mj.physics.params import Options
 
 HALF_PI = 0.5 * math.pi
 SYM = Options()

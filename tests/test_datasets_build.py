@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 from biped_mj.cli import main
-from biped_mj.datasets import ANGLES, PID_INPUTS, POSITION_INPUTS, TORQUE_INPUTS, TORQUES
-from biped_mj.datasets_io import read_dataset
+from biped_mj.experiments.datasets import (
+    ANGLES,
+    PID_INPUTS,
+    POSITION_INPUTS,
+    TORQUE_INPUTS,
+    TORQUES,
+)
+from biped_mj.learning.dataset_files import read_dataset
 
 
 @pytest.fixture(scope="module")

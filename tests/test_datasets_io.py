@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import biped_mj
-from biped_mj import datasets_io as dio
-from biped_mj.decimate import design
-from biped_mj.scaling import MinMaxScaling
+from biped_mj.learning import dataset_files as dio
+from biped_mj.learning.decimate import design
+from biped_mj.learning.scaling import MinMaxScaling
 
 IN_NAMES = ("theta1", "theta2", "omega1", "bias")
 IN_UNITS = ("rad", "rad", "rad/s", "1")

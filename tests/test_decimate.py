@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.signal as sps
 
-from biped_mj.decimate import FilterSpec, decimate, design
+from biped_mj.learning.decimate import FilterSpec, decimate, design
 
 FS = 10000.0
 T = 100000  # 10 s at 10 kHz

@@ -1,4 +1,4 @@
-"""The paper's grids and the batched, resumable grid runner (biped_mj.grid, ``biped-mj grid``).
+"""The paper's grids and the batched, resumable grid runner (biped_mj.experiments.grid, ``biped-mj grid``).
 
 Every simulation here is a fraction of a second of a handful of configurations, so the file
 runs in well under a minute on two loaded cores. The verdicts of such short runs are mostly
@@ -17,11 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_mj import grid as grid_mod
 from biped_mj.cli import main
-from biped_mj.configs import CONFIG_COLUMNS, RunConfig, make_engine
-from biped_mj.cpg import CPG, CPGParams
-from biped_mj.grid import (
+from biped_mj.control.cpg import CPG, CPGParams
+from biped_mj.experiments import grid as grid_mod
+from biped_mj.experiments.grid import (
     PAPER_GRIDS,
     RESULT_COLUMNS,
     GridResult,
@@ -34,7 +33,8 @@ from biped_mj.grid import (
     success_map,
     write_results,
 )
-from biped_mj.success import SuccessCriteria
+from biped_mj.experiments.success import SuccessCriteria
+from biped_mj.physics.config import CONFIG_COLUMNS, RunConfig, make_engine
 
 CONFIGS = [RunConfig(u0=4.0, ramp_deg=0.0), RunConfig(u0=6.0, ramp_deg=2.0),
            RunConfig(u0=8.0, ramp_deg=-3.0), RunConfig(u0=3.0, ramp_deg=7.0)]  # fmt: skip
@@ -123,7 +123,7 @@ def test_coincidence_removal(monkeypatch):
 
 ISCLOSE_BUG = (
     "grid_points' np.isclose keeps the default rtol=1e-5, so tol=1e-9 is really "
-    "1e-4 at u0 = 10 (biped_mj/grid.py, grid_points)"
+    "1e-4 at u0 = 10 (biped_mj/experiments/grid.py, grid_points)"
 )
 
 
@@ -203,7 +203,7 @@ ISO_SECONDS = 0.2
 
 def _iso_run(configs, spoil=None):
     """simulate() the configs on one MujocoEngine; ``spoil(engine, cpg)`` damages sim 1."""
-    from biped_mj.simulate import simulate
+    from biped_mj.experiments.simulate import simulate
 
     eng = make_engine("mujoco", configs)
     cpg = CPG(n=len(configs), u0=np.array([c.u0 for c in configs]))
@@ -441,7 +441,7 @@ def test_cli_grid_errors(tmp_path, case, capsys):
 
 
 def test_sub_grids_take_every_kth_point() -> None:
-    from biped_mj.grid import PAPER_GRIDS, grid_points
+    from biped_mj.experiments.grid import PAPER_GRIDS, grid_points
 
     full = grid_points("val")
     quarter = grid_points("sub2_val")

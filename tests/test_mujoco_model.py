@@ -1,7 +1,7 @@
-"""The MJCF model of the biped (biped_mj.model, models/*.xml) against the model page.
+"""The MJCF model of the biped (biped_mj.physics.model, models/*.xml) against the model page.
 
 MuJoCo's walking plane is its x-z plane (paper y = MuJoCo z); qpos = [x1, x2, theta1,
-theta3 - theta1, theta2, theta4 - theta2] (biped_mj.mujoco_engine._to_mj). Every check here is
+theta3 - theta1, theta2, theta4 - theta2] (biped_mj.physics.mujoco_engine._to_mj). Every check here is
 on a compiled model and ``mj_forward``: no time stepping, so the file runs in well under 1 s.
 """
 
@@ -13,9 +13,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_mj.model import ACT, NU, build_model
-from biped_mj.mujoco_engine import _from_mj, _to_mj
-from biped_mj.params import (
+from biped_mj.physics.model import ACT, NU, build_model
+from biped_mj.physics.mujoco_engine import _from_mj, _to_mj
+from biped_mj.physics.params import (
     DT,
     INITIAL_ANGLES,
     INITIAL_HIP,
@@ -26,7 +26,7 @@ from biped_mj.params import (
     initial_q,
     q_to_x,
 )
-from biped_mj.terrain import CELL, N_CELLS, X_START, Terrain
+from biped_mj.physics.terrain import CELL, N_CELLS, X_START, Terrain
 
 JOINTS = ("hip_x", "hip_y", "r_hip", "r_knee", "l_hip", "l_knee")
 

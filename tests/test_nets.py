@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from biped_mj.nets import (
+from biped_mj.control.network import NetworkController, apply_scaling, invert_scaling
+from biped_mj.learning.nets import (
     ARCHITECTURE_NAMES,
     NetConfig,
     architecture,
@@ -14,9 +15,8 @@ from biped_mj.nets import (
     count_parameters,
     count_weights,
 )
-from biped_mj.nn_controller import NetworkController, apply_scaling, invert_scaling
 
-# Weight counts documented in biped_mj.nets for 32 inputs and 6 outputs.
+# Weight counts documented in biped_mj.learning.nets for 32 inputs and 6 outputs.
 WEIGHTS_32_6 = {
     "c1": 17106,
     "c2": 37506,

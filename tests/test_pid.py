@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from biped_mj.params import BodyParams
-from biped_mj.pid import (
+from biped_mj.control.pid import (
     PID,
     PIDGains,
     ReferenceTrack,
     segment_torques,
     torques_from_pid,
 )
+from biped_mj.physics.params import BodyParams
 
 BODY = BodyParams()
 I1 = 7.0 * 0.5**2 / 12.0  # thigh, kg m^2

@@ -19,12 +19,12 @@ import math
 import numpy as np
 import pytest
 
-from biped_mj.configs import RunConfig, make_engine
-from biped_mj.cpg import CPG
-from biped_mj.mujoco_engine import MujocoEngine
-from biped_mj.params import BodyParams, Options, initial_q, q_to_x
-from biped_mj.reference import ReferenceEngine, gravity_components
-from biped_mj.simulate import ConstantController, simulate
+from biped_mj.control.cpg import CPG
+from biped_mj.experiments.simulate import ConstantController, simulate
+from biped_mj.physics.config import RunConfig, make_engine
+from biped_mj.physics.mujoco_engine import MujocoEngine
+from biped_mj.physics.params import BodyParams, Options, initial_q, q_to_x
+from biped_mj.physics.reference import ReferenceEngine, gravity_components
 
 #: every dissipative term, the knee stop and the ground off: a conservative free fall
 FREE = BodyParams(b1=0.0, b2=0.0, bk=0.0, kk=0.0, kg=0.0, bg=0.0)

@@ -1,10 +1,10 @@
-"""Success tables against the CPG on the same configurations (biped_mj.results)."""
+"""Success tables against the CPG on the same configurations (biped_mj.experiments.results)."""
 
 from __future__ import annotations
 
 import pytest
 
-from biped_mj.results import PAPER_CPG, compare, paper_cell, split_of
+from biped_mj.experiments.results import PAPER_CPG, compare, paper_cell, split_of
 
 
 def _row(u0, ramp, ok, **kw):

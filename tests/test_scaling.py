@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from biped_mj.scaling import MinMaxScaling
+from biped_mj.learning.scaling import MinMaxScaling
 
 NAMES = ("theta1", "torque", "bias")
 

@@ -1,4 +1,4 @@
-"""Tests of biped_mj.success on hand-made trajectories (SI units, slope frame)."""
+"""Tests of biped_mj.experiments.success on hand-made trajectories (SI units, slope frame)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from biped_mj.success import (
+from biped_mj.experiments.success import (
     CHECK_ORDER,
     DEFAULT_CRITERIA,
     REASONS,

@@ -15,12 +15,12 @@ from dm_control.mujoco.wrapper.mjbindings import constants
 from dm_control.rl import control
 
 from biped_mj import suite
-from biped_mj.cpg import CPG, CPGParams
-from biped_mj.mujoco_engine import MujocoEngine
-from biped_mj.params import INITIAL_ANGLES, INITIAL_HIP, Options
-from biped_mj.success import SuccessMonitor
+from biped_mj.control.cpg import CPG, CPGParams
+from biped_mj.experiments.success import SuccessMonitor
+from biped_mj.physics.mujoco_engine import MujocoEngine
+from biped_mj.physics.params import INITIAL_ANGLES, INITIAL_HIP, Options
+from biped_mj.physics.terrain import Terrain
 from biped_mj.suite import taga_biped
-from biped_mj.terrain import Terrain
 
 TASKS = [dict(domain=d, task=t) for d, t in suite.ALL_TASKS]
 OBS_SHAPES = {
@@ -133,7 +133,7 @@ def test_rough_has_heightfield_and_terrain_height():
     env = suite.load("taga_biped", "rough", task_kwargs={"roughness": 0.02, "terrain_seed": 3})
     assert env.physics.model.nhfield == 1
     terrain = Terrain(0.02, 3)
-    from biped_mj.terrain import height, terrain_table
+    from biped_mj.physics.terrain import height, terrain_table
 
     xs = np.array([-7.0, -5.0, -0.24, 0.0, 0.17, 3.33, 54.99, 60.0])
     expected = height(terrain_table([terrain]), xs[None])[0]

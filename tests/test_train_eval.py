@@ -18,9 +18,8 @@ import pytest
 import torch
 
 from biped_mj.cli import main
-from biped_mj.configs import RunConfig, make_engine
-from biped_mj.cpg import CPG, CPGParams
-from biped_mj.datasets import (
+from biped_mj.control.cpg import CPG, CPGParams
+from biped_mj.experiments.datasets import (
     ANGLES,
     PID_INPUTS,
     POSITION_INPUTS,
@@ -28,11 +27,12 @@ from biped_mj.datasets import (
     TORQUE_INPUTS,
     TORQUES,
 )
-from biped_mj.datasets_io import SplitData, write_dataset
-from biped_mj.grid import read_results, run_grid
-from biped_mj.params import BodyParams, Options
-from biped_mj.scaling import MinMaxScaling
-from biped_mj.simulate import simulate
+from biped_mj.experiments.grid import read_results, run_grid
+from biped_mj.experiments.simulate import simulate
+from biped_mj.learning.dataset_files import SplitData, write_dataset
+from biped_mj.learning.scaling import MinMaxScaling
+from biped_mj.physics.config import RunConfig, make_engine
+from biped_mj.physics.params import BodyParams, Options
 
 CONFIGS = [RunConfig(u0=4.5, ramp_deg=0.0), RunConfig(u0=6.0, ramp_deg=2.0),
            RunConfig(u0=5.0, ramp_deg=-1.0), RunConfig(u0=7.0, ramp_deg=1.0)]  # fmt: skip
@@ -130,18 +130,18 @@ def runs(data, tmp_path_factory) -> dict[str, Path]:
 
 
 def test_arch_names_match_nets() -> None:
-    from biped_mj.evaluate import PIPELINE_NAMES
-    from biped_mj.nets import ARCHITECTURE_NAMES
-    from biped_mj.nn_pipelines import PIPELINES
-    from biped_mj.train_cli import ARCH_NAMES
+    from biped_mj.cli.train import ARCH_NAMES
+    from biped_mj.control.pipelines import PIPELINES
+    from biped_mj.experiments.evaluation import PIPELINE_NAMES
+    from biped_mj.learning.nets import ARCHITECTURE_NAMES
 
     assert ARCH_NAMES == ARCHITECTURE_NAMES
     assert PIPELINE_NAMES == PIPELINES
 
 
 def test_train_writes_checkpoints_with_metadata(runs, data) -> None:
-    from biped_mj.nn_controller import NetworkController
-    from biped_mj.training import list_checkpoints, load_checkpoint
+    from biped_mj.control.network import NetworkController
+    from biped_mj.learning.training import list_checkpoints, load_checkpoint
 
     ck = list_checkpoints(runs["torque"])
     assert [e for e, _ in ck] == [2, 3]  # save every 2 + the last epoch
@@ -161,7 +161,7 @@ def test_train_writes_checkpoints_with_metadata(runs, data) -> None:
 
 
 def test_train_resumes_and_checks_data(data, tmp_path, capsys) -> None:
-    from biped_mj.training import list_checkpoints
+    from biped_mj.learning.training import list_checkpoints
 
     out = tmp_path / "r"
     assert _train("position", data["position"], out, epochs=2) == 0
@@ -202,7 +202,7 @@ def _obs(configs):
 
 
 def test_torque_nn_inputs_state_and_select(runs) -> None:
-    from biped_mj.nn_pipelines import TorqueNN
+    from biped_mj.control.pipelines import TorqueNN
 
     cfgs = CONFIGS[:3]
     obs = _obs(cfgs)
@@ -230,7 +230,7 @@ def test_torque_nn_inputs_state_and_select(runs) -> None:
 
 def test_torque_nn_batch_independent_with_failures(runs) -> None:
     """Sims that fail (and are dropped with their LSTM state) leave the others unchanged."""
-    from biped_mj.nn_pipelines import make_factory
+    from biped_mj.control.pipelines import make_factory
 
     cfgs = [RunConfig(u0=4.5), RunConfig(u0=6.0, ramp_deg=3.0), RunConfig(u0=3.0, ramp_deg=-2)]
     f = make_factory("torque", runs["torque"] / "ckpt_epoch000003.pt")
@@ -246,14 +246,14 @@ def test_torque_nn_batch_independent_with_failures(runs) -> None:
 
 
 def _subset_obs(obs, rows):
-    from biped_mj.observation import Observation
+    from biped_mj.physics.observation import Observation
 
     return Observation(obs.t, obs.q[rows], obs.qd[rows], obs.feet[rows], obs.feet_vel[rows],
                        obs.ground_force[rows], obs.contact[rows], obs.body)  # fmt: skip
 
 
 def test_pipeline_checks_channels(runs) -> None:
-    from biped_mj.nn_pipelines import TorqueNN, make_factory
+    from biped_mj.control.pipelines import TorqueNN, make_factory
 
     with pytest.raises(ValueError, match="torque pipeline"):
         TorqueNN(runs["position"], CONFIGS[:1])
@@ -264,8 +264,8 @@ def test_pipeline_checks_channels(runs) -> None:
 
 
 def test_position_reference_matches_sequence_forward(runs) -> None:
-    from biped_mj.nn_pipelines import LoadedNet, PositionReference
-    from biped_mj.scaling import MinMaxScaling
+    from biped_mj.control.pipelines import LoadedNet, PositionReference
+    from biped_mj.learning.scaling import MinMaxScaling
 
     net = LoadedNet.load(runs["position"])
     cfgs = CONFIGS[:2]
@@ -291,8 +291,8 @@ def test_nn_pid_equals_pid_tracker_on_the_network_sequence(runs, mode) -> None:
     """The nn+pid controller is the data sets' PIDTracker fed with the network's outputs."""
     import dataclasses
 
-    from biped_mj.nn_pipelines import LoadedNet, PositionNNPID
-    from biped_mj.pid_data import DEFAULT_PID, PIDTracker
+    from biped_mj.control.pipelines import LoadedNet, PositionNNPID
+    from biped_mj.experiments.pid_data import DEFAULT_PID, PIDTracker
 
     net = LoadedNet.load(runs["position"])
     cfgs = CONFIGS[:2]
@@ -313,7 +313,7 @@ def test_nn_pid_equals_pid_tracker_on_the_network_sequence(runs, mode) -> None:
 
 @pytest.mark.parametrize("pipeline", ["nn+pid", "nn+nn"])
 def test_position_pipelines_closed_loop(runs, pipeline) -> None:
-    from biped_mj.nn_pipelines import PositionNNNN, PositionNNPID, make_factory
+    from biped_mj.control.pipelines import PositionNNNN, PositionNNPID, make_factory
 
     rep = runs["pid"] if pipeline == "nn+nn" else None
     factory = make_factory(pipeline, runs["position"], rep, pid={"rate_hz": 500.0})
@@ -367,9 +367,9 @@ def test_eval_errors(runs, data, tmp_path, capsys) -> None:
 
 
 def test_approximation_mse_matches_training_loss(runs, data) -> None:
-    from biped_mj.datasets_io import read_dataset
-    from biped_mj.evaluate import approximation_mse
-    from biped_mj.training import evaluate, load_model
+    from biped_mj.experiments.evaluation import approximation_mse
+    from biped_mj.learning.dataset_files import read_dataset
+    from biped_mj.learning.training import evaluate, load_model
 
     ckpt = runs["torque"] / "ckpt_epoch000003.pt"
     mse = approximation_mse(ckpt)
@@ -383,8 +383,8 @@ def test_approximation_mse_matches_training_loss(runs, data) -> None:
 
 
 def test_select_over_checkpoints(runs, data, tmp_path, capsys) -> None:
-    from biped_mj.evaluate import read_selection_table
-    from biped_mj.training import load_checkpoint
+    from biped_mj.experiments.evaluation import read_selection_table
+    from biped_mj.learning.training import load_checkpoint
 
     run = runs["torque"]
     table = tmp_path / "sel.csv"
@@ -409,7 +409,7 @@ def test_select_over_checkpoints(runs, data, tmp_path, capsys) -> None:
     assert main(args) == 0
     assert "reused" in capsys.readouterr().out
     # a run directory now means its selected.pt
-    from biped_mj.nn_pipelines import resolve_checkpoint
+    from biped_mj.control.pipelines import resolve_checkpoint
 
     assert resolve_checkpoint(run) == run / "selected.pt"
     (run / "selected.pt").unlink()
@@ -420,7 +420,7 @@ def test_select_tracks_sets_without_selecting_on_them(runs, data, tmp_path) -> N
     """--track sets are evaluated at every checkpoint (Fig. 9) but the choice uses --grids only."""
     import shutil
 
-    from biped_mj.evaluate import read_selection_table
+    from biped_mj.experiments.evaluation import read_selection_table
 
     run = runs["torque"]
     other = tmp_path / "other.csv"
@@ -479,7 +479,7 @@ def test_results_against_the_cpg(runs, tmp_path, capsys) -> None:
 def test_select_epoch_filter(runs, data, tmp_path, capsys) -> None:
     import shutil
 
-    from biped_mj.evaluate import read_selection_table
+    from biped_mj.experiments.evaluation import read_selection_table
 
     run = tmp_path / "run"
     shutil.copytree(runs["torque"], run, ignore=shutil.ignore_patterns("selected*", "eval"))
@@ -508,7 +508,7 @@ def _pipeline_args(runs, pipeline: str) -> list[str]:
                                                   ("nn+pid", "mujoco"), ("nn+nn", "mujoco")])
 def test_rollout_with_network_pipeline(runs, tmp_path, monkeypatch, capsys, pipeline,
                                        engine) -> None:  # fmt: skip
-    from biped_mj.nn_pipelines import LoadedNet, resolve_checkpoint
+    from biped_mj.control.pipelines import LoadedNet, resolve_checkpoint
     from biped_mj.viz.rerun_log import load_traj
 
     monkeypatch.chdir(tmp_path)
@@ -600,7 +600,8 @@ def test_video_with_network_pipeline(runs, tmp_path, capsys) -> None:
 
 
 def test_rollout_spec_pipeline_checks(runs, tmp_path) -> None:
-    from biped_mj import nn_pipelines, rollout
+    from biped_mj.control import pipelines as nn_pipelines
+    from biped_mj.experiments import rollout
 
     assert rollout.PIPELINES == nn_pipelines.PIPELINES
     with pytest.raises(ValueError, match="'torque' needs a checkpoint"):

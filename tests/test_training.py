@@ -10,9 +10,9 @@ import pytest
 import torch
 
 import biped_mj
-from biped_mj.nets import architecture, build, weight_parameters
-from biped_mj.nn_controller import NetworkController, apply_scaling
-from biped_mj.training import (
+from biped_mj.control.network import NetworkController, apply_scaling
+from biped_mj.learning.nets import architecture, build, weight_parameters
+from biped_mj.learning.training import (
     TrainConfig,
     l2_penalty,
     list_checkpoints,
@@ -267,7 +267,7 @@ def test_matlab_initialisation() -> None:
     assert torch.all(b[h : 2 * h] == 1) and torch.all(b[:h] == 0) and torch.all(b[2 * h :] == 0)
     assert torch.all(lstm.bias_hh_l0 == 0) and torch.all(net.regression.bias == 0)
     # the choice is part of the config, so a checkpoint rebuilds the same network
-    from biped_mj.nets import NetConfig
+    from biped_mj.learning.nets import NetConfig
 
     assert NetConfig.from_dict(cfg.to_dict()).init == "matlab"
     assert NetConfig.from_dict({k: v for k, v in cfg.to_dict().items() if k != "init"}).init \

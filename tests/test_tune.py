@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from biped_mj.cli import main
-from biped_mj.cpg import CPGParams
+from biped_mj.control.cpg import CPGParams
 
 
 def test_tiny_search_and_resume(tmp_path):
@@ -24,7 +24,7 @@ def test_tiny_search_and_resume(tmp_path):
 
 
 def test_wide_preset_is_shipped_and_differs_from_taga():
-    from biped_mj.cpg import PRESET_DIR, preset
+    from biped_mj.control.cpg import PRESET_DIR, preset
 
     if not (PRESET_DIR / "wide.json").exists():
         import pytest

@@ -12,8 +12,8 @@ import imageio_ffmpeg  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from biped_mj.configs import RunConfig  # noqa: E402
-from biped_mj.rollout import RolloutSpec  # noqa: E402
+from biped_mj.experiments.rollout import RolloutSpec  # noqa: E402
+from biped_mj.physics.config import RunConfig  # noqa: E402
 from biped_mj.viz import video  # noqa: E402
 
 W, H, FPS, SECONDS = 160, 120, 30, 0.3

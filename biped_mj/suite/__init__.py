@@ -21,8 +21,8 @@ from __future__ import annotations
 import collections
 import inspect
 
-from . import taga_biped
-from .taga_biped import BipedConfig, Physics, Walk, cpg_policy, make_physics
+from biped_mj.suite import taga_biped
+from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, cpg_policy, make_physics
 
 __all__ = [
     "ALL_TASKS", "BENCHMARKING", "TASKS_BY_DOMAIN", "BipedConfig", "Physics", "Walk",

@@ -25,7 +25,7 @@ def main(argv=None) -> None:
 
     from dm_control import viewer
 
-    from . import cpg_policy, load
+    from biped_mj.suite import cpg_policy, load
 
     kwargs = {"cpg": args.cpg}
     if args.u0 is not None:

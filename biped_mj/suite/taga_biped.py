@@ -11,7 +11,7 @@ The physics runs at the paper's 10 kHz (``_PHYSICS_TIMESTEP`` = 1e-4 s, RK4); an
 over one control step of ``_CONTROL_TIMESTEP`` = 0.01 s (100 Hz, the paper's controller rate),
 i.e. 100 physics steps. The ground (spring-damper with a touchdown anchor), the hip damping and
 the knee stopper are gated actuators whose gates and anchors must be refreshed before EVERY
-physics step (see :mod:`biped_mj.mujoco_engine`). ``dm_control.mujoco.Physics.step(n)`` calls
+physics step (see :mod:`biped_mj.physics.mujoco_engine`). ``dm_control.mujoco.Physics.step(n)`` calls
 ``mj_step`` n times with no hook, so :meth:`Physics.step` is overridden: it loops over single
 ``mj_step`` calls and, before each, does exactly what :meth:`MujocoEngine.step` does for one
 simulation (anchors of the feet above the terrain move to the feet; hip-damping factor, knee-stop
@@ -23,7 +23,7 @@ machine where 100 bare mj_steps run ~640 times/s; with ``cpg=True`` ~150-165 ste
 ``legacy_step`` (dm_control's default) one ``mj_step1`` after the loop keeps the derived fields
 current, as dm_control does for RK4. Warnings raise ``PhysicsError`` as in dm_control. The fall
 criteria are checked inside the loop every ``_CHECK_EVERY`` = 10 physics steps (1 ms, as
-:func:`biped_mj.simulate.simulate`).
+:func:`biped_mj.experiments.simulate.simulate`).
 
 All episode state lives in MjData, so ``Physics.copy()``, pickling and ``get_state()`` /
 ``set_state()`` (whose state here is qpos, qvel, act, the anchors ``mocap_pos`` and
@@ -55,7 +55,7 @@ Viewer (needs a display)::
     env = suite.load("taga_biped", "walk", task_kwargs={"cpg": True, "u0": 4.0})
     viewer.launch(env, policy=suite.cpg_policy(env))
 
-Frames: the robot (slope) frame of :mod:`biped_mj.params`; MuJoCo's x-z plane, z = the paper's
+Frames: the robot (slope) frame of :mod:`biped_mj.physics.params`; MuJoCo's x-z plane, z = the paper's
 y. Ramps tilt gravity, ``opt.gravity = (-g sin r, 0, -g cos r)``; the camera ``slope`` is turned
 by the ramp angle so that it shows the world view (a sloped floor, vertical gravity).
 """
@@ -74,13 +74,13 @@ from dm_control.suite import base
 from dm_control.utils import containers, rewards
 from dm_env import specs
 
-from .. import cpg as _cpg
-from .. import ground as _ground
-from ..model import ACT, build_spec
-from ..params import DT, TORQUE_NAMES, BodyParams, Options, initial_q, q_to_x
-from ..reference import gravity_components
-from ..success import DEFAULT_CRITERIA, REASONS, SuccessCriteria
-from ..terrain import CELL, DEFAULT_SEED, N_CELLS, X_START, Terrain, terrain_table
+from biped_mj.control import cpg as _cpg
+from biped_mj.experiments.success import DEFAULT_CRITERIA, REASONS, SuccessCriteria
+from biped_mj.physics import ground as _ground
+from biped_mj.physics.model import ACT, build_spec
+from biped_mj.physics.params import DT, TORQUE_NAMES, BodyParams, Options, initial_q, q_to_x
+from biped_mj.physics.reference import gravity_components
+from biped_mj.physics.terrain import CELL, DEFAULT_SEED, N_CELLS, X_START, Terrain, terrain_table
 
 _DEFAULT_TIME_LIMIT = 10.0  # s: the paper's runs
 _CONTROL_TIMESTEP = 0.01  # s: 100 Hz, the paper's controller rate
@@ -91,9 +91,9 @@ _DEFAULT_TORQUE_LIMIT = 500.0
 _DEFAULT_RAMP_DEG = 5.0  # degrees, positive uphill (the paper's grid spans -7..7)
 _MAX_RAMP_DEG = 30.0
 _DEFAULT_ROUGHNESS = 0.01  # m, one of the paper's multipliers
-_MAX_ROUGHNESS = 0.5  # m (biped_mj.terrain's bound)
+_MAX_ROUGHNESS = 0.5  # m (biped_mj.physics.terrain's bound)
 _WALK_SPEED = 0.6  # m/s: the paper's minimum mean speed; the move reward is 1 above it
-_CHECK_EVERY = 10  # physics steps between fall checks (1 ms, as biped_mj.simulate)
+_CHECK_EVERY = 10  # physics steps between fall checks (1 ms, as biped_mj.experiments.simulate)
 
 # userdata layout
 _U, _V, _ACTION = slice(0, 12), slice(12, 24), slice(24, 30)
@@ -237,7 +237,7 @@ def make_physics(config: BipedConfig | None = None) -> Physics:
 
 
 class _FastCPG:
-    """biped_mj.cpg.CPG.step for one simulation, fused for speed (~3x fewer NumPy calls).
+    """biped_mj.control.cpg.CPG.step for one simulation, fused for speed (~3x fewer NumPy calls).
 
     Same equations, same RK4 over one physics step with the feedback held, same midpoint
     torque hold and ankle gate; it differs from ``CPG.step`` only by floating-point rounding
@@ -264,7 +264,7 @@ class _FastCPG:
         self.u0 = p.u0
 
     def feedback(self, th1, th2, th3, th4, w3, w4, hr, hl) -> list[float]:
-        """Feed1..Feed12 exactly as biped_mj.cpg.feedback, for one state (scalars)."""
+        """Feed1..Feed12 exactly as biped_mj.control.cpg.feedback, for one state (scalars)."""
         p = self.p
         d1, d2, d3, d4 = th1 - _HALF_PI, th2 - _HALF_PI, th3 - _HALF_PI, th4 - _HALF_PI
         hip_r = p.a1 * d1 - p.a2 * d2 + p.a3 * d3 * hr
@@ -373,7 +373,7 @@ class Physics(mujoco.Physics):
 
     # ---------------------------------------------------------------- terrain
     def terrain_height(self, x: float) -> float:
-        """yg(x) (m): biped_mj.terrain.height for one position, in scalar arithmetic."""
+        """yg(x) (m): biped_mj.physics.terrain.height for one position, in scalar arithmetic."""
         if self._flat:
             return 0.0
         v = (x - X_START) / CELL
@@ -403,7 +403,7 @@ class Physics(mujoco.Physics):
         return self.generalized()[1][2:]
 
     def velocities14(self) -> np.ndarray:
-        """The 14 maximal velocities x1'..x14' (m/s, rad/s), biped_mj.params.q_to_x."""
+        """The 14 maximal velocities x1'..x14' (m/s, rad/s), biped_mj.physics.params.q_to_x."""
         q, qd = self.generalized()
         return q_to_x(q, qd, self._config.body)[1]
 
@@ -459,7 +459,7 @@ class Physics(mujoco.Physics):
         return float(self.data.qvel[0])
 
     def feedback(self) -> np.ndarray:
-        """Feed1..Feed12 of the CPG (biped_mj.cpg.feedback) at the current state."""
+        """Feed1..Feed12 of the CPG (biped_mj.control.cpg.feedback) at the current state."""
         q, qd = self.generalized()
         stance = (self.ground_forces()[1::2] > 0.0).astype(float)
         c = self._config
@@ -479,7 +479,7 @@ class Physics(mujoco.Physics):
         return np.array(self.data.ctrl[ACT["torque"]])
 
     def fall_reason(self) -> str | None:
-        """The first fall criterion that tripped this episode (a biped_mj.success reason)."""
+        """The first fall criterion that tripped this episode (a biped_mj.experiments.success reason)."""
         code = int(self.data.userdata[_FALL_CODE])
         return REASONS[code] if code else None
 
@@ -599,7 +599,7 @@ class Physics(mujoco.Physics):
             ud[:24] = z
 
     def _fall_check(self, x1, x2, prx, pry, plx, ply, any_contact, vmax) -> int:
-        """biped_mj.success's per-check criteria for one state (0 = passed), in CHECK_ORDER."""
+        """biped_mj.experiments.success's per-check criteria for one state (0 = passed), in CHECK_ORDER."""
         c = self._config.criteria
         hg = self.terrain_height(x1)
         gr, gl = self.terrain_height(prx), self.terrain_height(plx)
@@ -670,7 +670,7 @@ def rough(roughness=_DEFAULT_ROUGHNESS, terrain_seed=DEFAULT_SEED, ramp_deg=0.0,
           init_noise=0.0, time_limit=_DEFAULT_TIME_LIMIT, random=None,
           environment_kwargs=None):  # fmt: skip
     """Returns the Rough task: cells 0.1 m wide of height ``roughness`` x N(0, 1) from the
-    fixed numbers of ``terrain_seed`` (biped_mj.terrain; a heightfield shows them), optionally
+    fixed numbers of ``terrain_seed`` (biped_mj.physics.terrain; a heightfield shows them), optionally
     on a ramp. Other arguments as :func:`walk`."""
     config = _make_config(ramp_deg, roughness, terrain_seed, u0, mass_scale, torque_limit, cpg,
                           cpg_params)  # fmt: skip
@@ -722,7 +722,7 @@ class Walk(base.Task):
         terrain. The paper's episodes are deterministic (``init_noise`` = 0, the default).
         """
         physics.reset(keyframe_id=physics.model.key("home").id)
-        # the state from biped_mj.params (the keyframe's theta2 is 1 ulp off 0.57 pi)
+        # the state from biped_mj.physics.params (the keyframe's theta2 is 1 ulp off 0.57 pi)
         x1, x2, t1, t2, t3, t4 = initial_q().tolist()
         physics.data.qpos[:] = [x1, x2, t1, t3 - t1, t2, t4 - t2]
         if self._init_noise > 0:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_path
-from ..params import BodyParams, feet_from_x
+from biped_mj.files import atomic_path
+from biped_mj.physics.params import BodyParams, feet_from_x
 
 
 def gait_plot(traj: dict, path: str | Path, title: str = "") -> None:

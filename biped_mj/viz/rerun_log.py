@@ -1,7 +1,7 @@
 """Log a biped rollout (``traj.npz``) to Rerun: the walking robot in 2D and its time series.
 
 A rollout is a dict of named arrays (see :func:`load_traj`): ``t`` (T,) s, ``x``/``xd`` (T, 14)
-maximal coordinates and their velocities (:data:`biped_mj.params.X_NAMES`), ``torque`` (T, 6)
+maximal coordinates and their velocities (:data:`biped_mj.physics.params.X_NAMES`), ``torque`` (T, 6)
 Tr1..Tr6, ``ground_force`` (T, 4) Fg1..Fg4, optionally ``cpg_u``/``cpg_v`` (T, 12) Matsuoka
 neuron states, and ``meta`` (JSON: body, ramp, terrain, ...).
 
@@ -42,15 +42,15 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from biped_mj.io import atomic_path
-from biped_mj.params import (
+from biped_mj.files import atomic_path
+from biped_mj.physics.params import (
     ANGLE_IDX,
     GROUND_NAMES,
     TORQUE_NAMES,
     BodyParams,
     feet_from_x,
 )
-from biped_mj.terrain import DEFAULT_SEED, Terrain, height, terrain_table
+from biped_mj.physics.terrain import DEFAULT_SEED, Terrain, height, terrain_table
 
 __all__ = [
     "APP_ID",

@@ -55,9 +55,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from biped_mj.io import atomic_path
-from biped_mj.params import DT, BodyParams, Options
-from biped_mj.terrain import DEFAULT_SEED, Terrain
+from biped_mj.files import atomic_path
+from biped_mj.physics.params import DT, BodyParams, Options
+from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
 
 if TYPE_CHECKING:
     import mujoco
@@ -162,7 +162,7 @@ def _camera_pose(lookat: np.ndarray, ramp_deg: float, distance: float, elevation
 
 def _poses(q: np.ndarray) -> np.ndarray:
     """MuJoCo qpos per sample; a non-finite sample (diverged run) repeats the last good one."""
-    from biped_mj.mujoco_engine import _to_mj
+    from biped_mj.physics.mujoco_engine import _to_mj
 
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != 6:
@@ -182,7 +182,7 @@ def _new_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
 
 
 def _build(meta: dict, terrain: Terrain | None, width: int, height: int) -> mujoco.MjModel:
-    from biped_mj.model import build_spec
+    from biped_mj.physics.model import build_spec
 
     body = BodyParams(**meta["body"]) if meta.get("body") else BodyParams()
     opts = Options(**meta["options"]) if meta.get("options") else Options()
@@ -395,14 +395,14 @@ def record_video(
     progress: Callable[[int], Any] | None = None,
     **render_kwargs: Any,
 ) -> dict[str, Any]:
-    """Run the rollout ``spec`` (a :class:`biped_mj.rollout.RolloutSpec`) and render it.
+    """Run the rollout ``spec`` (a :class:`biped_mj.experiments.rollout.RolloutSpec`) and render it.
 
     The spec's ``every`` is replaced by :func:`frame_every` (fps, spec.dt). ``progress`` is
     the rollout's per-physics-step callback. Returns :func:`render_traj`'s dict plus
     ``simulate_seconds``, ``every`` and ``success`` (the rollout's success record); the
     trajectory itself is under ``traj``.
     """
-    from biped_mj.rollout import run
+    from biped_mj.experiments.rollout import run
 
     out = _check_out(out_path)  # fail before simulating
     _check_size(width, height)
@@ -442,7 +442,7 @@ def video_main(args) -> int:
         _pipeline_line,
         build_model_params,
     )
-    from biped_mj.rollout import RolloutSpec
+    from biped_mj.experiments.rollout import RolloutSpec
 
     if Path(args.out).suffix.lower() != ".mp4":
         raise UsageError(f"--out must end in .mp4, got {args.out!r}")

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .configs import RunConfig, make_engine
-from .cpg import CPG
-from .params import DT
-from .simulate import ConstantController, simulate
+from biped_mj.control.cpg import CPG
+from biped_mj.experiments.simulate import ConstantController, simulate
+from biped_mj.physics.config import RunConfig, make_engine
+from biped_mj.physics.params import DT
 
 #: open-loop torques Tr1..Tr6 (N m) of the agreement check
 TORQUES = np.array([10.0, -10.0, 5.0, -5.0, 0.0, 0.0])

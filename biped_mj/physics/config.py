@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from .params import DT, BodyParams, Options
-from .terrain import DEFAULT_SEED, Terrain
+from biped_mj.physics.params import DT, BodyParams, Options
+from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
 
 MAX_RAMP_DEG = 30.0
 ENGINES = ("mujoco", "reference")
@@ -94,8 +94,8 @@ def make_engine(
     **kwargs: Any,
 ):
     """An engine holding one simulation per configuration."""
-    from .mujoco_engine import MujocoEngine
-    from .reference import ReferenceEngine
+    from biped_mj.physics.mujoco_engine import MujocoEngine
+    from biped_mj.physics.reference import ReferenceEngine
 
     if kind not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {kind!r}")

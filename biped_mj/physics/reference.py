@@ -28,10 +28,10 @@ import math
 
 import numpy as np
 
-from . import ground
-from .observation import Observation
-from .params import DT, BodyParams, Options, initial_q, q_to_x
-from .terrain import Terrain, terrain_table
+from biped_mj.physics import ground
+from biped_mj.physics.observation import Observation
+from biped_mj.physics.params import DT, BodyParams, Options, initial_q, q_to_x
+from biped_mj.physics.terrain import Terrain, terrain_table
 
 HALF_PI = 0.5 * math.pi
 
@@ -277,7 +277,7 @@ class ReferenceEngine:
 
         Args:
             torque: (k, 6) Tr1..Tr6 held over the step (N m); None = zero.
-            cpg: a :class:`biped_mj.cpg.CPG` integrated *with* the robot: its neurons are part
+            cpg: a :class:`biped_mj.control.cpg.CPG` integrated *with* the robot: its neurons are part
                 of the RK4 state and its torques, feedback and gates are evaluated at every
                 stage (the model page's formulation). Mutually exclusive with ``torque``.
         """

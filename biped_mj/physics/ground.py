@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import terrain as _terrain
+from biped_mj.physics import terrain as _terrain
 
 
 def below(feet: np.ndarray, table: np.ndarray | None) -> np.ndarray:

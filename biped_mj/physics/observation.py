@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .params import BodyParams, q_to_x
+from biped_mj.physics.params import BodyParams, q_to_x
 
 
 @dataclass

@@ -22,7 +22,7 @@ rescaled to [-0.5, 0.5] with min/max fitted on the train split::
                            (JSON list) keeps their order
 
 The scaled arrays are ``y = (x - offset) * scale`` of the physical values (see
-:mod:`biped_mj.scaling`); ``/scaling`` gives everything needed to undo it.
+:mod:`biped_mj.learning.scaling`); ``/scaling`` gives everything needed to undo it.
 
 :func:`write_dataset` takes PHYSICAL inputs/outputs and applies the scalings itself, and
 writes atomically: to a temporary file in the target directory, fsync, then ``os.replace``;
@@ -46,7 +46,7 @@ import h5py
 import numpy as np
 
 from biped_mj import __version__
-from biped_mj.scaling import MinMaxScaling
+from biped_mj.learning.scaling import MinMaxScaling
 
 FORMAT = "biped-mj-dataset"
 FORMAT_VERSION = 1

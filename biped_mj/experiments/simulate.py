@@ -22,9 +22,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .observation import Observation
-from .success import SuccessCriteria, SuccessMonitor, SuccessResult
-from .terrain import height
+from biped_mj.experiments.success import SuccessCriteria, SuccessMonitor, SuccessResult
+from biped_mj.physics.observation import Observation
+from biped_mj.physics.terrain import height
 
 
 class Controller(Protocol):

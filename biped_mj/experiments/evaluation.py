@@ -10,7 +10,7 @@ One evaluation::
     biped-mj eval --pipeline nn+nn --checkpoint runs/position/ --replacement runs/pid/ ...
 
 Every configuration is simulated for ``--seconds`` (10 s, as the paper) with the pipeline's
-controller (:mod:`biped_mj.nn_pipelines`) and judged by the success test; the rows (one per
+controller (:mod:`biped_mj.control.pipelines`) and judged by the success test; the rows (one per
 configuration) and an optional success map are written as by ``biped-mj grid``. A run
 DIRECTORY given as ``--checkpoint`` / ``--replacement`` means its ``selected.pt`` when there
 is one, else its latest checkpoint.
@@ -56,7 +56,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .cli import (
+from biped_mj.cli import (
     COMMANDS,
     UsageError,
     _add_model_args,
@@ -66,7 +66,7 @@ from .cli import (
     grid_name,
 )
 
-#: keep in step with biped_mj.nn_pipelines.PIPELINES (this module must import light)
+#: keep in step with biped_mj.control.pipelines.PIPELINES (this module must import light)
 PIPELINE_NAMES = ("torque", "nn+pid", "nn+nn")
 GRID_NAMES = ("train", "val", "test")
 
@@ -79,7 +79,7 @@ def approximation_mse(checkpoint, dataset_path=None, splits=None,
     """Per-split MSE of a network's open-loop sequence outputs on a data set (scaled units).
 
     Args:
-        checkpoint: checkpoint file, run directory or :class:`~biped_mj.nn_pipelines.LoadedNet`.
+        checkpoint: checkpoint file, run directory or :class:`~biped_mj.control.pipelines.LoadedNet`.
         dataset_path: the data set file; default the one recorded in the checkpoint.
         splits: the splits to score (default all of the file's).
         batch_size: patterns per forward pass.
@@ -93,9 +93,9 @@ def approximation_mse(checkpoint, dataset_path=None, splits=None,
     import numpy as np
     import torch
 
-    from .datasets_io import read_dataset
-    from .nn_pipelines import _as_loaded
-    from .scaling import MinMaxScaling
+    from biped_mj.control.pipelines import _as_loaded
+    from biped_mj.learning.dataset_files import read_dataset
+    from biped_mj.learning.scaling import MinMaxScaling
 
     net = _as_loaded(checkpoint)
     if dataset_path is None:
@@ -157,8 +157,8 @@ def config_set(item: str, fixed: dict[str, Any]) -> tuple[str, list]:
     """(label, configurations) of a paper grid name or a configuration CSV."""
     import dataclasses
 
-    from .configs import read_configs_csv
-    from .grid import grid_configs, is_grid_name
+    from biped_mj.experiments.grid import grid_configs, is_grid_name
+    from biped_mj.physics.config import read_configs_csv
 
     if is_grid_name(item):
         return item, grid_configs(item, **fixed)
@@ -193,7 +193,7 @@ def _pid_from_args(args, pipeline: str | None = None,
         if given:
             raise UsageError(f"the --pid-* options only apply to {flag} nn+pid")
         return None
-    from .pid_data import DEFAULT_PID
+    from biped_mj.experiments.pid_data import DEFAULT_PID
 
     pid = dict(DEFAULT_PID)
     if args.pid_json:
@@ -209,7 +209,7 @@ def _pid_from_args(args, pipeline: str | None = None,
         else:
             pid.update(doc)
     if args.pid_gains:
-        from .pid_data import parse_gains
+        from biped_mj.experiments.pid_data import parse_gains
 
         pid.update(parse_gains(args.pid_gains))
     if args.pid_rate is not None:
@@ -220,7 +220,7 @@ def _pid_from_args(args, pipeline: str | None = None,
         pid["sign_convention"] = args.pid_sign
     if args.pid_torque_limit is not None:
         pid["torque_limit"] = None if math.isinf(args.pid_torque_limit) else args.pid_torque_limit
-    from .nn_pipelines import resolve_pid_settings
+    from biped_mj.control.pipelines import resolve_pid_settings
 
     return resolve_pid_settings(pid)
 
@@ -256,7 +256,13 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], args, bo
                    label: str, map_path: Path | None = None, reuse: bool = True):  # fmt: skip
     """Run (or, when ``out`` holds the same job, reuse) one evaluation; returns
     ``(rows, wall_seconds, reused)``. Writes ``out`` (and the map) atomically."""
-    from .grid import GridResult, read_results, run_grid, success_map, write_results
+    from biped_mj.experiments.grid import (
+        GridResult,
+        read_results,
+        run_grid,
+        success_map,
+        write_results,
+    )
 
     job = _plain(job)
     if reuse and out.exists():
@@ -272,7 +278,7 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], args, bo
                    options=opts, chunk=args.chunk, nthread=args.threads, parts_dir=parts,
                    progress=sys.stderr.isatty(), desc=label)  # fmt: skip
     wall = time.time() - t0
-    from . import __version__
+    from biped_mj import __version__
 
     meta = {
         "package": f"biped-mj {__version__}",
@@ -400,7 +406,7 @@ def cmd_eval(args) -> int:
     out = Path(args.out)
     if out.suffix not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
-    from .nn_pipelines import LoadedNet, make_factory
+    from biped_mj.control.pipelines import LoadedNet, make_factory
 
     net = LoadedNet.load(args.checkpoint)
     rep = LoadedNet.load(args.replacement) if args.replacement else None
@@ -470,9 +476,9 @@ def _epoch_filter(text: str) -> tuple[int, int]:
 
 
 def _cmd_select(args, pid, body, opts) -> int:
-    from .io import atomic_write_bytes, atomic_write_text
-    from .nn_pipelines import LoadedNet, make_factory
-    from .training import list_checkpoints
+    from biped_mj.control.pipelines import LoadedNet, make_factory
+    from biped_mj.files import atomic_write_bytes, atomic_write_text
+    from biped_mj.learning.training import list_checkpoints
 
     which = args.select
     run_dir = Path(args.checkpoint if which == "checkpoint" else args.replacement)
@@ -617,7 +623,7 @@ def _cmd_select(args, pid, body, opts) -> int:
 
 def _write_table(path: Path, rows: list[dict[str, Any]], labels: list[str],
                  meta: dict[str, Any]) -> None:  # fmt: skip
-    from .io import atomic_path
+    from biped_mj.files import atomic_path
 
     cols = ["epoch", "checkpoint"]
     for lb in labels:
@@ -667,7 +673,7 @@ def _plot_selection(path: Path, rows, labels, final_labels, best_epoch, title: s
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .io import atomic_path
+    from biped_mj.files import atomic_path
 
     epochs = [r["epoch"] for r in rows]
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)

@@ -1,11 +1,11 @@
 """Closed-loop controllers built from trained networks (the paper's three control pipelines).
 
-Each class is a *discrete* controller for :func:`biped_mj.simulate.simulate` (attribute
+Each class is a *discrete* controller for :func:`biped_mj.experiments.simulate.simulate` (attribute
 ``control_dt``, ``__call__(obs) -> torques (k, 6)`` in N m, held by the runner over the control
 step, and ``select(keep)`` to drop failed simulations together with their network state):
 
 * :class:`TorqueNN` (pipeline ``"torque"``): at every 0.01 s control step it builds the 32
-  inputs exactly as ``torque.h5`` defines them (:data:`biped_mj.datasets.TORQUE_INPUTS`):
+  inputs exactly as ``torque.h5`` defines them (:data:`biped_mj.experiments.datasets.TORQUE_INPUTS`):
   Feed1..Feed12 from the observation with the CPG's feedback function
   (``CPG.feedback(obs.theta, obs.omega[:, 2:], obs.fg_vertical)``, with the CPG parameters and
   model options of the checkpoint's data set when it records them, else the defaults),
@@ -13,25 +13,25 @@ step, and ``select(keep)`` to drop failed simulations together with their networ
   one batched network step for all active simulations gives Tr1..Tr6.
 * :class:`PositionNNPID` (``"nn+pid"``): the position network reads only (u0, ramp_deg, bias)
   and produces the 4 reference limb angles at 100 Hz, open loop; the PID of
-  :mod:`biped_mj.pid` tracks them at its own rate (``control_dt = 1 / rate_hz``).
+  :mod:`biped_mj.control.pid` tracks them at its own rate (``control_dt = 1 / rate_hz``).
 * :class:`PositionNNNN` (``"nn+nn"``): the same position network, and the PID-replacement
   network reading [theta1..4 reference, theta1..4 actual] and giving Tr1..Tr6 at 100 Hz.
 
 **The reference between network samples** (``nn+pid``). Network sample ``k`` (its ``k+1``-th
 step, 0-based ``k``) is the reference at ``t = k * 0.01`` s, as in the data sets. The PID reads
-it with the semantics of :class:`biped_mj.pid.ReferenceTrack`, i.e. exactly how ``pid.h5`` was
+it with the semantics of :class:`biped_mj.control.pid.ReferenceTrack`, i.e. exactly how ``pid.h5`` was
 generated from the recorded patterns:
 
 * ``reference="hold"``: ``theta_ref(t) = s_k`` on ``[k dt, (k+1) dt)`` and the derivative the
   backward difference ``(s_k - s_{k-1}) / dt`` (0 for ``k = 0``);
-* ``reference="linear"`` (the default of :data:`biped_mj.pid_data.DEFAULT_PID`): linear
+* ``reference="linear"`` (the default of :data:`biped_mj.experiments.pid_data.DEFAULT_PID`): linear
   interpolation between ``s_k`` and ``s_{k+1}``, derivative the segment slope. This needs
   sample ``k+1`` at time ``k dt``: the position network's inputs do not depend on the robot's
   state (it is open loop), so it is simply stepped one 100 Hz sample ahead; its outputs are
   the same numbers a whole-sequence forward gives, and nothing reads the future of the robot.
 
 Networks are loaded once (:class:`LoadedNet`) and shared by the controllers of all chunks;
-each controller has its own recurrent state (:class:`biped_mj.nn_controller.NetworkController`),
+each controller has its own recurrent state (:class:`biped_mj.control.network.NetworkController`),
 zero at the start of an episode and never reset mid-episode. Channel order is by name: the
 inputs are assembled in the order of the checkpoint's ``input_names`` and the outputs read by
 their names, so a checkpoint whose channels are a permutation of the expected ones works.
@@ -48,8 +48,14 @@ from typing import Any
 
 import numpy as np
 
-from .datasets import ANGLES, PID_INPUTS, POSITION_INPUTS, TORQUE_INPUTS, TORQUES
-from .params import CONTROL_DT, BodyParams, Options
+from biped_mj.experiments.datasets import (
+    ANGLES,
+    PID_INPUTS,
+    POSITION_INPUTS,
+    TORQUE_INPUTS,
+    TORQUES,
+)
+from biped_mj.physics.params import CONTROL_DT, BodyParams, Options
 
 PIPELINES = ("torque", "nn+pid", "nn+nn")
 #: tolerance (in 100 Hz periods) for deciding that a time lies on a network sample
@@ -66,7 +72,7 @@ def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
     Raises:
         FileNotFoundError: no such file, or a directory without checkpoints.
     """
-    from .training import list_checkpoints
+    from biped_mj.learning.training import list_checkpoints
 
     p = Path(path)
     if p.is_dir():
@@ -87,7 +93,7 @@ class LoadedNet:
 
     Attributes:
         path: the checkpoint file.
-        net: the :class:`biped_mj.nets.SequenceNet`.
+        net: the :class:`biped_mj.learning.nets.SequenceNet`.
         metadata: the checkpoint's metadata (channel names, scalings, data set attributes).
         epoch: completed training epochs of the checkpoint.
         input_names, output_names: channel names, in the network's order.
@@ -105,7 +111,7 @@ class LoadedNet:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> LoadedNet:
-        from .training import load_model
+        from biped_mj.learning.training import load_model
 
         p = resolve_checkpoint(path)
         net, ckpt = load_model(p)
@@ -135,8 +141,8 @@ class LoadedNet:
         return cls(Path(path), net, md, int(epoch), names[0], names[1])
 
     def controller(self, n: int):
-        """A fresh :class:`~biped_mj.nn_controller.NetworkController` (zero state, n rows)."""
-        from .nn_controller import NetworkController
+        """A fresh :class:`~biped_mj.control.network.NetworkController` (zero state, n rows)."""
+        from biped_mj.control.network import NetworkController
 
         ctrl = NetworkController(self.net, self.metadata)
         ctrl.reset(n)
@@ -208,7 +214,7 @@ def _body_from(d: Any) -> BodyParams:
 
 def feedback_function(net: LoadedNet) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     """``CPG.feedback`` with the data set's CPG parameters and options (defaults if absent)."""
-    from .cpg import CPG, CPGParams
+    from biped_mj.control.cpg import CPG, CPGParams
 
     p = net.dataset_value("cpg_params")
     params = CPGParams.from_dict(p) if isinstance(p, dict) else CPGParams()
@@ -306,7 +312,7 @@ class PositionReference:
 
     def at(self, t: float, mode: str = "linear") -> tuple[np.ndarray, np.ndarray]:
         """(theta_ref, theta_ref_dot), (n, 4) each, at time t (semantics of
-        :class:`biped_mj.pid.ReferenceTrack`; see the module docstring)."""
+        :class:`biped_mj.control.pid.ReferenceTrack`; see the module docstring)."""
         k, frac = self.index(t)
         if mode == "hold":
             cur = self.sample(k)
@@ -328,8 +334,8 @@ class PositionReference:
 
 
 def resolve_pid_settings(settings: dict[str, Any] | None) -> dict[str, Any]:
-    """:data:`biped_mj.pid_data.DEFAULT_PID` updated with ``settings`` (checked)."""
-    from .pid_data import DEFAULT_PID
+    """:data:`biped_mj.experiments.pid_data.DEFAULT_PID` updated with ``settings`` (checked)."""
+    from biped_mj.experiments.pid_data import DEFAULT_PID
 
     s = {**DEFAULT_PID, **(settings or {})}
     unknown = sorted(set(s) - set(DEFAULT_PID))
@@ -349,16 +355,16 @@ class PositionNNPID:
     Args:
         checkpoint: the position network (path, run directory or :class:`LoadedNet`).
         configs: the batch's configurations (u0 and ramp_deg are the network's inputs).
-        pid_settings: like :data:`biped_mj.pid_data.DEFAULT_PID` (kp, ki, kd, rate_hz,
+        pid_settings: like :data:`biped_mj.experiments.pid_data.DEFAULT_PID` (kp, ki, kd, rate_hz,
             reference "hold"/"linear", sign_convention, torque_limit); missing keys default.
         body: the body whose thigh and shank inertias I1, I2 the PID uses (nominal masses, as
             in the PID data set); default: the data set's body recorded in the checkpoint,
-            else :class:`~biped_mj.params.BodyParams`.
+            else :class:`~biped_mj.physics.params.BodyParams`.
     """
 
     def __init__(self, checkpoint, configs: Sequence[Any], pid_settings: dict | None = None,
                  body: BodyParams | None = None) -> None:  # fmt: skip
-        from .pid import PID, PIDGains
+        from biped_mj.control.pid import PID, PIDGains
 
         self.settings = resolve_pid_settings(pid_settings)
         s = self.settings
@@ -424,7 +430,7 @@ class PositionNNNN:
 
 def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None = None,
                  body: BodyParams | None = None) -> Callable[[list], Any]:  # fmt: skip
-    """``configs -> controller`` for :func:`biped_mj.grid.run_grid`.
+    """``configs -> controller`` for :func:`biped_mj.experiments.grid.run_grid`.
 
     Args:
         pipeline: ``"torque"``, ``"nn+pid"`` or ``"nn+nn"``.
@@ -432,7 +438,7 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
             checkpoint file, a run directory (:func:`resolve_checkpoint`) or a
             :class:`LoadedNet`.
         replacement: the PID-replacement network (``nn+nn`` only).
-        pid: PID settings for ``nn+pid`` (default :data:`biped_mj.pid_data.DEFAULT_PID`).
+        pid: PID settings for ``nn+pid`` (default :data:`biped_mj.experiments.pid_data.DEFAULT_PID`).
         body: body for the PID's inertias (``nn+pid``).
 
     The networks are loaded once, here; the factory carries a JSON-able ``description``

@@ -12,8 +12,8 @@ A 10 s run is a *success* when all of these hold:
   |velocity| (m/s or rad/s) exceeds ``max_abs_state`` (1e3).
 
 Frames and units: SI (m, s). Positions are in the robot (slope) frame of
-:mod:`biped_mj.params`: x forward along the walking surface, y along its normal, so the
-terrain height ``yg(x)`` (:mod:`biped_mj.terrain`) and every height here are along the slope
+:mod:`biped_mj.physics.params`: x forward along the walking surface, y along its normal, so the
+terrain height ``yg(x)`` (:mod:`biped_mj.physics.terrain`) and every height here are along the slope
 normal. The caller passes the terrain height under the hip and under each foot, already
 evaluated (``terrain.height(table, x)``), so this module needs no terrain.
 

@@ -22,14 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .configs import RunConfig, make_engine
-from .cpg import CPG, CPGParams
-from .io import atomic_write_bytes
-from .params import DT, BodyParams, Options, q_to_x
-from .simulate import ConstantController, SimResult, ZeroController, simulate
+from biped_mj import __version__
+from biped_mj.control.cpg import CPG, CPGParams
+from biped_mj.experiments.simulate import ConstantController, SimResult, ZeroController, simulate
+from biped_mj.files import atomic_write_bytes
+from biped_mj.physics.config import RunConfig, make_engine
+from biped_mj.physics.params import DT, BodyParams, Options, q_to_x
 
-#: keep PIPELINES in step with biped_mj.nn_pipelines.PIPELINES (this module must import light)
+#: keep PIPELINES in step with biped_mj.control.pipelines.PIPELINES (this module must import light)
 PIPELINES = ("torque", "nn+pid", "nn+nn")
 CONTROLLERS = ("cpg", "zero", "constant", *PIPELINES)
 
@@ -41,7 +41,7 @@ class RolloutSpec:
     For a network pipeline (``controller`` in :data:`PIPELINES`), ``checkpoint`` is the torque
     network (``torque``) or the position network (``nn+pid``, ``nn+nn``): a checkpoint file or
     a run directory; ``replacement`` the PID-replacement network (``nn+nn`` only); ``pid`` the
-    PID settings (``nn+pid`` only; default :data:`biped_mj.pid_data.DEFAULT_PID`). The
+    PID settings (``nn+pid`` only; default :data:`biped_mj.experiments.pid_data.DEFAULT_PID`). The
     networks are loaded once per spec (:meth:`pipeline_factory`).
     """
 
@@ -111,7 +111,7 @@ class RolloutSpec:
         if self.controller not in PIPELINES:
             return None
         if self._factory is None:
-            from .nn_pipelines import make_factory
+            from biped_mj.control.pipelines import make_factory
 
             self._factory = make_factory(self.controller, self.checkpoint, self.replacement,
                                          self.pid, self.body)  # fmt: skip

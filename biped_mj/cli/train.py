@@ -7,8 +7,8 @@
 
 The train split (scaled, as stored) is what the network learns; the val split, when the file
 has one with patterns, gives ``val_loss`` every epoch. Every checkpoint carries the metadata a
-controller needs (:class:`biped_mj.nn_controller.NetworkController` reads ``scaling_in`` and
-``scaling_out``, :mod:`biped_mj.nn_pipelines` the channel names and the data set's CPG
+controller needs (:class:`biped_mj.control.network.NetworkController` reads ``scaling_in`` and
+``scaling_out``, :mod:`biped_mj.control.pipelines` the channel names and the data set's CPG
 parameters and options)::
 
     scenario, arch, input_names, output_names, input_units, output_units,
@@ -33,12 +33,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .cli import COMMANDS, UsageError
+from biped_mj.cli import COMMANDS, UsageError
 
-#: the names of :data:`biped_mj.nets.ARCHITECTURE_NAMES` (kept here: this module must import
+#: the names of :data:`biped_mj.learning.nets.ARCHITECTURE_NAMES` (kept here: this module must import
 #: light; a test checks they agree)
 ARCH_NAMES = ("c1", "c2", "c3", "c4", "c5", "ffn3", "ffn5")
-#: keep in step with biped_mj.nets.INITS (this module must import light)
+#: keep in step with biped_mj.learning.nets.INITS (this module must import light)
 INITS = ("pytorch", "matlab")
 SCENARIOS = ("torque", "position", "pid")
 
@@ -127,7 +127,7 @@ def default_out(args) -> Path:
 
 
 def dataset_metadata(ds) -> dict[str, Any]:
-    """The checkpoint metadata of a :class:`biped_mj.datasets_io.Dataset` (see module doc)."""
+    """The checkpoint metadata of a :class:`biped_mj.learning.dataset_files.Dataset` (see module doc)."""
     return {
         "scenario": ds.scenario,
         "input_names": list(ds.input_names),
@@ -152,7 +152,7 @@ _RESUME_KEYS = ("scenario", "input_names", "output_names", "scaling_in", "scalin
 def _check_resume_data(out: Path, metadata: dict[str, Any]) -> int | None:
     """Epoch of the latest checkpoint in ``out`` (None when there is none); UsageError when it
     was trained on another data set."""
-    from .training import list_checkpoints, load_checkpoint, to_plain
+    from biped_mj.learning.training import list_checkpoints, load_checkpoint, to_plain
 
     found = list_checkpoints(out)
     if not found:
@@ -179,7 +179,7 @@ def _check_resume_data(out: Path, metadata: dict[str, Any]) -> int | None:
 
 def cmd_train(args) -> int:
     """Train a network on a data set file (resumes when --out holds checkpoints)."""
-    from .datasets_io import read_dataset
+    from biped_mj.learning.dataset_files import read_dataset
 
     data_path = Path(args.data) if args.data else Path("data") / f"{args.scenario}.h5"
     if not data_path.exists():
@@ -206,8 +206,8 @@ def cmd_train(args) -> int:
 
     import torch
 
-    from .nets import architecture, build, count_parameters
-    from .training import TrainConfig, load_checkpoint, train
+    from biped_mj.learning.nets import architecture, build, count_parameters
+    from biped_mj.learning.training import TrainConfig, load_checkpoint, train
 
     if args.threads:
         torch.set_num_threads(args.threads)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .cli import COMMANDS, UsageError
+from biped_mj.cli import COMMANDS, UsageError
 
 SPLITS = ("train", "val", "test")
 
@@ -128,7 +128,7 @@ def comparison_map(rows, cpg_rows, path: str | Path, title: str = "") -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .io import atomic_path
+    from biped_mj.files import atomic_path
 
     cpg = {_key(r): bool(r["success"]) for r in cpg_rows}
     u = np.array([r["u0"] for r in rows])
@@ -176,8 +176,8 @@ def _run_info(run: Path) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float) -> list[dict[str, Any]]:
-    from .evaluate import read_header
-    from .grid import read_results
+    from biped_mj.experiments.evaluation import read_header
+    from biped_mj.experiments.grid import read_results
 
     path = cpg_dir / f"cpg_mujoco_{split}.csv"
     if split not in cache:
@@ -206,7 +206,7 @@ def paper_cell(pipeline: str, l2: float | None, m: int | None) -> tuple | None:
 def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None = None,
                   cache: dict | None = None) -> list[dict[str, Any]]:  # fmt: skip
     """One row per evaluated split of a run's selected checkpoint, compared with the CPG."""
-    from .grid import read_results
+    from biped_mj.experiments.grid import read_results
 
     run, cpg_dir = Path(run), Path(cpg_dir)
     cache = {} if cache is None else cache
@@ -276,7 +276,7 @@ def _args(p: argparse.ArgumentParser) -> None:
 
 def cmd_results(args) -> int:
     """Success of selected networks beside the CPG on the same configurations, and the paper."""
-    from .io import atomic_write_text
+    from biped_mj.files import atomic_write_text
 
     cache: dict = {}
     rows = []

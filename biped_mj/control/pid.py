@@ -2,7 +2,7 @@
 
 The paper tracks reference limb angles theta^ref (from a neural network or from recorded CPG
 patterns, 100 Hz) with one PID law per limb angle, theta1..theta4 (right thigh, left thigh,
-right shank, left shank; absolute angles, rad, from +x clockwise, see :mod:`biped_mj.params`):
+right shank, left shank; absolute angles, rad, from +x clockwise, see :mod:`biped_mj.physics.params`):
 
     e_i    = theta_i^ref - theta_i                       (rad)
     edot_i = thetadot_i^ref - thetadot_i                 (rad/s)
@@ -10,7 +10,7 @@ right shank, left shank; absolute angles, rad, from +x clockwise, see :mod:`bipe
     PID_i  = Kp e_i + Ki se_i + Kd edot_i                (rad/s^2: an angular acceleration)
 
 and maps the four PID values to the six torques Tr1..Tr6 (N m) of the model, in the order of
-:data:`biped_mj.params.TORQUE_NAMES`: Tr1/Tr2 hip torques (right/left), Tr3/Tr4 knee torques,
+:data:`biped_mj.physics.params.TORQUE_NAMES`: Tr1/Tr2 hip torques (right/left), Tr3/Tr4 knee torques,
 Tr5/Tr6 ankle torques. In the model's equations of motion (``shared/docs/taga_model.md``) the
 net torque each segment receives from the actuators is
 
@@ -72,7 +72,7 @@ from typing import Literal
 
 import numpy as np
 
-from biped_mj.params import BodyParams
+from biped_mj.physics.params import BodyParams
 
 SignConvention = Literal["paper", "stable", "stable_ankle"]
 SIGN_CONVENTIONS: tuple[str, ...] = ("paper", "stable", "stable_ankle")

@@ -1,9 +1,9 @@
 """The PID tracking the patterns' limb angles (paper sec. 3.3-3.4): runs, data and tuning.
 
-:class:`PIDTracker` is a discrete controller for :func:`biped_mj.simulate.simulate`: at its
-control rate it reads each simulation's 100 Hz reference (:class:`biped_mj.pid.ReferenceTrack`,
+:class:`PIDTracker` is a discrete controller for :func:`biped_mj.experiments.simulate.simulate`: at its
+control rate it reads each simulation's 100 Hz reference (:class:`biped_mj.control.pid.ReferenceTrack`,
 hold or linear) and applies the PID torques of eqs. 16-24 (sign convention of
-:mod:`biped_mj.pid`). ``build_pid_split`` makes the PID-replacement data set; ``tune-pid``
+:mod:`biped_mj.control.pid`). ``build_pid_split`` makes the PID-replacement data set; ``tune-pid``
 implements eq. 26: maximise the number of training patterns walked when the PID tracks them.
 """
 
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .cli import COMMANDS, UsageError, _add_model_args, build_model_params
+from biped_mj.cli import COMMANDS, UsageError, _add_model_args, build_model_params
 
 #: PID settings used unless told otherwise: the paper's gains, at the rate and reference reading
 #: chosen by measurement (`biped-mj tune-pid`, 40 training patterns x 5 s: the paper's gains walk
@@ -42,7 +42,7 @@ class PIDTracker:
     """Track ``ref`` (n, 1000, 4) limb angles at 100 Hz with the PID at ``rate_hz``."""
 
     def __init__(self, ref: np.ndarray, body, settings: dict[str, Any]) -> None:
-        from .pid import PID, PIDGains, ReferenceTrack
+        from biped_mj.control.pid import PID, PIDGains, ReferenceTrack
 
         rate = float(settings.get("rate_hz", 1000.0))
         if not (math.isfinite(rate) and 0 < rate <= 10000):
@@ -74,8 +74,8 @@ class PIDTracker:
 
 def run_pid(refs, configs, body, options, settings, seconds=10.0, record=False, progress=None):
     """Simulate the PID tracking refs on configs; (result, physics-rate recording or None)."""
-    from .configs import make_engine
-    from .simulate import simulate
+    from biped_mj.experiments.simulate import simulate
+    from biped_mj.physics.config import make_engine
 
     eng = make_engine("mujoco", configs, body, options)
     ctrl = PIDTracker(refs, body, settings)
@@ -101,8 +101,8 @@ def build_pid_split(refs, walked, body, options, settings, seconds, progress=Tru
     """(inputs (P', 1000, 8), outputs (P', 1000, 6), columns, P') from the PID runs that walk."""
     from tqdm import tqdm
 
-    from .configs import RunConfig
-    from .decimate import decimate, design
+    from biped_mj.learning.decimate import decimate, design
+    from biped_mj.physics.config import RunConfig
 
     cfgs = [RunConfig(**{k: r[k] for k in ("u0", "ramp_deg", "roughness", "terrain_seed",
                                            "mass_scale")}) for r in walked]  # fmt: skip
@@ -148,9 +148,9 @@ def _tune_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_tune_pid(args) -> int:
     """Eq. 26: PID gains that walk the most training patterns when tracking their angles."""
-    from .configs import RunConfig
-    from .datasets_io import read_dataset
-    from .io import atomic_write_text
+    from biped_mj.files import atomic_write_text
+    from biped_mj.learning.dataset_files import read_dataset
+    from biped_mj.physics.config import RunConfig
 
     ds = read_dataset(args.data)
     if ds.scenario != "position":

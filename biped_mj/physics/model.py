@@ -4,7 +4,7 @@
 inertias, lengths, passive gains and ground gains from a :class:`BodyParams` through
 ``mujoco.MjSpec``, so a ``--set l2=0.55`` or a mass scale gives a consistent model. Rough
 terrain is added as a heightfield that shows the same piecewise-constant yg(x) the contact code
-uses (``biped_mj.terrain``); it is visual only (MuJoCo's contact is off).
+uses (``biped_mj.physics.terrain``); it is visual only (MuJoCo's contact is off).
 
 Actuator layout (``ACT``): 0-5 Tr1..Tr6, then the gated passive and ground actuators.
 """
@@ -16,10 +16,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .params import DT, BodyParams, Options
-from .terrain import CELL, N_CELLS, X_START, Terrain
+from biped_mj.physics.params import DT, BodyParams, Options
+from biped_mj.physics.terrain import CELL, N_CELLS, X_START, Terrain
 
-MODEL_DIR = Path(__file__).resolve().parent.parent / "models"
+MODEL_DIR = Path(__file__).resolve().parents[2] / "models"
 SCENE_XML = MODEL_DIR / "scene.xml"
 ROBOT_XML = MODEL_DIR / "taga_biped.xml"
 

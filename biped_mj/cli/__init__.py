@@ -53,8 +53,8 @@ def parse_assignments(items: list[str], what: str) -> dict[str, str]:
 
 def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "taga"):
     """(BodyParams, Options, CPGParams) from ``--set NAME=VALUE`` and ``--option NAME=VALUE``."""
-    from .cpg import CPGParams, preset
-    from .params import BodyParams, Options, apply_body_overrides
+    from biped_mj.control.cpg import CPGParams, preset
+    from biped_mj.physics.params import BodyParams, Options, apply_body_overrides
 
     body_names = {f.name for f in dataclasses.fields(BodyParams)}
     cpg_names = {f.name for f in dataclasses.fields(CPGParams)}
@@ -113,7 +113,7 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 
 
 def _config(args):
-    from .configs import RunConfig
+    from biped_mj.physics.config import RunConfig
 
     return RunConfig(u0=args.u0, ramp_deg=args.ramp, roughness=args.roughness,
                      terrain_seed=args.terrain_seed, mass_scale=args.mass_scale,
@@ -136,8 +136,8 @@ def _parse_torques(text: str) -> tuple[float, ...]:
 def _add_controller_args(p: argparse.ArgumentParser) -> None:
     """``--controller`` (CPG, zero, constant torques or a trained network pipeline) and its
     ``--torques``, ``--checkpoint``, ``--replacement`` and ``--pid-*`` options."""
-    from .evaluate import add_pid_args
-    from .rollout import CONTROLLERS
+    from biped_mj.experiments.evaluation import add_pid_args
+    from biped_mj.experiments.rollout import CONTROLLERS
 
     p.add_argument("--controller", choices=CONTROLLERS, default="cpg",
                    help="cpg: Taga's CPG; zero; constant: --torques; torque: torque network; "
@@ -155,7 +155,7 @@ def _add_controller_args(p: argparse.ArgumentParser) -> None:
 
 def _controller_fields(args) -> dict[str, Any]:
     """The RolloutSpec fields chosen by :func:`_add_controller_args`'s options."""
-    from .evaluate import _pid_from_args
+    from biped_mj.experiments.evaluation import _pid_from_args
 
     if args.torques and args.controller != "constant":
         raise UsageError(f"--torques only applies to --controller constant, not "
@@ -192,7 +192,7 @@ def _progress_bar(total: int, desc: str):
 
 def cmd_rollout(args) -> int:
     """Simulate one configuration with either engine and save the trajectory (.npz)."""
-    from .rollout import RolloutSpec, run, save_npz
+    from biped_mj.experiments.rollout import RolloutSpec, run, save_npz
 
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = _config(args)
@@ -212,7 +212,7 @@ def cmd_rollout(args) -> int:
     bar.close()
     save_npz(out, traj)
     if args.plot:
-        from .viz.plots import gait_plot
+        from biped_mj.viz.plots import gait_plot
 
         gait_plot(traj, args.plot)
     r = res.success.to_records()[0]
@@ -224,7 +224,7 @@ def cmd_rollout(args) -> int:
 
 def grid_name(text: str) -> str:
     """argparse type: a paper grid (train, val, test) or a sub-grid such as sub2_val."""
-    from .grid import is_grid_name
+    from biped_mj.experiments.grid import is_grid_name
 
     if not is_grid_name(text):
         raise argparse.ArgumentTypeError(
@@ -279,15 +279,15 @@ def make_parser() -> argparse.ArgumentParser:
 #: modules that register sub-commands into COMMANDS at import; their top-level imports must stay
 #: light (heavy imports such as torch go inside the command functions)
 PLUGINS = (
-    "biped_mj.commands",
-    "biped_mj.tune",
-    "biped_mj.viz.commands",
-    "biped_mj.datasets",
-    "biped_mj.pid_data",
-    "biped_mj.train_cli",
-    "biped_mj.evaluate",
-    "biped_mj.results",
-    "biped_mj.demo",
+    "biped_mj.cli.grid",
+    "biped_mj.experiments.tune_cpg",
+    "biped_mj.cli.viz",
+    "biped_mj.experiments.datasets",
+    "biped_mj.experiments.pid_data",
+    "biped_mj.cli.train",
+    "biped_mj.experiments.evaluation",
+    "biped_mj.experiments.results",
+    "biped_mj.experiments.demo",
 )
 
 

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from .params import Options
+from biped_mj.physics.params import Options
 
 HALF_PI = 0.5 * math.pi
 
@@ -117,7 +117,7 @@ class CPGParams:
 
         In TOML the provenance is kept as one JSON string, ``provenance_json``.
         """
-        from .io import atomic_write_text
+        from biped_mj.files import atomic_write_text
 
         path = Path(path)
         if path.suffix == ".toml":

@@ -7,8 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
-from .cli import (
+from biped_mj import __version__
+from biped_mj.cli import (
     COMMANDS,
     UsageError,
     _add_model_args,
@@ -41,8 +41,8 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
 
 
 def grid_configs_from_args(args) -> tuple[list, dict]:
-    from .configs import read_configs_csv
-    from .grid import PAPER_GRIDS, grid_configs
+    from biped_mj.experiments.grid import PAPER_GRIDS, grid_configs
+    from biped_mj.physics.config import read_configs_csv
 
     fixed = {}
     for name, key in (("roughness", "roughness"), ("mass_scale", "mass_scale"),
@@ -66,7 +66,7 @@ def grid_configs_from_args(args) -> tuple[list, dict]:
 
 def cmd_grid(args) -> int:
     """Run the success test on every configuration of a grid (or a CSV of configurations)."""
-    from .grid import cpg_factory, run_grid, success_map, write_results
+    from biped_mj.experiments.grid import cpg_factory, run_grid, success_map, write_results
 
     out = Path(args.out)
     if out.suffix not in (".csv", ".h5", ".hdf5"):

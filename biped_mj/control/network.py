@@ -5,11 +5,11 @@ checkpoint's input scaling, runs one step of the network (recurrent state kept b
 calls, never reset mid-episode) and returns outputs in physical units.
 
 Scaling dicts (``metadata["scaling_in"]``, ``metadata["scaling_out"]``) are those of
-:meth:`biped_mj.scaling.MinMaxScaling.to_dict`, at least ``{"min": [...], "max": [...],
+:meth:`biped_mj.learning.scaling.MinMaxScaling.to_dict`, at least ``{"min": [...], "max": [...],
 "names": [...]}`` with one entry per channel; a channel is mapped linearly from
 ``[min, max]`` to ``[-0.5, 0.5]`` (:func:`apply_scaling`), except zero-range channels
 (``max == min``), which pass through unchanged. :func:`invert_scaling` is the inverse map.
-The arithmetic is :class:`~biped_mj.scaling.MinMaxScaling`'s, so the controller scales
+The arithmetic is :class:`~biped_mj.learning.scaling.MinMaxScaling`'s, so the controller scales
 bit for bit like the data sets the network was trained on.
 """
 
@@ -21,13 +21,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from biped_mj.nets import NetConfig, SequenceNet, State, build
-from biped_mj.scaling import MinMaxScaling
-from biped_mj.training import load_checkpoint
+from biped_mj.learning.nets import NetConfig, SequenceNet, State, build
+from biped_mj.learning.scaling import MinMaxScaling
+from biped_mj.learning.training import load_checkpoint
 
 
 def _scaling(scaling: dict[str, Any], n: int, what: str) -> MinMaxScaling:
-    """The :class:`~biped_mj.scaling.MinMaxScaling` of a scaling dict, checked for ``n``
+    """The :class:`~biped_mj.learning.scaling.MinMaxScaling` of a scaling dict, checked for ``n``
     channels."""
     s = MinMaxScaling.from_dict(scaling)
     if s.n_channels != n:
@@ -37,7 +37,7 @@ def _scaling(scaling: dict[str, Any], n: int, what: str) -> MinMaxScaling:
 
 def apply_scaling(x: np.ndarray, scaling: dict[str, Any]) -> np.ndarray:
     """Map each channel (last axis) from ``[min, max]`` to ``[-0.5, 0.5]``; zero-range
-    channels pass through unchanged (:meth:`biped_mj.scaling.MinMaxScaling.transform`)."""
+    channels pass through unchanged (:meth:`biped_mj.learning.scaling.MinMaxScaling.transform`)."""
     x = np.asarray(x, dtype=np.float64)
     return MinMaxScaling.from_dict(scaling).transform(x)
 
@@ -101,7 +101,7 @@ class NetworkController:
     def from_checkpoint(
         cls, path: str | os.PathLike[str], device: str | torch.device = "cpu"
     ) -> NetworkController:
-        """Controller of a checkpoint written by :func:`biped_mj.training.save_checkpoint`."""
+        """Controller of a checkpoint written by :func:`biped_mj.learning.training.save_checkpoint`."""
         return cls(path, None, device)
 
     @property

@@ -34,12 +34,12 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from . import ground
-from .model import ACT, NU, build_model
-from .observation import Observation
-from .params import DT, BodyParams, Options, initial_q
-from .reference import gravity_components
-from .terrain import Terrain, height, terrain_table
+from biped_mj.physics import ground
+from biped_mj.physics.model import ACT, NU, build_model
+from biped_mj.physics.observation import Observation
+from biped_mj.physics.params import DT, BodyParams, Options, initial_q
+from biped_mj.physics.reference import gravity_components
+from biped_mj.physics.terrain import Terrain, height, terrain_table
 
 HALF_PI = 0.5 * np.pi
 
@@ -51,7 +51,7 @@ def _vec(a, n: int) -> np.ndarray:
 class MujocoEngine:
     """n simulations of the biped on ``nthread`` threads (0 = all cores).
 
-    Args and their units are those of :class:`biped_mj.reference.ReferenceEngine`, plus
+    Args and their units are those of :class:`biped_mj.physics.reference.ReferenceEngine`, plus
     ``integrator`` ("RK4", "implicitfast", "Euler") and ``nthread``.
     """
 
@@ -239,7 +239,7 @@ class MujocoEngine:
         return bad
 
     def step_cpg(self, cpg, obs: Observation | None = None) -> np.ndarray:
-        """One physics step driven by a :class:`biped_mj.cpg.CPG`; returns the torques applied."""
+        """One physics step driven by a :class:`biped_mj.control.cpg.CPG`; returns the torques applied."""
         obs = obs or self.observe()
         theta, fgy = obs.theta, obs.fg_vertical
         if self.predict:  # feedback at the step's predicted midpoint (see step())

@@ -6,18 +6,18 @@ import argparse
 import time
 from pathlib import Path
 
-from ..cli import COMMANDS, UsageError
+from biped_mj.cli import COMMANDS, UsageError
 
 
 def _video_args(p: argparse.ArgumentParser) -> None:
-    from .video import add_video_args
+    from biped_mj.viz.video import add_video_args
 
     add_video_args(p)
 
 
 def cmd_video(args) -> int:
     """Render a rollout to an MP4 (side view tracking the hip, slope and terrain shown)."""
-    from .video import video_main
+    from biped_mj.viz.video import video_main
 
     return video_main(args)
 
@@ -32,7 +32,7 @@ def _rerun_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_rerun(args) -> int:
     """Log a saved rollout to Rerun: a .rrd file and/or a live viewer."""
-    from .rerun_log import load_traj, save_rrd, spawn
+    from biped_mj.viz.rerun_log import load_traj, save_rrd, spawn
 
     if not args.out and not args.spawn:
         raise UsageError("give -o FILE.rrd and/or --spawn")

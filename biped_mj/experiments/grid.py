@@ -28,11 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from .configs import CONFIG_COLUMNS, RunConfig, make_engine
-from .io import atomic_path, atomic_write_text
-from .params import DT, BodyParams, Options
-from .simulate import simulate
-from .success import SuccessCriteria
+from biped_mj.experiments.simulate import simulate
+from biped_mj.experiments.success import SuccessCriteria
+from biped_mj.files import atomic_path, atomic_write_text
+from biped_mj.physics.config import CONFIG_COLUMNS, RunConfig, make_engine
+from biped_mj.physics.params import DT, BodyParams, Options
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,7 @@ ControllerFactory = Callable[[list[RunConfig]], Any]
 
 def cpg_factory(params=None, options: Options | None = None) -> ControllerFactory:
     """Controllers for a chunk: the CPG with each configuration's u0."""
-    from .cpg import CPG, CPGParams
+    from biped_mj.control.cpg import CPG, CPGParams
 
     def make(configs: list[RunConfig]):
         cpg = CPG(params or CPGParams(), n=len(configs), u0=np.array([c.u0 for c in configs]),

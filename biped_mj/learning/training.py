@@ -61,7 +61,7 @@ import torch
 from torch import nn
 
 import biped_mj
-from biped_mj.nets import NetConfig, SequenceNet, build, weight_parameters
+from biped_mj.learning.nets import NetConfig, SequenceNet, build, weight_parameters
 
 CHECKPOINT_FORMAT = "biped-mj-checkpoint"
 CHECKPOINT_FORMAT_VERSION = 1

@@ -3,14 +3,14 @@
 For each split's grid the default CPG drives the MuJoCo biped at 10 kHz for 10 s on every
 configuration; the runs that pass the success test become *patterns*. What the data sets need
 is recorded at the physics rate, then decimated to 100 Hz (zero-phase equiripple FIR cascade,
-passband <= 40 Hz, stopband from 50 Hz, >= 60 dB: :mod:`biped_mj.decimate`), giving 1000
+passband <= 40 Hz, stopband from 50 Hz, >= 60 dB: :mod:`biped_mj.learning.decimate`), giving 1000
 samples per pattern at t = 0, 0.01, ..., 9.99 s, and rescaled to [-0.5, 0.5] with the training
-split's min/max (:mod:`biped_mj.scaling`). Three files:
+split's min/max (:mod:`biped_mj.learning.scaling`). Three files:
 
 * ``torque.h5``: inputs (32) Feed1..Feed12, theta1..theta4, x1'..x14', u0, bias -> Tr1..Tr6;
 * ``position.h5``: inputs (3) u0, ramp angle (deg), bias -> theta1..theta4;
 * ``pid.h5``: inputs (8) theta1..4 reference, theta1..4 actual -> the six PID torques, from
-  runs where the PID (:mod:`biped_mj.pid`) tracks each pattern's 100 Hz limb angles on the
+  runs where the PID (:mod:`biped_mj.control.pid`) tracks each pattern's 100 Hz limb angles on the
   pattern's ramp; only the PID runs that walk are kept (documented in the file).
 
 Feed1..Feed12 are computed from the observed state at each physics step (as a controller at
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .cli import COMMANDS, UsageError, _add_model_args, build_model_params
+from biped_mj.cli import COMMANDS, UsageError, _add_model_args, build_model_params
 
 TORQUE_INPUTS = (
     [f"Feed{i}" for i in range(1, 13)]
@@ -76,10 +76,10 @@ class _Recorder:
 
 def record_cpg_patterns(configs, cpg_params, body, options, seconds, progress=None):
     """Simulate configurations with the CPG; return (result, decimated (P, 1000, 36) of walks)."""
-    from .configs import make_engine
-    from .cpg import CPG
-    from .decimate import decimate, design
-    from .simulate import simulate
+    from biped_mj.control.cpg import CPG
+    from biped_mj.experiments.simulate import simulate
+    from biped_mj.learning.decimate import decimate, design
+    from biped_mj.physics.config import make_engine
 
     nsteps = int(round(seconds / 1e-4))
     cpg = CPG(cpg_params, n=len(configs), u0=np.array([c.u0 for c in configs]), options=options)
@@ -117,8 +117,8 @@ def build_split(name, configs, cpg_params, body, options, seconds, work: Path, c
         res, dec = record_cpg_patterns(cfgs, cpg_params, body, options, seconds, prog)
         bar.update(len(cfgs) * int(round(seconds / 1e-4)) - done[0])
         table = [{**c.to_dict(), **r} for c, r in zip(cfgs, res.success.to_records(), strict=True)]
-        from .io import atomic_path
-        from .rollout import clean_json
+        from biped_mj.experiments.rollout import clean_json
+        from biped_mj.files import atomic_path
 
         with atomic_path(part) as tmp:
             with open(tmp, "wb") as f:
@@ -166,9 +166,9 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
     """Build torque.h5, position.h5 (and pid.h5 unless pid is None) in ``out``."""
     from tqdm import tqdm
 
-    from .datasets_io import SplitData, write_dataset
-    from .decimate import design
-    from .scaling import MinMaxScaling
+    from biped_mj.learning.dataset_files import SplitData, write_dataset
+    from biped_mj.learning.decimate import design
+    from biped_mj.learning.scaling import MinMaxScaling
 
     out.mkdir(parents=True, exist_ok=True)
     targets = [out / "torque.h5", out / "position.h5"] + ([out / "pid.h5"] if pid else [])
@@ -215,7 +215,7 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
                              overwrite=True)  # fmt: skip
         log(f"wrote {path}")
     if pid:
-        from .pid_data import build_pid_split
+        from biped_mj.experiments.pid_data import build_pid_split
 
         splits = {}
         pid_counts = {}
@@ -246,7 +246,7 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
 
 def _write_grid_results(out: Path, split, cfgs, table, cpg_params, seconds, command) -> None:
     """The sweep's verdicts as a grid results file and map (same as ``biped-mj grid``)."""
-    from .grid import RESULT_COLUMNS, GridResult, success_map, write_results
+    from biped_mj.experiments.grid import RESULT_COLUMNS, GridResult, success_map, write_results
 
     rows = [{k: r.get(k) for k in RESULT_COLUMNS} for r in table]
     for r in rows:
@@ -267,8 +267,8 @@ def _grid_desc(cfgs: list) -> dict[str, Any]:
 
 
 def _check_manifest(work: Path, manifest: dict) -> None:
-    from .io import atomic_write_text
-    from .rollout import clean_json
+    from biped_mj.experiments.rollout import clean_json
+    from biped_mj.files import atomic_write_text
 
     manifest = json.loads(json.dumps(clean_json(manifest), default=str))
     path = work / "manifest.json"
@@ -305,12 +305,12 @@ def _args(p: argparse.ArgumentParser) -> None:
 def cmd_datasets(args) -> int:
     """Build or inspect the supervised data sets (torque, position, PID)."""
     if args.action == "info":
-        from .datasets_io import info
+        from biped_mj.learning.dataset_files import info
 
         print(info(args.path))
         return 0
-    from .configs import read_configs_csv
-    from .grid import grid_configs
+    from biped_mj.experiments.grid import grid_configs
+    from biped_mj.physics.config import read_configs_csv
 
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         raise UsageError(f"--seconds must be > 0, got {args.seconds}")
@@ -321,7 +321,7 @@ def cmd_datasets(args) -> int:
         grids[split] = read_configs_csv(path) if path else grid_configs(split)
     pid = None
     if not args.no_pid:
-        from .pid_data import DEFAULT_PID
+        from biped_mj.experiments.pid_data import DEFAULT_PID
 
         pid = dict(DEFAULT_PID)
         if args.pid_rate:
@@ -329,7 +329,7 @@ def cmd_datasets(args) -> int:
         if args.pid_reference:
             pid["reference"] = args.pid_reference
         if args.pid_gains:
-            from .pid_data import parse_gains
+            from biped_mj.experiments.pid_data import parse_gains
 
             pid.update(parse_gains(args.pid_gains))
     summary = build(Path(args.out), grids, cpg, body, opts, seconds=args.seconds,

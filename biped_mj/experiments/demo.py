@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import (
+from biped_mj.cli import (
     COMMANDS,
     _add_config_args,
     _add_model_args,
@@ -50,9 +50,9 @@ def walking_metrics(traj: dict) -> dict[str, float]:
 
 def cmd_demo(args) -> int:
     """The main job: the CPG walking on the default task, with metrics, MP4 and Rerun log."""
-    from .rollout import RolloutSpec
-    from .viz.rerun_log import save_rrd
-    from .viz.video import record_video
+    from biped_mj.experiments.rollout import RolloutSpec
+    from biped_mj.viz.rerun_log import save_rrd
+    from biped_mj.viz.video import record_video
 
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = _config(args)

@@ -29,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .cli import COMMANDS, UsageError, _pos_float, build_model_params
-from .configs import RunConfig
-from .io import atomic_write_bytes
+from biped_mj import __version__
+from biped_mj.cli import COMMANDS, UsageError, _pos_float, build_model_params
+from biped_mj.files import atomic_write_bytes
+from biped_mj.physics.config import RunConfig
 
 #: parameters searched by default (the rest of the CPG stays at its preset's values)
 FREE = ("p_hf", "p_he", "p_kf", "p_ke", "p_af", "p_ae",
@@ -42,7 +42,7 @@ FREE = ("p_hf", "p_he", "p_kf", "p_ke", "p_af", "p_ae",
 class CPGBank:
     """Several CPGs side by side in one batch: group g drives rows ``slices[g]``.
 
-    A physics-rate controller for :class:`biped_mj.mujoco_engine.MujocoEngine` (the reference
+    A physics-rate controller for :class:`biped_mj.physics.mujoco_engine.MujocoEngine` (the reference
     needs one CPG per engine).
     """
 
@@ -117,9 +117,9 @@ def candidate_params(base, settings: TuneSettings, start: dict[str, float], x: n
 
 def evaluate_population(base, settings: TuneSettings, start, xs, body, options, nthread=0):
     """Scores and success rates of candidates xs (P, D), one MuJoCo batch for all of them."""
-    from .configs import make_engine
-    from .cpg import CPG
-    from .simulate import simulate
+    from biped_mj.control.cpg import CPG
+    from biped_mj.experiments.simulate import simulate
+    from biped_mj.physics.config import make_engine
 
     cfgs = settings.configs()
     allcfg = cfgs * len(xs)
