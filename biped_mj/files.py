@@ -1,15 +1,53 @@
-"""Atomic file writing: write a temp file in the target's directory, then rename over it.
+"""Files: atomic writes, plain JSON, and the provenance stamped on every artefact.
 
-A reader never sees a half-written file, and an interrupted job leaves the old file (or none).
+Atomic: every result is written to a temporary file in the target's directory, flushed to
+disk, renamed over the target, and the directory entry is flushed too; a reader never sees a
+half-written file, and an interrupted job leaves the old file (or none).
 """
 
 from __future__ import annotations
 
 import contextlib
+import datetime as _dt
+import json
+import math
 import os
+import shlex
+import subprocess
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from biped_mj.errors import BipedError
+
+
+def _fsync_dir(directory: Path) -> None:
+    with contextlib.suppress(OSError):  # not every file system lets a directory be opened
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def check_writable(path: str | Path, what: str = "output") -> Path:
+    """Refuse, before any work, an output path that cannot be written: a directory, or a
+    parent that is not a directory or not writable. Returns ``path`` as a :class:`Path`."""
+    path = Path(path)
+    if path.is_dir():
+        raise BipedError(f"{what} {path} is a directory, not a file")
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise BipedError(f"{what} {path}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise BipedError(f"{what} {path}: {parent} is not writable")
+    return path
 
 
 @contextlib.contextmanager
@@ -34,6 +72,7 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+    _fsync_dir(path.parent)
 
 
 def atomic_write(path: str | Path, writer: Callable[[Path], None]) -> None:
@@ -50,3 +89,108 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+# ----------------------------------------------------------------------------- JSON
+
+
+def plain(obj: Any, nonfinite: str = "null", default: Callable[[Any], Any] | None = None) -> Any:
+    """A plain-JSON copy of ``obj``: dicts (str keys), lists, str, int, float, bool, None.
+
+    numpy arrays and scalars, tuples, sets, paths, bytes, torch tensors and objects with
+    ``to_dict()`` or ``to_attrs()`` are converted; ``nonfinite="null"`` turns NaN and inf into
+    None (strict JSON), ``"keep"`` keeps them as floats. Anything else goes to ``default``
+    (e.g. ``str``), or raises :class:`TypeError` when there is none.
+    """
+    if isinstance(obj, dict):
+        return {str(k): plain(v, nonfinite, default) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [plain(v, nonfinite, default) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return plain(obj.tolist(), nonfinite, default)
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return None if nonfinite == "null" and not math.isfinite(obj) else obj
+    if obj is None or isinstance(obj, str | int | bool):
+        return obj
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, bytes):
+        return obj.decode("utf-8", errors="replace")
+    if hasattr(obj, "detach") and hasattr(obj, "tolist"):  # a torch tensor, without torch
+        return plain(obj.detach().cpu().tolist(), nonfinite, default)
+    for method in ("to_dict", "to_attrs"):
+        if callable(getattr(obj, method, None)):
+            return plain(getattr(obj, method)(), nonfinite, default)
+    if default is not None:
+        return default(obj)
+    raise TypeError(f"{type(obj).__name__} is not plain data: {obj!r}")
+
+
+def read_json(path: str | Path, what: str = "JSON file") -> Any:
+    """Parse a JSON file; a missing or malformed file is a :class:`BipedError` naming it."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise BipedError(f"{what} {path}: no such file") from None
+    except IsADirectoryError:
+        raise BipedError(f"{what} {path} is a directory") from None
+    except UnicodeDecodeError:
+        raise BipedError(f"{what} {path} is not text") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise BipedError(f"{what} {path} is not valid JSON ({e})") from None
+
+
+# ----------------------------------------------------------------------------- provenance
+
+
+def git_commit() -> str:
+    """HEAD of the git checkout holding this package, "-dirty" appended if tracked files
+    differ from it; "unknown" when that cannot be found (not a checkout, no git, no commit).
+    Read-only: never takes the index lock."""
+    here = Path(__file__).resolve().parent
+
+    def _git(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(["git", "--no-optional-locks", *args], cwd=here,
+                              capture_output=True, text=True, timeout=10, check=False)  # fmt: skip
+
+    try:
+        head = _git("rev-parse", "--verify", "HEAD")
+        if head.returncode != 0 or not head.stdout.strip():
+            return "unknown"
+        commit = head.stdout.strip()
+        st = _git("status", "--porcelain", "--untracked-files=no")
+        if st.returncode == 0 and st.stdout.strip():
+            commit += "-dirty"
+        return commit
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def command_line(argv: list[str] | None = None) -> str:
+    """The ``biped-mj ...`` command of this process, shell-quoted ("" when not run from one)."""
+    argv = sys.argv if argv is None else argv
+    if not argv:
+        return ""
+    prog = Path(argv[0]).name
+    head = ["biped-mj"] if prog in ("biped-mj", "__main__.py") else [prog]
+    return shlex.join(head + list(argv[1:]))
+
+
+def provenance(**extra: Any) -> dict[str, Any]:
+    """What made an artefact: package version, git commit, command line, UTC time, and
+    ``extra`` (e.g. ``physics`` mode). Stamped on every result file, data set and checkpoint."""
+    from biped_mj import __version__
+
+    return {
+        "package": f"biped-mj {__version__}",
+        "version": __version__,
+        "git_commit": git_commit(),
+        "command": command_line(),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        **plain(extra),
+    }

@@ -14,7 +14,8 @@ import pytest
 
 from biped_mj import __version__
 from biped_mj.cli import main
-from biped_mj.physics.params import BodyParams, initial_q, q_to_x
+from biped_mj.physics.geometry import q_to_x
+from biped_mj.physics.params import BodyParams, initial_q
 
 T = 51
 SHORT = ["--seconds", "0.05", "--every", "10"]

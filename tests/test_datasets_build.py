@@ -67,16 +67,17 @@ def test_torque_inputs_are_physical_after_unscaling(built):
     np.testing.assert_allclose(x[:, 0, th1], 0.45 * np.pi, atol=2e-3)
 
 
-def test_self_describing_and_refuses_overwrite(built, capsys):
+def test_self_describing_and_rebuild_replaces(built, capsys):
     out, d, args = built
     with h5py.File(out / "torque.h5") as f:
         assert f.attrs["format"] == "biped-mj-dataset"
         assert json.loads(f.attrs["cpg_params"])["p_af"] == 100.0
         assert "filter" in f.attrs and "command" in f.attrs
     before = (out / "torque.h5").stat().st_mtime_ns
-    assert main(args) == 2  # no --force
-    assert "--force" in capsys.readouterr().err
-    assert (out / "torque.h5").stat().st_mtime_ns == before
+    # the rule of every command: a successful run replaces its outputs (atomically); the
+    # finished chunks in <out>/.build make the rebuild cheap
+    assert main(args) == 0
+    assert (out / "torque.h5").stat().st_mtime_ns != before
     assert (d / "grids" / "cpg_mujoco_train.csv").exists()
 
 

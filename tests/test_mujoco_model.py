@@ -1,7 +1,7 @@
 """The MJCF model of the biped (biped_mj.physics.model, models/*.xml) against the model page.
 
 MuJoCo's walking plane is its x-z plane (paper y = MuJoCo z); qpos = [x1, x2, theta1,
-theta3 - theta1, theta2, theta4 - theta2] (biped_mj.physics.mujoco_engine._to_mj). Every check here is
+theta3 - theta1, theta2, theta4 - theta2] (biped_mj.physics.geometry.q_to_qpos). Every check here is
 on a compiled model and ``mj_forward``: no time stepping, so the file runs in well under 1 s.
 """
 
@@ -13,8 +13,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from biped_mj.physics.geometry import feet_from_x, q_to_qpos, q_to_x, qpos_to_q
 from biped_mj.physics.model import ACT, NU, build_model
-from biped_mj.physics.mujoco_engine import _from_mj, _to_mj
 from biped_mj.physics.params import (
     DT,
     INITIAL_ANGLES,
@@ -22,9 +22,7 @@ from biped_mj.physics.params import (
     TORQUE_NAMES,
     BodyParams,
     Options,
-    feet_from_x,
     initial_q,
-    q_to_x,
 )
 from biped_mj.physics.terrain import CELL, N_CELLS, X_START, Terrain
 
@@ -142,8 +140,8 @@ def test_knee_printed_writes_plain_gain():
 def test_home_keyframe_is_papers_initial_state(model):
     key = model.key("home")
     q0 = np.array([[*INITIAL_HIP, *INITIAL_ANGLES]])
-    np.testing.assert_allclose(key.qpos, _to_mj(q0)[0], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(_from_mj(key.qpos[None])[0], initial_q(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(key.qpos, q_to_qpos(q0)[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(qpos_to_q(key.qpos[None])[0], initial_q(), rtol=0, atol=1e-12)
     np.testing.assert_array_equal(key.qvel, np.zeros(6))
     assert initial_q()[1] == 1.09
     np.testing.assert_allclose(initial_q()[2:], [0.45 * math.pi, 0.57 * math.pi] * 2)
@@ -159,8 +157,8 @@ def test_foot_sites_match_reference_kinematics(model):
     q, qd = random_q(rng, 6)
     q[0] = initial_q()
     for qi, qdi in zip(q, qd, strict=True):
-        d.qpos[:] = _to_mj(qi[None])[0]
-        d.qvel[:] = _to_mj(qdi[None])[0]
+        d.qpos[:] = q_to_qpos(qi[None])[0]
+        d.qvel[:] = q_to_qpos(qdi[None])[0]
         mujoco.mj_forward(model, d)
         x, xd = q_to_x(qi, qdi, body)
         feet, feet_v = feet_from_x(x, xd, body)
@@ -219,7 +217,7 @@ def test_torque_actuator_signs(model, name):
     want_mj, want_abs = TORQUE_QFRC[name]
     rng = np.random.default_rng(2)
     for qi in (initial_q(), random_q(rng, 1)[0][0]):
-        got = _qfrc_of_ctrl(model, model.actuator(name).id, _to_mj(qi[None])[0])
+        got = _qfrc_of_ctrl(model, model.actuator(name).id, q_to_qpos(qi[None])[0])
         np.testing.assert_allclose(got, want_mj, rtol=0, atol=1e-12)
         # to absolute angles: qpos_mj = A q_abs, so Q_abs = A^T Q_mj
         q_hip_r, q_knee_r, q_hip_l, q_knee_l = got[2:]
@@ -235,7 +233,7 @@ def test_passive_actuators_match_page(model):
     q, qd = q[0], qd[0]
     q[4] = q[2] - 0.05  # right knee hyperextended by 0.05 rad: x5 - x11 = 0.05
     d = mujoco.MjData(model)
-    d.qpos[:], d.qvel[:] = _to_mj(q[None])[0], _to_mj(qd[None])[0]
+    d.qpos[:], d.qvel[:] = q_to_qpos(q[None])[0], q_to_qpos(qd[None])[0]
     d.ctrl[ACT["hip_damping"]] = np.abs(q[2:4] - math.pi / 2)
     d.ctrl[ACT["knee_stop"]] = [1.0, 0.0]  # right stop engaged, left not
     mujoco.mj_forward(model, d)
@@ -261,7 +259,7 @@ def test_ground_actuators_length_velocity_force(model):
     d = mujoco.MjData(model)
     q, qd = random_q(rng, 3)
     for qi, qdi in zip(q, qd, strict=True):
-        d.qpos[:], d.qvel[:] = _to_mj(qi[None])[0], _to_mj(qdi[None])[0]
+        d.qpos[:], d.qvel[:] = q_to_qpos(qi[None])[0], q_to_qpos(qdi[None])[0]
         anchor = rng.uniform(-1, 1, (2, 2))
         d.mocap_pos[:, 0] = anchor[:, 0]
         d.mocap_pos[:, 2] = anchor[:, 1]

@@ -22,8 +22,9 @@ import pytest
 from biped_mj.control.cpg import CPG
 from biped_mj.experiments.simulate import ConstantController, simulate
 from biped_mj.physics.config import RunConfig, make_engine
+from biped_mj.physics.geometry import q_to_x
 from biped_mj.physics.mujoco_engine import MujocoEngine
-from biped_mj.physics.params import BodyParams, Options, initial_q, q_to_x
+from biped_mj.physics.params import BodyParams, Options, initial_q
 from biped_mj.physics.reference import ReferenceEngine, gravity_components
 
 #: every dissipative term, the knee stop and the ground off: a conservative free fall

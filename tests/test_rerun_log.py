@@ -15,7 +15,8 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
-from biped_mj.physics.params import BodyParams, feet_from_x, initial_q, q_to_x
+from biped_mj.physics.geometry import feet_from_x, q_to_x
+from biped_mj.physics.params import BodyParams, initial_q
 from biped_mj.physics.terrain import Terrain
 from biped_mj.viz import rerun_log as rl
 

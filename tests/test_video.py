@@ -14,6 +14,8 @@ import pytest  # noqa: E402
 
 from biped_mj.experiments.rollout import RolloutSpec  # noqa: E402
 from biped_mj.physics.config import RunConfig  # noqa: E402
+from biped_mj.cli import viz as viz_cli  # noqa: E402
+from biped_mj.experiments.rollout import record_video  # noqa: E402
 from biped_mj.viz import video  # noqa: E402
 
 W, H, FPS, SECONDS = 160, 120, 30, 0.3
@@ -31,7 +33,7 @@ def read_frames(path) -> tuple[dict, list[np.ndarray]]:
 def rendered(tmp_path_factory):
     out = tmp_path_factory.mktemp("video") / "walk.mp4"
     spec = RolloutSpec(config=RunConfig(u0=6.0, ramp_deg=3.0, roughness=0.01), seconds=SECONDS)
-    info = video.record_video(spec, out, fps=FPS, width=W, height=H)
+    info = record_video(spec, out, fps=FPS, width=W, height=H)
     return out, info
 
 
@@ -76,7 +78,7 @@ def test_bad_output_and_size(rendered, tmp_path):
     with pytest.raises(ValueError, match=r"\.mp4"):
         video.render_traj(traj, tmp_path / "walk.avi")
     with pytest.raises(ValueError, match=r"\.mp4"):
-        video.record_video(RolloutSpec(seconds=0.1), tmp_path / "walk.gif")  # before simulating
+        record_video(RolloutSpec(seconds=0.1), tmp_path / "walk.gif")  # before simulating
     with pytest.raises(ValueError, match="even"):
         video.render_traj(traj, tmp_path / "w.mp4", width=161, height=120)
     with pytest.raises(ValueError, match="fps"):
@@ -112,17 +114,17 @@ def test_camera_rotated_by_ramp(ramp):
 
 def test_cli_args_and_main(tmp_path, capsys):
     p = argparse.ArgumentParser()
-    video.add_video_args(p)
+    viz_cli._video_args(p)
     out = tmp_path / "cli.mp4"
     args = p.parse_args(["--u0", "6", "--ramp", "2", "--roughness", "0.005", "--seconds", "0.1",
                          "--fps", "20", "--width", "64", "--height", "48", "-o", str(out),
                          "--set", "l2=0.58"])  # fmt: skip
-    assert video.video_main(args) == 0
+    assert viz_cli.cmd_video(args) == 0
     assert "wrote" in capsys.readouterr().out
     assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 2
     bad = p.parse_args(["-o", str(tmp_path / "x.mkv")])
     with pytest.raises(ValueError, match=r"\.mp4"):
-        video.video_main(bad)
+        viz_cli.cmd_video(bad)
 
 
 def test_gl_fallback_child(rendered, tmp_path, monkeypatch):

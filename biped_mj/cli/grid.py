@@ -1,25 +1,25 @@
-"""Sub-commands of ``biped-mj`` beyond ``rollout`` (registered into :mod:`biped_mj.cli`)."""
+"""``biped-mj grid``: the success test of the CPG on a grid or a CSV of configurations."""
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
-from biped_mj import __version__
-from biped_mj.cli import (
-    COMMANDS,
-    UsageError,
-    _add_model_args,
-    _limit,
-    _pos_float,
+from biped_mj.cli.common import (
+    add_model_args,
     build_model_params,
+    fixed_settings,
     grid_name,
+    positive_float,
+    sweep_settings,
+    torque_limit_arg,
 )
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+from biped_mj.files import check_writable, provenance
 
 
-# ----------------------------------------------------------------------------- grid
 def _grid_args(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--grid", type=grid_name, metavar="GRID",
@@ -29,64 +29,60 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", choices=["cpg"], default="cpg")
     p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
     p.add_argument("--roughness", type=float, default=None, help="for every grid point (m)")
-    p.add_argument("--mass-scale", type=_pos_float, default=None)
-    p.add_argument("--torque-limit", type=_limit, default=None)
-    p.add_argument("--seconds", type=_pos_float, default=10.0, help="shorter runs for quick looks")
+    p.add_argument("--mass-scale", type=positive_float, default=None)
+    p.add_argument("--torque-limit", type=torque_limit_arg, default=None)
+    p.add_argument("--seconds", type=positive_float, default=10.0, help="shorter runs for quick looks")
     p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
     p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
     p.add_argument("--out", "-o", required=True, help="results .csv or .h5")
     p.add_argument("--map", default=None, help="success map PNG (u0 x ramp, as Fig. 11)")
     p.add_argument("--no-resume", action="store_true", help="ignore finished chunks in <out>.parts")
-    _add_model_args(p)
+    add_model_args(p)
 
 
 def grid_configs_from_args(args) -> tuple[list, dict]:
-    from biped_mj.experiments.grid import PAPER_GRIDS, grid_configs
-    from biped_mj.physics.config import read_configs_csv
+    """The configurations of ``--grid`` or ``--configs`` (with the fixed settings applied) and
+    their description for the results header."""
+    from biped_mj.experiments.evaluation import config_set
+    from biped_mj.experiments.grid import PAPER_GRIDS
 
-    fixed = {}
-    for name, key in (("roughness", "roughness"), ("mass_scale", "mass_scale"),
-                      ("torque_limit", "torque_limit")):  # fmt: skip
-        v = getattr(args, name, None)
-        if v is not None:
-            fixed[key] = v
+    fixed = fixed_settings(args)
     if args.grid:
-        cfgs = grid_configs(args.grid, **fixed)
+        _, cfgs = config_set(args.grid, fixed)
         base = args.grid.rpartition("_")[2]
-        desc = {"grid": args.grid, **PAPER_GRIDS[base].__dict__, "fixed": fixed}
-    else:
-        cfgs = read_configs_csv(args.configs)
-        if fixed:
-            import dataclasses
-
-            cfgs = [dataclasses.replace(c, **fixed) for c in cfgs]
-        desc = {"configs_file": str(args.configs), "n": len(cfgs), "fixed": fixed}
-    return cfgs, desc
+        return cfgs, {"grid": args.grid, **PAPER_GRIDS[base].__dict__, "fixed": fixed}
+    if not str(args.configs).endswith(".csv"):
+        raise UsageError(f"--configs must be a .csv file, got {args.configs!r}")
+    _, cfgs = config_set(args.configs, fixed)
+    return cfgs, {"configs_file": str(args.configs), "n": len(cfgs), "fixed": fixed}
 
 
+@register("grid", _grid_args)
 def cmd_grid(args) -> int:
     """Run the success test on every configuration of a grid (or a CSV of configurations)."""
+    from collections import Counter
+
     from biped_mj.experiments.grid import cpg_factory, run_grid, success_map, write_results
 
-    out = Path(args.out)
+    out = check_writable(args.out, "--out")
     if out.suffix not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
-    if args.map and Path(args.map).suffix != ".png":
-        raise UsageError(f"--map must end in .png, got {args.map!r}")
-    if args.chunk < 1:
-        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.map:
+        if Path(args.map).suffix != ".png":
+            raise UsageError(f"--map must end in .png, got {args.map!r}")
+        check_writable(args.map, "--map")
+    sweep = sweep_settings(args)
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfgs, desc = grid_configs_from_args(args)
     factory = cpg_factory(cpg, opts)
     factory.description = {"controller": "cpg", "preset": args.cpg_preset, **cpg.to_dict()}
-    parts = None if args.no_resume else out.with_name(out.name + ".parts")
+    parts = out.with_name(out.name + ".parts") if sweep.resume else None
     t0 = time.time()
-    res = run_grid(cfgs, factory, engine=args.engine, seconds=args.seconds, body=body,
-                   options=opts, chunk=args.chunk, nthread=args.threads, parts_dir=parts,
+    res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
+                   options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
                    desc=f"{args.engine} {args.grid or 'configs'}")  # fmt: skip
     meta = {
-        "package": f"biped-mj {__version__}",
-        "command": " ".join(["biped-mj"] + sys.argv[1:]) if sys.argv else "",
+        **provenance(),
         "engine": args.engine,
         "seconds": args.seconds,
         "grid": desc,
@@ -99,8 +95,6 @@ def cmd_grid(args) -> int:
     if args.map:
         title = f"{args.engine} {args.controller} {args.grid or Path(args.configs).stem}"
         success_map(res.rows, args.map, title)
-    from collections import Counter
-
     counts = Counter(r["reason"] for r in res.rows)
     print(f"{args.engine} {args.controller} on {len(cfgs)} configurations: "
           f"{int(res.success.sum())} walk ({100 * res.rate:.2f} %) in {res.wall_seconds:.0f} s; "
@@ -110,7 +104,3 @@ def cmd_grid(args) -> int:
 
         shutil.rmtree(parts)
     return 0
-
-
-COMMANDS["grid"] = (_grid_args, cmd_grid)
-

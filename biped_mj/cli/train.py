@@ -33,14 +33,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from biped_mj.cli import COMMANDS, UsageError
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+from biped_mj.files import provenance
+from biped_mj.learning.names import ARCHITECTURE_NAMES, INITS, SCENARIOS
 
-#: the names of :data:`biped_mj.learning.nets.ARCHITECTURE_NAMES` (kept here: this module must import
-#: light; a test checks they agree)
-ARCH_NAMES = ("c1", "c2", "c3", "c4", "c5", "ffn3", "ffn5")
-#: keep in step with biped_mj.learning.nets.INITS (this module must import light)
-INITS = ("pytorch", "matlab")
-SCENARIOS = ("torque", "position", "pid")
+ARCH_NAMES = ARCHITECTURE_NAMES
 
 
 def _num(text: str, kind=float, lo: float | None = None, lo_open: bool = False,
@@ -67,7 +65,7 @@ def _nonneg_float(text: str) -> float:
     return _num(text, float, lo=0.0)
 
 
-def _pos_float(text: str) -> float:
+def positive_float(text: str) -> float:
     return _num(text, float, lo=0.0, lo_open=True)
 
 
@@ -85,7 +83,7 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--epochs", type=_pos_int, default=100, help="total epochs (a resume continues)")
     p.add_argument("--save-every", type=_pos_int, default=1, help="checkpoint period (epochs)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--lr", type=_pos_float, default=1e-3, help="Adam learning rate")
+    p.add_argument("--lr", type=positive_float, default=1e-3, help="Adam learning rate")
     p.add_argument("--dropout", type=_dropout, default=0.0, help="LSTM-output dropout, [0, 1)")
     p.add_argument("--init", choices=INITS, default="pytorch",
                    help="weight initialisation: PyTorch's defaults, or MATLAB's (Glorot inputs, "
@@ -201,7 +199,8 @@ def cmd_train(args) -> int:
         raise UsageError(f"--out {out} exists and is not a directory")
     metadata = dataset_metadata(ds)
     metadata["arch"] = args.arch
-    metadata["command"] = " ".join(["biped-mj"] + sys.argv[1:]) if sys.argv else ""
+    metadata["provenance"] = provenance()
+    metadata["command"] = metadata["provenance"]["command"]
     resumed = _check_resume_data(out, metadata)
 
     import torch
@@ -250,4 +249,4 @@ def re_device(text: str) -> bool:
     return re.fullmatch(r"auto|cpu|cuda(:\d+)?", text) is not None
 
 
-COMMANDS["train"] = (_train_args, cmd_train)
+register("train", _train_args)(cmd_train)

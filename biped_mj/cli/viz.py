@@ -6,20 +6,54 @@ import argparse
 import time
 from pathlib import Path
 
-from biped_mj.cli import COMMANDS, UsageError
+from biped_mj.cli.common import (
+    add_config_args,
+    add_controller_args,
+    add_model_args,
+    build_model_params,
+    controller_fields,
+    pipeline_line,
+    positive_float,
+    run_config,
+)
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+from biped_mj.experiments.rollout import RolloutSpec, record_video
+from biped_mj.viz.video import check_size
 
 
 def _video_args(p: argparse.ArgumentParser) -> None:
-    from biped_mj.viz.video import add_video_args
-
-    add_video_args(p)
+    add_controller_args(p)
+    add_config_args(p)
+    p.add_argument("--seconds", type=positive_float, default=3.0, help="simulated (= video) time")
+    p.add_argument("--fps", type=positive_float, default=30.0)
+    p.add_argument("--width", type=int, default=640, help="pixels (even)")
+    p.add_argument("--height", type=int, default=360, help="pixels (even)")
+    p.add_argument("--out", "-o", default="biped.mp4", help="output .mp4")
+    add_model_args(p)
 
 
 def cmd_video(args) -> int:
-    """Render a rollout to an MP4 (side view tracking the hip, slope and terrain shown)."""
-    from biped_mj.viz.video import video_main
-
-    return video_main(args)
+    """Simulate a rollout and render it to an MP4 (side view tracking the hip, slope shown)."""
+    if Path(args.out).suffix.lower() != ".mp4":
+        raise UsageError(f"--out must end in .mp4, got {args.out!r}")
+    check_size(args.width, args.height)
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    cfg = run_config(args)
+    spec = RolloutSpec(config=cfg, seconds=args.seconds, body=body, options=opts,
+                       cpg=cpg.with_overrides({"u0": cfg.u0}),
+                       **controller_fields(args))  # fmt: skip
+    line = pipeline_line(spec)  # loads the networks (and checks them) before simulating
+    if line:
+        print(line, flush=True)
+    info = record_video(spec, args.out, fps=args.fps, width=args.width, height=args.height)
+    r = info["success"]
+    print(f"{'walks' if r['success'] else 'fails (' + str(r['reason']) + ')'}; "
+          f"simulated {spec.seconds:g} s in {info['simulate_seconds']:.1f} s, rendered "
+          f"{info['frames']} frames {info['width']}x{info['height']} in "
+          f"{info['render_seconds']:.1f} s ({info['ms_per_frame']:.0f} ms/frame, "
+          f"{info['backend']}), total {info['seconds']:.1f} s; wrote {info['path']}")  # fmt: skip
+    return 0
 
 
 def _rerun_args(p: argparse.ArgumentParser) -> None:
@@ -49,5 +83,5 @@ def cmd_rerun(args) -> int:
     return 0
 
 
-COMMANDS["video"] = (_video_args, cmd_video)
-COMMANDS["rerun"] = (_rerun_args, cmd_rerun)
+register("video", _video_args)(cmd_video)
+register("rerun", _rerun_args)(cmd_rerun)

@@ -31,9 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from biped_mj.physics.params import Options
-
-HALF_PI = 0.5 * math.pi
+from biped_mj.errors import BipedError
+from biped_mj.physics.params import HALF_PI, Options
 
 
 @dataclass(frozen=True)
@@ -72,10 +71,10 @@ class CPGParams:
         for f in fields(self):
             v = getattr(self, f.name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"CPG parameter {f.name} must be a finite number, got {v!r}")
+                raise BipedError(f"CPG parameter {f.name} must be a finite number, got {v!r}")
         for name in ("tau_hip", "tau_hip_adapt", "tau", "tau_adapt"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"CPG time constant {name} must be > 0, got {getattr(self, name)}")
+                raise BipedError(f"CPG time constant {name} must be > 0, got {getattr(self, name)}")
 
     # ----------------------------------------------------------------- derived arrays
     def weights(self) -> np.ndarray:
@@ -106,7 +105,7 @@ class CPGParams:
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"unknown CPG parameter(s) {unknown} (known: {sorted(names)})")
+            raise BipedError(f"unknown CPG parameter(s) {unknown} (known: {sorted(names)})")
         return cls(**{k: float(v) for k, v in d.items()})
 
     def with_overrides(self, values: dict[str, float]) -> CPGParams:
@@ -129,7 +128,7 @@ class CPGParams:
             doc = {"cpg": self.to_dict(), "provenance": provenance or {}}
             atomic_write_text(path, json.dumps(doc, indent=2, sort_keys=True) + "\n")
         else:
-            raise ValueError(f"CPG parameter files are .json or .toml, got {path.name!r}")
+            raise BipedError(f"CPG parameter files are .json or .toml, got {path.name!r}")
 
     @classmethod
     def load(cls, path: str | Path) -> CPGParams:
@@ -139,7 +138,7 @@ class CPGParams:
         try:
             doc = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
         except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
-            raise ValueError(f"{path}: not a valid {path.suffix[1:] or 'json'} file: {e}") from e
+            raise BipedError(f"{path}: not a valid {path.suffix[1:] or 'json'} file: {e}") from e
         return cls.from_dict(doc.get("cpg", doc))
 
 
@@ -153,7 +152,7 @@ def preset(name: str) -> CPGParams:
     path = PRESET_DIR / f"{name}.json"
     if not path.exists():
         known = ["taga"] + sorted(p.stem for p in PRESET_DIR.glob("*.json"))
-        raise ValueError(f"unknown CPG preset {name!r} (known: {', '.join(known)})")
+        raise BipedError(f"unknown CPG preset {name!r} (known: {', '.join(known)})")
     return CPGParams.load(path)
 
 
@@ -267,7 +266,7 @@ class CPG:
         self.params = params or CPGParams()
         self.options = options or Options()
         if hold not in ("midpoint", "start"):
-            raise ValueError(f"hold must be 'midpoint' or 'start', got {hold!r}")
+            raise BipedError(f"hold must be 'midpoint' or 'start', got {hold!r}")
         self.hold = hold
         self.W = self.params.weights()
         self.K = feedback_matrix(self.params, self.options)
@@ -283,7 +282,7 @@ class CPG:
         u0 = self.params.u0 if u0 is None else u0
         self.u0 = np.broadcast_to(np.asarray(u0, dtype=float), (n,)).copy()
         if not np.all(np.isfinite(self.u0)):
-            raise ValueError(f"u0 must be finite, got {self.u0}")
+            raise BipedError(f"u0 must be finite, got {self.u0}")
         self.n = n
         self.u = np.zeros((n, 12))
         self.v = np.zeros((n, 12))

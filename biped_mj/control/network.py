@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from biped_mj.errors import BipedError
 from biped_mj.learning.nets import NetConfig, SequenceNet, State, build
 from biped_mj.learning.scaling import MinMaxScaling
 from biped_mj.learning.training import load_checkpoint
@@ -31,7 +32,7 @@ def _scaling(scaling: dict[str, Any], n: int, what: str) -> MinMaxScaling:
     channels."""
     s = MinMaxScaling.from_dict(scaling)
     if s.n_channels != n:
-        raise ValueError(f"{what} scaling has {s.n_channels} channels, the network {n}")
+        raise BipedError(f"{what} scaling has {s.n_channels} channels, the network {n}")
     return s
 
 
@@ -117,7 +118,7 @@ class NetworkController:
     def reset(self, n: int) -> None:
         """Zero the recurrent state for ``n`` simulations."""
         if n < 1:
-            raise ValueError(f"n must be positive, got {n!r}")
+            raise BipedError(f"n must be positive, got {n!r}")
         self.n = int(n)
         self.state = self.net.initial_state(self.n, device=self.device)
 
@@ -134,11 +135,11 @@ class NetworkController:
         ids = np.asarray(ids)
         if ids.dtype == bool:  # a keep-mask, as simulate() passes
             if ids.shape != (self.n,):
-                raise ValueError(f"a boolean mask must have shape ({self.n},), got {ids.shape}")
+                raise BipedError(f"a boolean mask must have shape ({self.n},), got {ids.shape}")
             ids = np.flatnonzero(ids)
         idx = torch.as_tensor(ids.astype(np.int64).reshape(-1))
         if idx.numel() and (int(idx.min()) < 0 or int(idx.max()) >= self.n):
-            raise ValueError(f"ids {np.asarray(ids).tolist()} out of range for a batch of {self.n}")
+            raise BipedError(f"ids {np.asarray(ids).tolist()} out of range for a batch of {self.n}")
         return idx.to(self.device)
 
     @torch.no_grad()
@@ -158,7 +159,7 @@ class NetworkController:
         if squeeze:
             x = x[None]
         if x.ndim != 2 or x.shape[1] != self.n_in:
-            raise ValueError(f"expected inputs of shape (n, {self.n_in}), got {x.shape}")
+            raise BipedError(f"expected inputs of shape (n, {self.n_in}), got {x.shape}")
         if self.state is None:
             self.reset(x.shape[0])
         if self.scaling_in is not None:
@@ -167,12 +168,12 @@ class NetworkController:
         assert self.state is not None
         if ids is None:
             if x.shape[0] != self.n:
-                raise ValueError(f"got {x.shape[0]} input rows for {self.n} simulations")
+                raise BipedError(f"got {x.shape[0]} input rows for {self.n} simulations")
             y, self.state = self.net.step(xt, self.state)
         else:
             idx = self._index(ids)
             if x.shape[0] != idx.numel():
-                raise ValueError(f"got {x.shape[0]} input rows for {idx.numel()} ids")
+                raise BipedError(f"got {x.shape[0]} input rows for {idx.numel()} ids")
             sub = tuple((h[:, idx], c[:, idx]) for h, c in self.state)
             y, new = self.net.step(xt, sub)
             state = []

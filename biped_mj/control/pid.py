@@ -68,10 +68,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
+from biped_mj.errors import BipedError
 from biped_mj.physics.params import BodyParams
 
 SignConvention = Literal["paper", "stable", "stable_ankle"]
@@ -444,3 +445,116 @@ class ReferenceTrack:
         frac = min(max(s - k, 0.0), 1.0)
         slope = self._fwd[rows, k]
         return self.ref[rows, k] + frac * self.dt_ref * slope, slope.copy()
+
+
+# ----------------------------------------------------------------------------- settings
+
+#: PID settings used unless told otherwise: the paper's gains, at the rate and reference reading
+#: chosen by measurement (`biped-mj tune-pid`, 40 training patterns x 5 s: the paper's gains walk
+#: 22 at 100 Hz hold, 21 at 1 kHz hold, 15 at 1 kHz linear, 12 at 100 Hz linear)
+DEFAULT_PID = {"kp": 2000.0, "ki": 400.0, "kd": 150.0, "rate_hz": 100.0, "reference": "hold",
+               "sign_convention": "stable", "torque_limit": None}  # fmt: skip
+
+
+def parse_gains(text: str) -> dict[str, float]:
+    """``"KP,KI,KD"`` -> {"kp", "ki", "kd"}; a :class:`~biped_mj.errors.BipedError` names a bad value."""
+    try:
+        kp, ki, kd = (float(v) for v in text.split(","))
+    except ValueError:
+        raise BipedError(f"PID gains need KP,KI,KD, got {text!r}") from None
+    if min(kp, ki, kd) < 0 or not all(map(math.isfinite, (kp, ki, kd))):
+        raise BipedError(f"PID gains must be finite and >= 0, got {text!r}")
+    return {"kp": kp, "ki": ki, "kd": kd}
+
+
+def resolve_pid_settings(settings: dict[str, Any] | None) -> dict[str, Any]:
+    """:data:`DEFAULT_PID` updated with ``settings``, checked (a bad value is a BipedError)."""
+    s = {**DEFAULT_PID, **(settings or {})}
+    unknown = sorted(set(s) - set(DEFAULT_PID))
+    if unknown:
+        raise BipedError(f"unknown PID setting(s) {unknown} (known: {sorted(DEFAULT_PID)})")
+    try:
+        rate = float(s["rate_hz"])
+        gains = [float(s[k]) for k in ("kp", "ki", "kd")]
+    except (TypeError, ValueError):
+        raise BipedError(f"PID gains and rate must be numbers, got {s}") from None
+    if not (math.isfinite(rate) and 0 < rate <= 10000):
+        raise BipedError(f"PID rate must be in (0, 10000] Hz, got {s['rate_hz']!r}")
+    if min(gains) < 0 or not all(map(math.isfinite, gains)):
+        raise BipedError(f"PID gains must be finite and >= 0, got {gains}")
+    if s["reference"] not in ("hold", "linear"):
+        raise BipedError(f"PID reference must be 'hold' or 'linear', got {s['reference']!r}")
+    if s["sign_convention"] not in SIGN_CONVENTIONS:
+        raise BipedError(f"PID sign convention must be one of {SIGN_CONVENTIONS}, got "
+                         f"{s['sign_convention']!r}")  # fmt: skip
+    lim = s["torque_limit"]
+    if lim is not None and not (isinstance(lim, int | float) and lim > 0):
+        raise BipedError(f"PID torque limit must be > 0 N m or None, got {lim!r}")
+    return s
+
+
+def pid_settings_from_doc(doc: dict[str, Any]) -> dict[str, Any]:
+    """PID settings from a JSON document: plain :data:`DEFAULT_PID` keys, a ``tune-pid``
+    report (``tuned`` gains + ``chosen`` rate and reference), or a selection record
+    (``selected.json``, its ``pid``). Resolved and checked."""
+    if not isinstance(doc, dict):
+        raise BipedError(f"PID settings must be a JSON object, got {type(doc).__name__}")
+    if "tuned" in doc:  # a `biped-mj tune-pid` report
+        s = {k: doc["tuned"][k] for k in ("kp", "ki", "kd")}
+        s.update(doc.get("chosen", {}))
+        if doc.get("torque_limit") is not None:
+            s["torque_limit"] = doc["torque_limit"]
+        return resolve_pid_settings(s)
+    if "pid" in doc and isinstance(doc["pid"], dict):  # a selection record
+        return resolve_pid_settings(doc["pid"])
+    return resolve_pid_settings(doc)
+
+
+class TrackingPID:
+    """The PID at its own rate tracking a reference: a discrete controller for
+    :func:`biped_mj.experiments.simulate.simulate`.
+
+    Args:
+        reference: an object with ``at(t) -> (theta_ref, theta_ref_dot)`` ((n, 4) rad and
+            rad/s) and ``select(ids)``: recorded angles (:class:`ReferenceTrack`) or a
+            position network.
+        n: number of simulations.
+        body: the body whose inertias the PID uses (eqs. 16-24).
+        settings: like :data:`DEFAULT_PID` (missing keys default).
+    """
+
+    def __init__(self, reference, n: int, body: BodyParams, settings: dict[str, Any] | None) -> None:
+        self.settings = resolve_pid_settings(settings)
+        s = self.settings
+        self.control_dt = 1.0 / float(s["rate_hz"])
+        self.reference = reference
+        self.pid = PID(n, PIDGains(s["kp"], s["ki"], s["kd"]), body, self.control_dt,
+                       torque_limit=s["torque_limit"],
+                       sign_convention=s["sign_convention"])  # fmt: skip
+        self.n = n
+        self.last_ref = np.zeros((n, 4))
+
+    def __call__(self, obs) -> np.ndarray:
+        ref, ref_dot = self.reference.at(obs.t)
+        self.last_ref = ref
+        return self.pid(ref, ref_dot, obs.theta, obs.omega)
+
+    def reference_at(self, t: float) -> np.ndarray:
+        return self.reference.at(t)[0]
+
+    def select(self, keep) -> None:
+        keep = np.asarray(keep)
+        ids = np.flatnonzero(keep) if keep.dtype == bool else keep
+        self.reference.select(ids)
+        self.pid.select(ids)
+        self.last_ref = self.last_ref[ids]
+        self.n = len(ids)
+
+
+class PIDTracker(TrackingPID):
+    """Track recorded ``ref`` (n, T, 4) limb angles, sampled every 0.01 s (the data sets)."""
+
+    def __init__(self, ref: np.ndarray, body: BodyParams, settings: dict[str, Any] | None) -> None:
+        s = resolve_pid_settings(settings)
+        ref = np.asarray(ref, dtype=float)
+        super().__init__(ReferenceTrack(ref, 0.01, s["reference"]), len(ref), body, s)

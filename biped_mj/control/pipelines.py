@@ -24,7 +24,7 @@ generated from the recorded patterns:
 
 * ``reference="hold"``: ``theta_ref(t) = s_k`` on ``[k dt, (k+1) dt)`` and the derivative the
   backward difference ``(s_k - s_{k-1}) / dt`` (0 for ``k = 0``);
-* ``reference="linear"`` (the default of :data:`biped_mj.experiments.pid_data.DEFAULT_PID`): linear
+* ``reference="linear"`` (the default of :data:`biped_mj.control.pid.DEFAULT_PID`): linear
   interpolation between ``s_k`` and ``s_{k+1}``, derivative the segment slope. This needs
   sample ``k+1`` at time ``k dt``: the position network's inputs do not depend on the robot's
   state (it is open loop), so it is simply stepped one 100 Hz sample ahead; its outputs are
@@ -48,7 +48,9 @@ from typing import Any
 
 import numpy as np
 
-from biped_mj.experiments.datasets import (
+from biped_mj.control.pid import TrackingPID, resolve_pid_settings
+from biped_mj.errors import BipedError
+from biped_mj.learning.names import (
     ANGLES,
     PID_INPUTS,
     POSITION_INPUTS,
@@ -85,6 +87,34 @@ def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
     if not p.is_file():
         raise FileNotFoundError(f"no checkpoint at {p}")
     return p
+
+
+def selection_record(checkpoint: str | os.PathLike[str]) -> tuple[Path, dict[str, Any]] | None:
+    """The selection record of a checkpoint, when there is one: ``NAME.json`` beside
+    ``NAME.pt`` (as in ``checkpoints/``), or ``selected.json`` of a run directory (or beside
+    its ``selected.pt``). Returns ``(path, record)``; None when no record exists. A record
+    that exists but cannot be read is an error (:class:`~biped_mj.errors.BipedError`)."""
+    from biped_mj.files import read_json
+
+    path = Path(checkpoint)
+    candidates = [path / "selected.json"] if path.is_dir() else [path.with_suffix(".json")]
+    if path.name == "selected.pt":
+        candidates.append(path.with_name("selected.json"))
+    for c in candidates:
+        if c.is_file():
+            doc = read_json(c, "selection record")
+            if isinstance(doc, dict) and "epoch" in doc:
+                return c, doc
+    return None
+
+
+def recorded_pid(checkpoint: str | os.PathLike[str]) -> tuple[Path, dict[str, Any]] | None:
+    """The PID settings a position network was selected with (its selection record's
+    ``pid``), as ``(record path, settings)``; None when the checkpoint has no such record."""
+    rec = selection_record(checkpoint)
+    if rec is None or not isinstance(rec[1].get("pid"), dict):
+        return None
+    return rec[0], resolve_pid_settings(rec[1]["pid"])
 
 
 @dataclass
@@ -132,10 +162,10 @@ class LoadedNet:
                              ("output_names", "scaling_out", net.config.n_out)):  # fmt: skip
             v = md.get(key) or (md.get(skey) or {}).get("names")
             if v is None:
-                raise ValueError(f"checkpoint {path or '(in memory)'}: metadata names no {key}")
+                raise BipedError(f"checkpoint {path or '(in memory)'}: metadata names no {key}")
             v = tuple(str(s) for s in v)
             if len(v) != n:
-                raise ValueError(f"checkpoint {path}: {len(v)} {key} for a network with {n}")
+                raise BipedError(f"checkpoint {path}: {len(v)} {key} for a network with {n}")
             names.append(v)
         net.eval()
         return cls(Path(path), net, md, int(epoch), names[0], names[1])
@@ -165,12 +195,12 @@ class LoadedNet:
         the ``outputs`` channels (any order)."""
         extra = [c for c in self.input_names if c not in inputs]
         if extra or len(set(self.input_names)) != len(self.input_names):
-            raise ValueError(
+            raise BipedError(
                 f"checkpoint {self.path} reads inputs {list(self.input_names)}; {what} provides "
                 f"{list(inputs)} (a {self.metadata.get('scenario', '?')!r} network?)"
             )
         if sorted(self.output_names) != sorted(outputs):
-            raise ValueError(
+            raise BipedError(
                 f"checkpoint {self.path} writes {list(self.output_names)}; {what} needs "
                 f"{list(outputs)} (a {self.metadata.get('scenario', '?')!r} network?)"
             )
@@ -185,7 +215,7 @@ class LoadedNet:
                 "created": self.info.get("created")}  # fmt: skip
 
 
-def _as_loaded(net: LoadedNet | str | os.PathLike[str]) -> LoadedNet:
+def as_loaded(net: LoadedNet | str | os.PathLike[str]) -> LoadedNet:
     return net if isinstance(net, LoadedNet) else LoadedNet.load(net)
 
 
@@ -193,7 +223,7 @@ def _keep_ids(keep: Any, n: int) -> np.ndarray:
     keep = np.asarray(keep)
     if keep.dtype == bool:
         if keep.shape != (n,):
-            raise ValueError(f"boolean keep must have shape ({n},), got {keep.shape}")
+            raise BipedError(f"boolean keep must have shape ({n},), got {keep.shape}")
         return np.flatnonzero(keep)
     return keep.astype(np.intp).reshape(-1)
 
@@ -236,7 +266,7 @@ class TorqueNN:
     control_dt = CONTROL_DT
 
     def __init__(self, checkpoint, configs: Sequence[Any]) -> None:
-        self.net = _as_loaded(checkpoint)
+        self.net = as_loaded(checkpoint)
         self.net.require("the torque pipeline", TORQUE_INPUTS, TORQUES)
         self.n = len(configs)
         self.u0 = np.array([float(c.u0) for c in configs])
@@ -281,9 +311,10 @@ class PositionReference:
 
     dt = CONTROL_DT
 
-    def __init__(self, checkpoint, configs: Sequence[Any]) -> None:
-        self.net = _as_loaded(checkpoint)
+    def __init__(self, checkpoint, configs: Sequence[Any], mode: str = "linear") -> None:
+        self.net = as_loaded(checkpoint)
         self.net.require("the position network", POSITION_INPUTS, ANGLES)
+        self.mode = mode
         self.n = len(configs)
         full = np.array([[float(c.u0), float(c.ramp_deg), 1.0] for c in configs]).reshape(-1, 3)
         self.x = full[:, [POSITION_INPUTS.index(c) for c in self.net.input_names]]
@@ -295,13 +326,13 @@ class PositionReference:
     def sample(self, k: int) -> np.ndarray:
         """(n, 4) reference angles (rad) of sample ``k`` (k >= k_done - 2)."""
         if k < 0:
-            raise ValueError(f"sample index must be >= 0, got {k}")
+            raise BipedError(f"sample index must be >= 0, got {k}")
         while self.k_done < k:
             self.k_done += 1
             self._buf[self.k_done] = self.ctrl(self.x)[:, self._out_idx]
             self._buf.pop(self.k_done - 3, None)
         if k not in self._buf:
-            raise ValueError(f"sample {k} is gone (the latest is {self.k_done})")
+            raise BipedError(f"sample {k} is gone (the latest is {self.k_done})")
         return self._buf[k]
 
     def index(self, t: float) -> tuple[int, float]:
@@ -310,9 +341,11 @@ class PositionReference:
         k = max(0, math.floor(s + _SAMPLE_TOL))
         return k, min(max(s - k, 0.0), 1.0)
 
-    def at(self, t: float, mode: str = "linear") -> tuple[np.ndarray, np.ndarray]:
+    def at(self, t: float, mode: str | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(theta_ref, theta_ref_dot), (n, 4) each, at time t (semantics of
-        :class:`biped_mj.control.pid.ReferenceTrack`; see the module docstring)."""
+        :class:`biped_mj.control.pid.ReferenceTrack`, read ``mode`` or the reference's own
+        ``hold``/``linear``; see the module docstring)."""
+        mode = mode or self.mode
         k, frac = self.index(t)
         if mode == "hold":
             cur = self.sample(k)
@@ -320,7 +353,7 @@ class PositionReference:
                 return cur.copy(), np.zeros_like(cur)
             return cur.copy(), (cur - self._buf[k - 1]) / self.dt
         if mode != "linear":
-            raise ValueError(f"reference mode must be 'hold' or 'linear', got {mode!r}")
+            raise BipedError(f"reference mode must be 'hold' or 'linear', got {mode!r}")
         nxt = self.sample(k + 1)
         cur = self._buf[k]
         slope = (nxt - cur) / self.dt
@@ -333,29 +366,13 @@ class PositionReference:
         self.n = len(ids)
 
 
-def resolve_pid_settings(settings: dict[str, Any] | None) -> dict[str, Any]:
-    """:data:`biped_mj.experiments.pid_data.DEFAULT_PID` updated with ``settings`` (checked)."""
-    from biped_mj.experiments.pid_data import DEFAULT_PID
-
-    s = {**DEFAULT_PID, **(settings or {})}
-    unknown = sorted(set(s) - set(DEFAULT_PID))
-    if unknown:
-        raise ValueError(f"unknown PID setting(s) {unknown} (known: {sorted(DEFAULT_PID)})")
-    rate = float(s["rate_hz"])
-    if not (math.isfinite(rate) and 0 < rate <= 10000):
-        raise ValueError(f"PID rate must be in (0, 10000] Hz, got {s['rate_hz']!r}")
-    if s["reference"] not in ("hold", "linear"):
-        raise ValueError(f"PID reference must be 'hold' or 'linear', got {s['reference']!r}")
-    return s
-
-
-class PositionNNPID:
+class PositionNNPID(TrackingPID):
     """Position network (100 Hz, open loop) + PID at ``pid_settings["rate_hz"]`` (``"nn+pid"``).
 
     Args:
         checkpoint: the position network (path, run directory or :class:`LoadedNet`).
         configs: the batch's configurations (u0 and ramp_deg are the network's inputs).
-        pid_settings: like :data:`biped_mj.experiments.pid_data.DEFAULT_PID` (kp, ki, kd, rate_hz,
+        pid_settings: like :data:`biped_mj.control.pid.DEFAULT_PID` (kp, ki, kd, rate_hz,
             reference "hold"/"linear", sign_convention, torque_limit); missing keys default.
         body: the body whose thigh and shank inertias I1, I2 the PID uses (nominal masses, as
             in the PID data set); default: the data set's body recorded in the checkpoint,
@@ -364,31 +381,11 @@ class PositionNNPID:
 
     def __init__(self, checkpoint, configs: Sequence[Any], pid_settings: dict | None = None,
                  body: BodyParams | None = None) -> None:  # fmt: skip
-        from biped_mj.control.pid import PID, PIDGains
-
-        self.settings = resolve_pid_settings(pid_settings)
-        s = self.settings
-        self.control_dt = 1.0 / float(s["rate_hz"])
-        self.mode = s["reference"]
-        self.reference = PositionReference(checkpoint, configs)
-        body = body or _body_from(self.reference.net.dataset_value("body"))
-        self.pid = PID(len(configs), PIDGains(s["kp"], s["ki"], s["kd"]), body,
-                       self.control_dt, torque_limit=s.get("torque_limit"),
-                       sign_convention=s.get("sign_convention", "stable"))  # fmt: skip
-        self.n = len(configs)
-        self.last_ref = np.zeros((self.n, 4))
-
-    def __call__(self, obs) -> np.ndarray:
-        ref, ref_dot = self.reference.at(obs.t, self.mode)
-        self.last_ref = ref
-        return self.pid(ref, ref_dot, obs.theta, obs.omega)
-
-    def select(self, keep) -> None:
-        ids = _keep_ids(keep, self.n)
-        self.reference.select(ids)
-        self.pid.select(ids)
-        self.last_ref = self.last_ref[ids]
-        self.n = len(ids)
+        settings = resolve_pid_settings(pid_settings)
+        reference = PositionReference(checkpoint, configs, settings["reference"])
+        body = body or _body_from(reference.net.dataset_value("body"))
+        super().__init__(reference, len(configs), body, settings)
+        self.mode = settings["reference"]
 
 
 class PositionNNNN:
@@ -402,7 +399,7 @@ class PositionNNNN:
 
     def __init__(self, position_checkpoint, replacement_checkpoint, configs: Sequence[Any]) -> None:
         self.reference = PositionReference(position_checkpoint, configs)
-        self.net = _as_loaded(replacement_checkpoint)
+        self.net = as_loaded(replacement_checkpoint)
         self.net.require("the PID-replacement pipeline", PID_INPUTS, TORQUES)
         self.n = len(configs)
         self.ctrl = self.net.controller(self.n)
@@ -438,19 +435,19 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
             checkpoint file, a run directory (:func:`resolve_checkpoint`) or a
             :class:`LoadedNet`.
         replacement: the PID-replacement network (``nn+nn`` only).
-        pid: PID settings for ``nn+pid`` (default :data:`biped_mj.experiments.pid_data.DEFAULT_PID`).
+        pid: PID settings for ``nn+pid`` (default :data:`biped_mj.control.pid.DEFAULT_PID`).
         body: body for the PID's inertias (``nn+pid``).
 
     The networks are loaded once, here; the factory carries a JSON-able ``description``
     (used by the grid runner's resume check).
     """
     if pipeline not in PIPELINES:
-        raise ValueError(f"pipeline must be one of {PIPELINES}, got {pipeline!r}")
-    net = _as_loaded(checkpoint)
+        raise BipedError(f"pipeline must be one of {PIPELINES}, got {pipeline!r}")
+    net = as_loaded(checkpoint)
     desc: dict[str, Any] = {"controller": pipeline, "checkpoint": net.describe()}
     if pipeline == "torque":
         if replacement is not None:
-            raise ValueError("the torque pipeline takes no replacement network")
+            raise BipedError("the torque pipeline takes no replacement network")
         net.require("the torque pipeline", TORQUE_INPUTS, TORQUES)
 
         def make(configs):
@@ -458,7 +455,7 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
 
     elif pipeline == "nn+pid":
         if replacement is not None:
-            raise ValueError("the nn+pid pipeline takes no replacement network (nn+nn does)")
+            raise BipedError("the nn+pid pipeline takes no replacement network (nn+nn does)")
         settings = resolve_pid_settings(pid)
         net.require("the position network", POSITION_INPUTS, ANGLES)
         desc["pid"] = settings
@@ -468,9 +465,9 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
 
     else:
         if replacement is None:
-            raise ValueError("the nn+nn pipeline needs a replacement network (--replacement)")
+            raise BipedError("the nn+nn pipeline needs a replacement network (--replacement)")
         net.require("the position network", POSITION_INPUTS, ANGLES)
-        rep = _as_loaded(replacement)
+        rep = as_loaded(replacement)
         rep.require("the PID-replacement pipeline", PID_INPUTS, TORQUES)
         desc["replacement"] = rep.describe()
 
@@ -482,6 +479,8 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
 
 
 __all__ = [
+    "recorded_pid",
+    "selection_record",
     "PIPELINES",
     "LoadedNet",
     "PositionNNNN",
@@ -490,6 +489,5 @@ __all__ = [
     "TorqueNN",
     "feedback_function",
     "make_factory",
-    "resolve_pid_settings",
-    "resolve_checkpoint",
+        "resolve_checkpoint",
 ]

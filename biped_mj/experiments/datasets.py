@@ -17,38 +17,30 @@ Feed1..Feed12 are computed from the observed state at each physics step (as a co
 run time computes them), the torques are the CPG torques applied over that step.
 
 Generation is chunked: every finished chunk is saved under ``<out>/.build/`` so an interrupted
-build resumes; final files are written atomically and never overwritten without ``--force``.
+build resumes; the final files are written atomically and replace existing ones (the rule of
+every biped-mj command), only once the build has succeeded.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from biped_mj.cli import COMMANDS, UsageError, _add_model_args, build_model_params
-
-TORQUE_INPUTS = (
-    [f"Feed{i}" for i in range(1, 13)]
-    + [f"theta{i}" for i in range(1, 5)]
-    + [f"x{i}_dot" for i in range(1, 15)]
-    + ["u0", "bias"]
+from biped_mj.errors import BipedError
+from biped_mj.learning.names import (
+    ANGLES,
+    PID_INPUTS,
+    POSITION_INPUTS,
+    TORQUE_INPUT_UNITS,
+    TORQUE_INPUTS,
+    TORQUES,
 )
-ANGLE_RATE = {5, 8, 11, 14}
-TORQUE_INPUT_UNITS = (
-    ["1"] * 12 + ["rad"] * 4 + [("rad/s" if i in ANGLE_RATE else "m/s") for i in range(1, 15)]
-    + ["1", "1"]
-)  # fmt: skip
-TORQUES = [f"Tr{i}" for i in range(1, 7)]
-ANGLES = [f"theta{i}" for i in range(1, 5)]
-POSITION_INPUTS = ["u0", "ramp_deg", "bias"]
-PID_INPUTS = [f"theta{i}_ref" for i in range(1, 5)] + ANGLES
+from biped_mj.physics.params import DT
 
 #: physics-rate channels recorded per step: Feed (12), theta (4), xd (14), torque (6)
 REC_CHANNELS = 36
@@ -81,7 +73,7 @@ def record_cpg_patterns(configs, cpg_params, body, options, seconds, progress=No
     from biped_mj.learning.decimate import decimate, design
     from biped_mj.physics.config import make_engine
 
-    nsteps = int(round(seconds / 1e-4))
+    nsteps = int(round(seconds / DT))
     cpg = CPG(cpg_params, n=len(configs), u0=np.array([c.u0 for c in configs]), options=options)
     cpg.physics_rate = True
     rec = _Recorder(len(configs), nsteps, cpg.feedback)
@@ -106,7 +98,7 @@ def build_split(name, configs, cpg_params, body, options, seconds, work: Path, c
             with np.load(part) as z:
                 recs.append(z["rec"])
                 tables.append(json.loads(str(z["table"])))
-            bar.update(len(cfgs) * int(round(seconds / 1e-4)))
+            bar.update(len(cfgs) * int(round(seconds / DT)))
             continue
         done = [0]
 
@@ -115,14 +107,13 @@ def build_split(name, configs, cpg_params, body, options, seconds, work: Path, c
             bar.update(k)
 
         res, dec = record_cpg_patterns(cfgs, cpg_params, body, options, seconds, prog)
-        bar.update(len(cfgs) * int(round(seconds / 1e-4)) - done[0])
+        bar.update(len(cfgs) * int(round(seconds / DT)) - done[0])
         table = [{**c.to_dict(), **r} for c, r in zip(cfgs, res.success.to_records(), strict=True)]
-        from biped_mj.experiments.rollout import clean_json
-        from biped_mj.files import atomic_path
+        from biped_mj.files import atomic_path, plain
 
         with atomic_path(part) as tmp:
             with open(tmp, "wb") as f:
-                np.savez(f, rec=dec, table=np.array(json.dumps(clean_json(table))))
+                np.savez(f, rec=dec, table=np.array(json.dumps(plain(table))))
         recs.append(dec)
         tables.append(table)
     table = [r for t in tables for r in t]
@@ -171,17 +162,17 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
     from biped_mj.learning.scaling import MinMaxScaling
 
     out.mkdir(parents=True, exist_ok=True)
-    targets = [out / "torque.h5", out / "position.h5"] + ([out / "pid.h5"] if pid else [])
-    existing = [str(t) for t in targets if t.exists()]
-    if existing and not force:
-        raise FileExistsError(f"{', '.join(existing)} exist; pass --force to overwrite")
     work = out / ".build"
+    if force and work.exists():  # a cache of other settings is discarded, not mixed in
+        import shutil
+
+        shutil.rmtree(work)
     work.mkdir(exist_ok=True)
     manifest = {"grids": {k: [c.to_dict() for c in v] for k, v in grids.items()},
                 "cpg": cpg_params.to_dict(), "seconds": seconds, "chunk": chunk,
                 "body": body.__dict__, "options": options.__dict__}  # fmt: skip
     _check_manifest(work, manifest)
-    nsteps = int(round(seconds / 1e-4))
+    nsteps = int(round(seconds / DT))
     t0 = time.time()
     data = {}
     for split, cfgs in grids.items():
@@ -267,78 +258,13 @@ def _grid_desc(cfgs: list) -> dict[str, Any]:
 
 
 def _check_manifest(work: Path, manifest: dict) -> None:
-    from biped_mj.experiments.rollout import clean_json
-    from biped_mj.files import atomic_write_text
+    from biped_mj.files import atomic_write_text, plain
 
-    manifest = json.loads(json.dumps(clean_json(manifest), default=str))
+    manifest = plain(manifest, default=str)
     path = work / "manifest.json"
     if path.exists():
         if json.loads(path.read_text()) != manifest:
-            raise ValueError(f"{work} holds a build with other settings; delete it or use --force "
-                             "with a new --out")  # fmt: skip
+            raise BipedError(f"{work} holds a build with other settings; delete it, or pass "
+                             "--force to discard it")  # fmt: skip
     else:
         atomic_write_text(path, json.dumps(manifest))
-
-
-# ----------------------------------------------------------------------------- CLI
-def _args(p: argparse.ArgumentParser) -> None:
-    sub = p.add_subparsers(dest="action", required=True)
-    b = sub.add_parser("build", help="build torque.h5, position.h5 and pid.h5")
-    b.add_argument("--out", "-o", default="data", help="output directory")
-    for split in ("train", "val", "test"):
-        b.add_argument(f"--configs-{split}", default=None,
-                       help=f"CSV of configurations instead of the paper's {split} grid")
-    b.add_argument("--seconds", type=float, default=10.0)
-    b.add_argument("--chunk", type=int, default=64, help="simulations per chunk (memory)")
-    b.add_argument("--no-pid", action="store_true", help="skip pid.h5")
-    b.add_argument("--pid-rate", type=float, default=None, help="PID rate (Hz); default: tuned")
-    b.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
-    b.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: the paper's)")
-    b.add_argument("--grid-results", default=None,
-                   help="also write the sweep's verdicts as grid CSVs and maps into this dir")
-    b.add_argument("--force", action="store_true", help="overwrite existing files")
-    _add_model_args(b)
-    i = sub.add_parser("info", help="summarise a data set file")
-    i.add_argument("path")
-
-
-def cmd_datasets(args) -> int:
-    """Build or inspect the supervised data sets (torque, position, PID)."""
-    if args.action == "info":
-        from biped_mj.learning.dataset_files import info
-
-        print(info(args.path))
-        return 0
-    from biped_mj.experiments.grid import grid_configs
-    from biped_mj.physics.config import read_configs_csv
-
-    if not (math.isfinite(args.seconds) and args.seconds > 0):
-        raise UsageError(f"--seconds must be > 0, got {args.seconds}")
-    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
-    grids = {}
-    for split in ("train", "val", "test"):
-        path = getattr(args, f"configs_{split}")
-        grids[split] = read_configs_csv(path) if path else grid_configs(split)
-    pid = None
-    if not args.no_pid:
-        from biped_mj.experiments.pid_data import DEFAULT_PID
-
-        pid = dict(DEFAULT_PID)
-        if args.pid_rate:
-            pid["rate_hz"] = args.pid_rate
-        if args.pid_reference:
-            pid["reference"] = args.pid_reference
-        if args.pid_gains:
-            from biped_mj.experiments.pid_data import parse_gains
-
-            pid.update(parse_gains(args.pid_gains))
-    summary = build(Path(args.out), grids, cpg, body, opts, seconds=args.seconds,
-                    chunk=args.chunk, force=args.force, pid=pid,
-                    command=" ".join(["biped-mj"] + sys.argv[1:]),
-                    grid_results=Path(args.grid_results) if args.grid_results else None,
-                    )  # fmt: skip
-    print(json.dumps(summary))
-    return 0
-
-
-COMMANDS["datasets"] = (_args, cmd_datasets)

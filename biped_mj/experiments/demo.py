@@ -1,4 +1,4 @@
-"""``biped-mj demo`` (what ``make demo`` runs): the CPG walks on the default task.
+"""Walking metrics of a recorded trajectory (``biped-mj demo`` prints them).
 
 Runs Taga's CPG on the level (u0 = 4.5) for 10 s in MuJoCo, prints the walking metrics (the
 success test's verdict and metrics, distance, steps and cadence), and writes ``walk.mp4``
@@ -7,30 +7,7 @@ success test's verdict and metrics, distance, steps and cadence), and writes ``w
 
 from __future__ import annotations
 
-import argparse
-import time
-from pathlib import Path
-
 import numpy as np
-
-from biped_mj.cli import (
-    COMMANDS,
-    _add_config_args,
-    _add_model_args,
-    _config,
-    _pos_float,
-    build_model_params,
-)
-
-
-def _args(p: argparse.ArgumentParser) -> None:
-    _add_config_args(p)
-    p.add_argument("--seconds", type=_pos_float, default=10.0)
-    p.add_argument("--out", "-o", default="out", help="output directory")
-    p.add_argument("--fps", type=_pos_float, default=30.0)
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--height", type=int, default=360)
-    _add_model_args(p)
 
 
 def walking_metrics(traj: dict) -> dict[str, float]:
@@ -46,43 +23,3 @@ def walking_metrics(traj: dict) -> dict[str, float]:
         "cadence_steps_per_s": steps / duration if duration else float("nan"),
         "mean_step_length_m": float(q[-1, 0] - q[0, 0]) / steps if steps else float("nan"),
     }
-
-
-def cmd_demo(args) -> int:
-    """The main job: the CPG walking on the default task, with metrics, MP4 and Rerun log."""
-    from biped_mj.experiments.rollout import RolloutSpec
-    from biped_mj.viz.rerun_log import save_rrd
-    from biped_mj.viz.video import record_video
-
-    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
-    cfg = _config(args)
-    spec = RolloutSpec(engine="mujoco", controller="cpg", config=cfg, seconds=args.seconds,
-                       body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}))  # fmt: skip
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    print(f"simulating {args.seconds:g} s of the CPG-driven biped (u0 = {cfg.u0:g}, ramp "
-          f"{cfg.ramp_deg:g} deg, roughness {cfg.roughness:g} m) at 10 kHz...", flush=True)
-    info = record_video(spec, out / "walk.mp4", fps=args.fps, width=args.width,
-                        height=args.height)  # fmt: skip
-    traj = info["traj"]
-    s = info["success"]
-    m = walking_metrics(traj)
-    verdict = "WALKS" if s["success"] else f"FAILS ({s['reason']} at t = {s['t_fail']:.2f} s)"
-    print(f"verdict: {verdict}")
-    print(f"  mean forward speed   {s['mean_speed']:.3f} m/s   (criterion >= 0.6)")
-    print(f"  min hip height       {s['min_height']:.3f} m     (criterion >= 0.6)")
-    print(f"  highest jump         {s['max_jump']:.3f} m     (criterion <= 0.2)")
-    print(f"  distance             {m['distance_m']:.2f} m")
-    print(f"  touchdowns R / L     {m['touchdowns_right']} / {m['touchdowns_left']}, cadence "
-          f"{m['cadence_steps_per_s']:.2f} steps/s, step length {m['mean_step_length_m']:.3f} m")
-    print(f"  simulated in {info['simulate_seconds']:.1f} s, rendered {info['frames']} frames in "
-          f"{info['render_seconds']:.1f} s")
-    t0 = time.time()
-    save_rrd(traj, out / "walk.rrd")
-    print(f"wrote {out / 'walk.mp4'}  (play it: any video player, e.g. `mpv {out / 'walk.mp4'}`)")
-    print(f"wrote {out / 'walk.rrd'}  (open it: `.venv/bin/rerun {out / 'walk.rrd'}`; "
-          f"logged in {time.time() - t0:.2f} s)")
-    return 0
-
-
-COMMANDS["demo"] = (_args, cmd_demo)

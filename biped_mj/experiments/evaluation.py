@@ -45,29 +45,21 @@ per split. (Its relation to the training loss: eq. 15's mean per-pattern loss eq
 
 from __future__ import annotations
 
-import argparse
 import csv
 import hashlib
 import json
 import math
 import shutil
-import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from biped_mj.cli import (
-    COMMANDS,
-    UsageError,
-    _add_model_args,
-    _limit,
-    _pos_float,
-    build_model_params,
-    grid_name,
-)
+from biped_mj.control.pipelines import PIPELINES
+from biped_mj.errors import BipedError
+from biped_mj.files import atomic_path, atomic_write_bytes, atomic_write_text, plain, provenance
 
-#: keep in step with biped_mj.control.pipelines.PIPELINES (this module must import light)
-PIPELINE_NAMES = ("torque", "nn+pid", "nn+nn")
+PIPELINE_NAMES = PIPELINES
 GRID_NAMES = ("train", "val", "test")
 
 
@@ -93,20 +85,20 @@ def approximation_mse(checkpoint, dataset_path=None, splits=None,
     import numpy as np
     import torch
 
-    from biped_mj.control.pipelines import _as_loaded
+    from biped_mj.control.pipelines import as_loaded
     from biped_mj.learning.dataset_files import read_dataset
     from biped_mj.learning.scaling import MinMaxScaling
 
-    net = _as_loaded(checkpoint)
+    net = as_loaded(checkpoint)
     if dataset_path is None:
         dataset_path = (net.metadata.get("dataset") or {}).get("path")
         if not dataset_path:
-            raise ValueError(f"checkpoint {net.path} records no data set path; pass one")
+            raise BipedError(f"checkpoint {net.path} records no data set path; pass one")
     ds = read_dataset(dataset_path)
     for label, have, want in (("inputs", ds.input_names, net.input_names),
                               ("outputs", ds.output_names, net.output_names)):  # fmt: skip
         if sorted(have) != sorted(want):
-            raise ValueError(f"{ds.path} has {label} {list(have)}; the network {net.path} "
+            raise BipedError(f"{ds.path} has {label} {list(have)}; the network {net.path} "
                              f"{list(want)}")  # fmt: skip
     in_idx = [ds.input_names.index(c) for c in net.input_names]
     out_idx = [ds.output_names.index(c) for c in net.output_names]
@@ -144,15 +136,6 @@ def approximation_mse(checkpoint, dataset_path=None, splits=None,
 # ----------------------------------------------------------------------------- helpers
 
 
-def _fixed_settings(args) -> dict[str, Any]:
-    fixed = {}
-    for name in ("roughness", "mass_scale", "torque_limit"):
-        v = getattr(args, name, None)
-        if v is not None:
-            fixed[name] = v
-    return fixed
-
-
 def config_set(item: str, fixed: dict[str, Any]) -> tuple[str, list]:
     """(label, configurations) of a paper grid name or a configuration CSV."""
     import dataclasses
@@ -164,7 +147,7 @@ def config_set(item: str, fixed: dict[str, Any]) -> tuple[str, list]:
         return item, grid_configs(item, **fixed)
     p = Path(item)
     if p.suffix != ".csv":
-        raise UsageError(f"configuration set {item!r} is neither a grid ({', '.join(GRID_NAMES)}, "
+        raise BipedError(f"configuration set {item!r} is neither a grid ({', '.join(GRID_NAMES)}, "
                          "sub2_val, ...) nor a .csv file")  # fmt: skip
     cfgs = read_configs_csv(p)
     if fixed:
@@ -172,78 +155,28 @@ def config_set(item: str, fixed: dict[str, Any]) -> tuple[str, list]:
     return p.stem, cfgs
 
 
-def _set_list(text: str | None, fixed: dict[str, Any]) -> list[tuple[str, list]]:
+def config_sets(text: str | None, fixed: dict[str, Any]) -> list[tuple[str, list]]:
     if text is None or text.strip().lower() in ("", "none"):
         return []
     sets = [config_set(t.strip(), fixed) for t in text.split(",") if t.strip()]
     labels = [s[0] for s in sets]
     if len(set(labels)) != len(labels):
-        raise UsageError(f"configuration sets with the same name: {labels}")
+        raise BipedError(f"configuration sets with the same name: {labels}")
     return sets
-
-
-def _pid_from_args(args, pipeline: str | None = None,
-                   flag: str = "--pipeline") -> dict[str, Any] | None:  # fmt: skip
-    """PID settings from the options of :func:`add_pid_args` (None unless ``pipeline``, default
-    ``args.pipeline``, is nn+pid; ``flag`` names the option choosing it in errors)."""
-    given = any(getattr(args, k) is not None for k in
-                ("pid_gains", "pid_rate", "pid_reference", "pid_sign", "pid_torque_limit",
-                 "pid_json"))  # fmt: skip
-    if (args.pipeline if pipeline is None else pipeline) != "nn+pid":
-        if given:
-            raise UsageError(f"the --pid-* options only apply to {flag} nn+pid")
-        return None
-    from biped_mj.experiments.pid_data import DEFAULT_PID
-
-    pid = dict(DEFAULT_PID)
-    if args.pid_json:
-        p = Path(args.pid_json)
-        if not p.exists():
-            raise FileNotFoundError(f"{p}: no such PID settings file")
-        doc = json.loads(p.read_text())
-        if "tuned" in doc:  # a `biped-mj tune-pid` report
-            pid.update({k: doc["tuned"][k] for k in ("kp", "ki", "kd")})
-            pid.update(doc.get("chosen", {}))
-            if doc.get("torque_limit") is not None:
-                pid["torque_limit"] = doc["torque_limit"]
-        else:
-            pid.update(doc)
-    if args.pid_gains:
-        from biped_mj.experiments.pid_data import parse_gains
-
-        pid.update(parse_gains(args.pid_gains))
-    if args.pid_rate is not None:
-        pid["rate_hz"] = args.pid_rate
-    if args.pid_reference is not None:
-        pid["reference"] = args.pid_reference
-    if args.pid_sign is not None:
-        pid["sign_convention"] = args.pid_sign
-    if args.pid_torque_limit is not None:
-        pid["torque_limit"] = None if math.isinf(args.pid_torque_limit) else args.pid_torque_limit
-    from biped_mj.control.pipelines import resolve_pid_settings
-
-    return resolve_pid_settings(pid)
-
-
-def _plain(obj: Any) -> Any:
-    return json.loads(json.dumps(obj, default=str))
 
 
 def read_header(path: str | Path) -> dict[str, Any]:
     """The ``# key: json`` header lines of a results CSV (unparsable values as text)."""
     out: dict[str, Any] = {}
-    try:
-        with open(path) as f:
-            for line in f:
-                if not line.startswith("# "):
-                    break
-                k, _, v = line[2:].rstrip("\n").partition(": ")
-                try:
-                    out[k] = json.loads(v)
-                except json.JSONDecodeError:
-                    out[k] = v
-    except OSError:
-        pass
+    with open(path) as f:
+        for line in f:
+            if not line.startswith("# "):
+                break
+            k, _, v = line[2:].rstrip("\n").partition(": ")
+            try:
+                out[k] = json.loads(v)
+            except json.JSONDecodeError:
+                out[k] = v
     return out
 
 
@@ -252,8 +185,55 @@ def _config_digest(cfgs: list) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
-def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], args, body, opts,
-                   label: str, map_path: Path | None = None, reuse: bool = True):  # fmt: skip
+@dataclass(frozen=True)
+class SweepSettings:
+    """How a set of configurations is simulated.
+
+    Attributes:
+        engine: ``"mujoco"`` or ``"reference"``.
+        seconds: simulated time per configuration (s; the paper: 10).
+        chunk: simulations stepped in lockstep (one batch).
+        nthread: MuJoCo threads (0 = all cores).
+        resume: reuse finished chunks (``<out>.parts``) and finished results of the same job.
+    """
+
+    engine: str = "mujoco"
+    seconds: float = 10.0
+    chunk: int = 640
+    nthread: int = 0
+    resume: bool = True
+
+    def __post_init__(self) -> None:
+        if self.engine not in ("mujoco", "reference"):
+            raise BipedError(f"engine must be mujoco or reference, got {self.engine!r}")
+        if not (math.isfinite(self.seconds) and self.seconds > 0):
+            raise BipedError(f"seconds must be > 0, got {self.seconds!r}")
+        if int(self.chunk) != self.chunk or self.chunk < 1:
+            raise BipedError(f"chunk must be an integer >= 1, got {self.chunk!r}")
+        if int(self.nthread) != self.nthread or self.nthread < 0:
+            raise BipedError(f"threads must be an integer >= 0, got {self.nthread!r}")
+
+
+def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: SweepSettings,
+                    body, opts) -> dict[str, Any]:  # fmt: skip
+    """What identifies one evaluation (stored in its results header; a rerun of the same job
+    reuses the file)."""
+    return {
+        "pipeline": pipeline,
+        "controller": getattr(factory, "description", None),
+        "set": label,
+        "n": len(cfgs),
+        "configs_sha1": _config_digest(cfgs),
+        "seconds": sweep.seconds,
+        "engine": sweep.engine,
+        "body": body.__dict__,
+        "options": opts.__dict__,
+    }
+
+
+def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], sweep: SweepSettings,
+                   body, opts, label: str, map_path: Path | None = None, reuse: bool = True,
+                   progress: bool = False):  # fmt: skip
     """Run (or, when ``out`` holds the same job, reuse) one evaluation; returns
     ``(rows, wall_seconds, reused)``. Writes ``out`` (and the map) atomically."""
     from biped_mj.experiments.grid import (
@@ -264,7 +244,7 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], args, bo
         write_results,
     )
 
-    job = _plain(job)
+    job = plain(job)
     if reuse and out.exists():
         head = read_header(out)
         if head.get("job") == job:
@@ -272,20 +252,13 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], args, bo
             if map_path is not None and not map_path.exists():
                 success_map(rows, map_path, label)
             return rows, float(head.get("wall_seconds") or 0.0), True
-    parts = None if args.no_resume else out.with_name(out.name + ".parts")
+    parts = out.with_name(out.name + ".parts") if sweep.resume else None
     t0 = time.time()
-    res = run_grid(cfgs, factory, engine=args.engine, seconds=args.seconds, body=body,
-                   options=opts, chunk=args.chunk, nthread=args.threads, parts_dir=parts,
-                   progress=sys.stderr.isatty(), desc=label)  # fmt: skip
+    res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
+                   options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
+                   progress=progress, desc=label)  # fmt: skip
     wall = time.time() - t0
-    from biped_mj import __version__
-
-    meta = {
-        "package": f"biped-mj {__version__}",
-        "command": " ".join(["biped-mj"] + sys.argv[1:]) if sys.argv else "",
-        "job": job,
-        "wall_seconds": round(wall, 2),
-    }
+    meta = {**provenance(), "job": job, "wall_seconds": round(wall, 2)}
     write_results(out, GridResult(res.configs, res.rows, wall, res.sim_steps), meta)
     if map_path is not None:
         success_map(res.rows, map_path, label)
@@ -294,234 +267,111 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], args, bo
     return res.rows, wall, False
 
 
-def _score(rows) -> dict[str, Any]:
+def score(rows) -> dict[str, Any]:
     walks = int(sum(int(bool(r["success"])) for r in rows))
     n = len(rows)
     return {"walks": walks, "n": n, "rate": walks / n if n else math.nan}
 
 
-def _line(what: str, sc: dict[str, Any], wall: float, reused: bool) -> str:
+def score_line(what: str, sc: dict[str, Any], wall: float, reused: bool) -> str:
     t = f"(reused, took {wall:.1f} s)" if reused else f"in {wall:.1f} s"
     return f"{what}: {sc['walks']}/{sc['n']} walk ({100 * sc['rate']:.2f} %) {t}"
 
 
-# ----------------------------------------------------------------------------- CLI
-
-
-def add_pid_args(p: argparse.ArgumentParser) -> None:
-    """The ``--pid-*`` options of the nn+pid pipeline (read by :func:`_pid_from_args`)."""
-    g = p.add_argument_group("PID (nn+pid)")
-    g.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: biped_mj DEFAULT_PID)")
-    g.add_argument("--pid-rate", type=_pos_float, default=None, help="PID rate (Hz)")
-    g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
-    g.add_argument("--pid-sign", choices=["stable", "paper", "stable_ankle"], default=None)
-    g.add_argument("--pid-torque-limit", type=_limit, default=None, help="PID output clip (N m)")
-    g.add_argument("--pid-json", default=None,
-                   help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report)")
-
-
-def _eval_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--pipeline", choices=PIPELINE_NAMES, required=True,
-                   help="torque: torque net; nn+pid: position net + PID; nn+nn: position net + "
-                        "PID-replacement net")  # fmt: skip
-    p.add_argument("--checkpoint", required=True,
-                   help="checkpoint file or run directory (torque or position network)")
-    p.add_argument("--replacement", default=None, help="PID-replacement network (nn+nn)")
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--grid", type=grid_name, metavar="GRID",
-                     help="one of the paper's grids (train, val, test) or a sub-grid (sub2_val)")
-    src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, ...]")
-    p.add_argument("--seconds", type=_pos_float, default=10.0)
-    p.add_argument("--roughness", type=float, default=None, help="for every configuration (m)")
-    p.add_argument("--mass-scale", type=_pos_float, default=None)
-    p.add_argument("--torque-limit", type=_limit, default=None, help="N m per joint")
-    p.add_argument("--out", "-o", default=None,
-                   help="results .csv/.h5 (with --select: the selection table .csv)")
-    p.add_argument("--map", default=None, help="success map PNG (one evaluation)")
-    p.add_argument("--mse", action="store_true",
-                   help="also print the approximation MSE per split of the checkpoint")
-    p.add_argument("--data", default=None,
-                   help="data set for the MSE (default: the one the checkpoint was trained on)")
-    p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
-    p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
-    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
-    p.add_argument("--no-resume", action="store_true", help="ignore partial/earlier results")
-    add_pid_args(p)
-    s = p.add_argument_group("checkpoint selection")
-    s.add_argument("--select", nargs="?", const="checkpoint", choices=["checkpoint", "replacement"],
-                   default=None, help="evaluate every checkpoint of the run directory given as "
-                   "--checkpoint (or --replacement) and select the best")  # fmt: skip
-    s.add_argument("--grids", default=None,
-                   help="selection sets, comma-separated grid names or CSVs (default: --grid / "
-                        "--configs, else val)")  # fmt: skip
-    s.add_argument("--epochs", default=None, metavar="FIRST[:STEP]",
-                   help="only checkpoints with epoch >= FIRST (and a multiple of STEP), to keep "
-                        "a long run's selection affordable")
-    s.add_argument("--track", default=None,
-                   help="sets evaluated at EVERY checkpoint and plotted against epoch, but not "
-                        "used to select (the paper's Fig. 9 curves for train and test)")
-    s.add_argument("--final", default="train,val,test",
-                   help="sets the selected checkpoint is evaluated on ('none' to skip)")
-    s.add_argument("--plot", default=None, help="success-vs-epoch PNG (default: beside --out)")
-    s.add_argument("--eval-dir", default=None, help="per-checkpoint results (default RUN/eval)")
-    s.add_argument("--no-mse", action="store_true", help="skip the MSE of the selected network")
-    _add_model_args(p)
-
-
-def _check_common(args) -> None:
-    if args.chunk < 1:
-        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
-    if args.pipeline == "nn+nn" and not args.replacement:
-        raise UsageError("--pipeline nn+nn needs --replacement (the PID-replacement network)")
-    if args.replacement and args.pipeline != "nn+nn":
-        raise UsageError("--replacement only applies to --pipeline nn+nn")
-    if args.select == "replacement" and args.pipeline != "nn+nn":
-        raise UsageError("--select replacement only applies to --pipeline nn+nn")
-    if args.map and Path(args.map).suffix != ".png":
-        raise UsageError(f"--map must end in .png, got {args.map!r}")
-    if args.plot and Path(args.plot).suffix != ".png":
-        raise UsageError(f"--plot must end in .png, got {args.plot!r}")
-    for name in ("checkpoint", "replacement"):
-        v = getattr(args, name)
-        if v and not Path(v).exists():
-            raise FileNotFoundError(f"--{name} {v}: no such file or directory")
-
-
-def cmd_eval(args) -> int:
-    """Run the success test of a trained pipeline on configurations (or select a checkpoint)."""
-    _check_common(args)
-    pid = _pid_from_args(args)
-    body, opts, _ = build_model_params(args.set, args.option, args.cpg_preset)
-    if args.select:
-        return _cmd_select(args, pid, body, opts)
-    if args.grids or args.track or args.epochs:
-        raise UsageError("--grids, --track and --epochs are for --select; give --grid or "
-                         "--configs")  # fmt: skip
-    if not (args.grid or args.configs):
-        raise UsageError("give --grid NAME or --configs FILE.csv (or --select)")
-    if not args.out:
-        raise UsageError("--out is required (results .csv or .h5)")
-    out = Path(args.out)
-    if out.suffix not in (".csv", ".h5", ".hdf5"):
-        raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
-    from biped_mj.control.pipelines import LoadedNet, make_factory
-
-    net = LoadedNet.load(args.checkpoint)
-    rep = LoadedNet.load(args.replacement) if args.replacement else None
-    factory = make_factory(args.pipeline, net, rep, pid, body)
-    label, cfgs = config_set(args.grid or args.configs, _fixed_settings(args))
-    job = _job(args, factory, label, cfgs, body, opts)
-    _note_options(net, opts)
-    print(f"{args.pipeline}: {net.path} (epoch {net.epoch})"
-          + (f" + {rep.path} (epoch {rep.epoch})" if rep else "")
-          + (f" + PID {pid}" if pid else "") + f" on {label} ({len(cfgs)} configurations, "
-          f"{args.seconds:g} s)", flush=True)  # fmt: skip
-    rows, wall, _ = run_evaluation(factory, cfgs, out, job, args, body, opts,
-                                   f"{args.pipeline} {label}",
-                                   Path(args.map) if args.map else None,
-                                   reuse=False)  # fmt: skip
-    from collections import Counter
-
-    sc = _score(rows)
-    counts = Counter(r["reason"] for r in rows)
-    print(_line(f"{args.pipeline} on {label}", sc, wall, False)
-          + f"; failures: {dict(counts)}; wrote {out}" + (f" and {args.map}" if args.map else ""))
-    if args.mse:
-        for i, n in enumerate([net] + ([rep] if rep else [])):
-            t0 = time.time()
-            mse = approximation_mse(n, args.data if i == 0 else None)
-            print(f"approximation MSE of {n.path} (scaled): "
-                  + ", ".join(f"{k} {v:.6g}" for k, v in mse.items())
-                  + f" ({time.time() - t0:.1f} s)")  # fmt: skip
-    return 0
-
-
-def _job(args, factory, label, cfgs, body, opts) -> dict[str, Any]:
-    return {
-        "pipeline": args.pipeline,
-        "controller": getattr(factory, "description", None),
-        "set": label,
-        "n": len(cfgs),
-        "configs_sha1": _config_digest(cfgs),
-        "seconds": args.seconds,
-        "engine": args.engine,
-        "body": body.__dict__,
-        "options": opts.__dict__,
-    }
-
-
-def _note_options(net, opts) -> None:
-    ds_opts = net.dataset_value("options")
-    if isinstance(ds_opts, dict):
-        diff = {k: (ds_opts[k], v) for k, v in opts.__dict__.items() if k in ds_opts
-                and ds_opts[k] != v}  # fmt: skip
-        if diff:
-            print(f"note: the simulated model's options differ from the data set's: {diff}")
 
 
 # ----------------------------------------------------------------------------- selection
 
 
-def _epoch_filter(text: str) -> tuple[int, int]:
-    """``"FIRST[:STEP]"`` -> (first, step)."""
-    try:
-        parts = [int(v) for v in text.split(":")]
-    except ValueError:
-        parts = []
-    if len(parts) not in (1, 2) or parts[0] < 0 or (len(parts) == 2 and parts[1] < 1):
-        raise UsageError(f"--epochs needs FIRST or FIRST:STEP (integers, STEP >= 1), got {text!r}")
-    return parts[0], parts[1] if len(parts) == 2 else 1
+@dataclass
+class SelectionSpec:
+    """A checkpoint selection (the paper's Fig. 9 and its choice of the network).
+
+    Attributes:
+        pipeline: ``"torque"``, ``"nn+pid"`` or ``"nn+nn"``.
+        run_dir: the run directory whose checkpoints are candidates.
+        which: ``"checkpoint"`` (the torque / position network) or ``"replacement"`` (the
+            PID-replacement network of ``nn+nn``, the position network fixed).
+        other: the fixed network of ``nn+nn`` (checkpoint file or run directory), else None.
+        pid: resolved PID settings (``nn+pid``), else None.
+        body, options: the simulated model.
+        sweep: how each set is simulated.
+        selection_sets, track_sets, final_sets: ``(label, configs)`` lists: chosen on,
+            drawn against epoch only, evaluated for the selected checkpoint.
+        table, plot, eval_dir: where the selection table, the plot and the per-checkpoint
+            results go.
+        epochs: ``(first, step)``: only checkpoints with epoch >= first and a multiple of step.
+        mse: also compute the selected network's approximation MSE.
+        data: data set for the MSE (default: the checkpoint's own).
+        fixed: settings applied to every configuration (recorded).
+    """
+
+    pipeline: str
+    run_dir: Path
+    which: str = "checkpoint"
+    other: str | Path | None = None
+    pid: dict[str, Any] | None = None
+    body: Any = None
+    options: Any = None
+    sweep: SweepSettings = field(default_factory=SweepSettings)
+    selection_sets: list = field(default_factory=list)
+    track_sets: list = field(default_factory=list)
+    final_sets: list = field(default_factory=list)
+    table: Path | None = None
+    plot: Path | None = None
+    eval_dir: Path | None = None
+    epochs: tuple[int, int] = (0, 1)
+    mse: bool = True
+    data: str | Path | None = None
+    fixed: dict[str, Any] = field(default_factory=dict)
 
 
-def _cmd_select(args, pid, body, opts) -> int:
+def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
+    """Evaluate every checkpoint of ``spec.run_dir`` on the selection sets, select the one that
+    walks the most configurations (summed over the sets; ties go to the earliest epoch),
+    evaluate it on the final sets, and write the selection table, the plot,
+    ``RUN/selected.pt`` and ``RUN/selected.json``. Returns the selection record."""
     from biped_mj.control.pipelines import LoadedNet, make_factory
-    from biped_mj.files import atomic_write_bytes, atomic_write_text
     from biped_mj.learning.training import list_checkpoints
 
-    which = args.select
-    run_dir = Path(args.checkpoint if which == "checkpoint" else args.replacement)
+    which = spec.which
+    run_dir = Path(spec.run_dir)
     if not run_dir.is_dir():
-        raise UsageError(f"--select needs a run directory as --{which}, got {run_dir}")
+        raise BipedError(f"selection needs a run directory as the {which}, got {run_dir}")
     ckpts = list_checkpoints(run_dir)
     if not ckpts:
-        raise UsageError(f"{run_dir}: no checkpoints (ckpt_epoch*.pt) to select from")
-    if args.epochs is not None:
-        first, step = _epoch_filter(args.epochs)
-        ckpts = [(e, p) for e, p in ckpts if e >= first and e % step == 0]
-        if not ckpts:
-            raise UsageError(f"{run_dir}: no checkpoint matches --epochs {args.epochs}")
-    fixed = _fixed_settings(args)
-    if args.grids and (args.grid or args.configs):
-        raise UsageError("give the selection sets either with --grids or with --grid/--configs")
-    sel_text = args.grids or args.grid or args.configs or "val"
-    sel_sets = _set_list(sel_text, fixed)
+        raise BipedError(f"{run_dir}: no checkpoints (ckpt_epoch*.pt) to select from")
+    first, step = spec.epochs
+    ckpts = [(e, p) for e, p in ckpts if e >= first and e % step == 0]
+    if not ckpts:
+        raise BipedError(f"{run_dir}: no checkpoint with epoch >= {first} and a multiple of "
+                         f"{step}")  # fmt: skip
+    sel_sets = spec.selection_sets
     if not sel_sets:
-        raise UsageError("no selection set")
-    track_sets = [st for st in _set_list(args.track, fixed)
-                  if st[0] not in {lb for lb, _ in sel_sets}]
-    final_sets = _set_list(args.final, fixed)
-    table = Path(args.out) if args.out else run_dir / "selection.csv"
+        raise BipedError("no selection set")
+    track_sets = [st for st in spec.track_sets if st[0] not in {lb for lb, _ in sel_sets}]
+    final_sets = spec.final_sets
+    table = Path(spec.table) if spec.table else run_dir / "selection.csv"
     if table.suffix != ".csv":
-        raise UsageError(f"with --select, --out is the selection table and must end in .csv, "
-                         f"got {table}")  # fmt: skip
-    plot = Path(args.plot) if args.plot else table.with_suffix(".png")
-    eval_dir = Path(args.eval_dir) if args.eval_dir else run_dir / "eval"
+        raise BipedError(f"the selection table must end in .csv, got {table}")
+    plot = Path(spec.plot) if spec.plot else table.with_suffix(".png")
+    eval_dir = Path(spec.eval_dir) if spec.eval_dir else run_dir / "eval"
+    body, opts, pid, fixed = spec.body, spec.options, spec.pid, spec.fixed
     other = None
-    if args.pipeline == "nn+nn":
-        other = LoadedNet.load(args.replacement if which == "checkpoint" else args.checkpoint)
+    if spec.pipeline == "nn+nn":
+        if spec.other is None:
+            raise BipedError("nn+nn selection needs the other network")
+        other = LoadedNet.load(spec.other)
 
     def factory_for(net):
-        if args.pipeline != "nn+nn":
-            return make_factory(args.pipeline, net, None, pid, body)
+        if spec.pipeline != "nn+nn":
+            return make_factory(spec.pipeline, net, None, pid, body)
         if which == "checkpoint":
             return make_factory("nn+nn", net, other, None, body)
         return make_factory("nn+nn", other, net, None, body)
 
-    print(f"select among {len(ckpts)} checkpoints of {run_dir} ({args.pipeline}) on "
-          f"{', '.join(f'{lb} ({len(c)})' for lb, c in sel_sets)}, {args.seconds:g} s each",
-          flush=True)  # fmt: skip
+    log(f"select among {len(ckpts)} checkpoints of {run_dir} ({spec.pipeline}) on "
+          f"{', '.join(f'{lb} ({len(c)})' for lb, c in sel_sets)}, {spec.sweep.seconds:g} s each")  # fmt: skip
     t_all = time.time()
     rows_out: list[dict[str, Any]] = []
     nets: dict[int, Any] = {}
@@ -534,14 +384,14 @@ def _cmd_select(args, pid, body, opts) -> int:
                                "val_loss": net.info.get("val_loss"), "eval_seconds": 0.0}
         for label, cfgs in sel_sets + track_sets:
             res_path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
-            job = _job(args, factory, label, cfgs, body, opts)
-            rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, args, body, opts,
+            job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, body, opts)
+            rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep, body, opts,
                                                 f"epoch {epoch} {label}",
-                                                reuse=not args.no_resume)  # fmt: skip
-            sc = _score(rows)
+                                                reuse=spec.sweep.resume)  # fmt: skip
+            sc = score(rows)
             row.update({f"{label}_{k}": v for k, v in sc.items()})
             row["eval_seconds"] += wall
-            print(_line(f"epoch {epoch:>6} {label}", sc, wall, reused), flush=True)
+            log(score_line(f"epoch {epoch:>6} {label}", sc, wall, reused))
         rows_out.append(row)
     labels = [lb for lb, _ in sel_sets]
     track_labels = [lb for lb, _ in track_sets]
@@ -555,37 +405,37 @@ def _cmd_select(args, pid, body, opts) -> int:
         final_scores[label] = {k: best[f"{label}_{k}"] for k in ("walks", "n", "rate")}
     for label, cfgs in final_sets:
         res_path = eval_dir / f"{label}_epoch{b_epoch:06d}.csv"
-        job = _job(args, factory, label, cfgs, body, opts)
-        rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, args, body, opts,
+        job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, body, opts)
+        rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep, body, opts,
                                             f"selected epoch {b_epoch} {label}",
                                             res_path.with_suffix(".png"),
-                                            reuse=not args.no_resume)  # fmt: skip
-        sc = _score(rows)
+                                            reuse=spec.sweep.resume)  # fmt: skip
+        sc = score(rows)
         final_scores[label] = sc
         best.update({f"{label}_{k}": v for k, v in sc.items()})
         best["eval_seconds"] += wall
-        print(_line(f"selected epoch {b_epoch} {label}", sc, wall, reused), flush=True)
+        log(score_line(f"selected epoch {b_epoch} {label}", sc, wall, reused))
     for r in rows_out:
         r["selected"] = int(r["epoch"] == b_epoch)
     mse = None
-    if not args.no_mse:
+    if spec.mse:
         t0 = time.time()
         try:
-            mse = approximation_mse(b_net, args.data)
-            print("approximation MSE of the selected network (scaled): "
+            mse = approximation_mse(b_net, spec.data)
+            log("approximation MSE of the selected network (scaled): "
                   + ", ".join(f"{k} {v:.6g}" for k, v in mse.items())
                   + f" ({time.time() - t0:.1f} s)")  # fmt: skip
         except (FileNotFoundError, ValueError) as e:
-            print(f"note: no approximation MSE ({e})")
+            log(f"note: no approximation MSE ({e})")
     all_labels = labels + track_labels + [lb for lb, _ in final_sets
                                           if lb not in labels + track_labels]
-    _write_table(table, rows_out, all_labels, {
-        "run": str(run_dir), "pipeline": args.pipeline, "selection_sets": labels,
+    write_selection_table(table, rows_out, all_labels, {
+        "run": str(run_dir), "pipeline": spec.pipeline, "selection_sets": labels,
         "tracked_sets": track_labels,
-        "final_sets": [lb for lb, _ in final_sets], "seconds": args.seconds,
+        "final_sets": [lb for lb, _ in final_sets], "seconds": spec.sweep.seconds,
         "criterion": "most walks summed over the selection sets; ties: earliest epoch",
         "selected_epoch": b_epoch})  # fmt: skip
-    _plot_selection(plot, rows_out, labels + track_labels, [lb for lb, _ in final_sets], b_epoch,
+    plot_selection(plot, rows_out, labels + track_labels, [lb for lb, _ in final_sets], b_epoch,
                     f"{run_dir.name}: success vs epoch")  # fmt: skip
     src = b_net.path
     atomic_write_bytes(run_dir / "selected.pt", src.read_bytes())
@@ -594,7 +444,7 @@ def _cmd_select(args, pid, body, opts) -> int:
         "checkpoint": str(src),
         "selected": str(run_dir / "selected.pt"),
         "sha256": hashlib.sha256(src.read_bytes()).hexdigest(),
-        "pipeline": args.pipeline,
+        "pipeline": spec.pipeline,
         "selected_network": which,
         "other_network": None if other is None else other.describe(),
         "pid": pid,
@@ -603,8 +453,8 @@ def _cmd_select(args, pid, body, opts) -> int:
         "criterion": "most walks summed over the selection sets; ties: earliest epoch",
         "scores": final_scores,
         "mse": mse,
-        "seconds": args.seconds,
-        "engine": args.engine,
+        "seconds": spec.sweep.seconds,
+        "engine": spec.sweep.engine,
         "fixed": fixed,
         "table": str(table),
         "plot": str(plot),
@@ -612,19 +462,20 @@ def _cmd_select(args, pid, body, opts) -> int:
         "train_loss": b_net.info.get("loss"),
         "val_loss": b_net.info.get("val_loss"),
         "wall_seconds": round(time.time() - t_all, 1),
+        "provenance": provenance(),
     }
-    atomic_write_text(run_dir / "selected.json", json.dumps(_plain(doc), indent=1) + "\n")
-    print(f"selected epoch {b_epoch} ({src.name}): "
+    atomic_write_text(run_dir / "selected.json", json.dumps(plain(doc), indent=1) + "\n")
+    log(f"selected epoch {b_epoch} ({src.name}): "
           + ", ".join(f"{lb} {100 * s['rate']:.2f} %" for lb, s in final_scores.items())
           + f"; wrote {table}, {plot}, {run_dir / 'selected.pt'}, {run_dir / 'selected.json'} "
           f"in {time.time() - t_all:.1f} s")  # fmt: skip
-    return 0
+    return doc
 
 
-def _write_table(path: Path, rows: list[dict[str, Any]], labels: list[str],
+
+
+def write_selection_table(path: Path, rows: list[dict[str, Any]], labels: list[str],
                  meta: dict[str, Any]) -> None:  # fmt: skip
-    from biped_mj.files import atomic_path
-
     cols = ["epoch", "checkpoint"]
     for lb in labels:
         cols += [f"{lb}_walks", f"{lb}_n", f"{lb}_rate"]
@@ -666,14 +517,12 @@ def read_selection_table(path: str | Path) -> list[dict[str, Any]]:
     return out
 
 
-def _plot_selection(path: Path, rows, labels, final_labels, best_epoch, title: str) -> None:
+def plot_selection(path: Path, rows, labels, final_labels, best_epoch, title: str) -> None:
     """Success rate (%) vs epoch per selection set (the paper's Fig. 9), atomically."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from biped_mj.files import atomic_path
 
     epochs = [r["epoch"] for r in rows]
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
@@ -705,6 +554,3 @@ def _plot_selection(path: Path, rows, labels, final_labels, best_epoch, title: s
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
-
-
-COMMANDS["eval"] = (_eval_args, cmd_eval)

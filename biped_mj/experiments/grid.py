@@ -28,9 +28,10 @@ from typing import Any
 
 import numpy as np
 
+from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import simulate
 from biped_mj.experiments.success import SuccessCriteria
-from biped_mj.files import atomic_path, atomic_write_text
+from biped_mj.files import atomic_path, atomic_write_text, plain
 from biped_mj.physics.config import CONFIG_COLUMNS, RunConfig, make_engine
 from biped_mj.physics.params import DT, BodyParams, Options
 
@@ -78,7 +79,7 @@ def grid_points(name: str, tol: float = 1e-9) -> np.ndarray:
     if m:
         stride, name = int(m.group(1)), m.group(2)
     if name not in PAPER_GRIDS:
-        raise ValueError(f"unknown grid {name!r} (known: {', '.join(PAPER_GRIDS)}, or "
+        raise BipedError(f"unknown grid {name!r} (known: {', '.join(PAPER_GRIDS)}, or "
                          "sub<K>_<grid> such as sub2_val)")  # fmt: skip
     spec = PAPER_GRIDS[name]
     u, r = spec.values()
@@ -160,9 +161,9 @@ def run_grid(
     """
     configs = list(configs)
     if not configs:
-        raise ValueError("no configurations to run")
+        raise BipedError("no configurations to run")
     if chunk < 1:
-        raise ValueError(f"chunk must be >= 1, got {chunk}")
+        raise BipedError(f"chunk must be >= 1, got {chunk}")
     from tqdm import tqdm
 
     nsteps = int(round(seconds / dt))
@@ -202,21 +203,12 @@ def run_grid(
         for cfg, rec in zip(cfgs, res.success.to_records(), strict=True):
             row = {**cfg.to_dict(), **{k: rec[k] for k in RESULT_COLUMNS if k in rec}}
             row["success"] = int(bool(rec["success"]))
-            chunk_rows.append(_clean(row))
+            chunk_rows.append(plain(row, nonfinite="keep"))
         rows.extend(chunk_rows)
         if part:
             atomic_write_text(part, json.dumps({"rows": chunk_rows}))
     bar.close()
     return GridResult(configs, rows, time.time() - t0, sim_steps)
-
-
-def _clean(row: dict[str, Any]) -> dict[str, Any]:
-    out = {}
-    for k, v in row.items():
-        if isinstance(v, np.generic):
-            v = v.item()
-        out[k] = v
-    return out
 
 
 def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory, model) -> None:
@@ -239,7 +231,7 @@ def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory,
     if manifest.exists():
         old = json.loads(manifest.read_text())
         if old != desc:
-            raise ValueError(
+            raise BipedError(
                 f"{parts} holds partial results of a different job ({old}); delete it or use "
                 "another --out"
             )
@@ -274,7 +266,7 @@ def write_results(path: str | Path, result: GridResult, meta: dict[str, Any]) ->
                 else:
                     f[col] = np.array([np.nan if v is None else v for v in vals], dtype=float)
     else:
-        raise ValueError(f"results file must end in .csv or .h5, got {path.name!r}")
+        raise BipedError(f"results file must end in .csv or .h5, got {path.name!r}")
 
 
 def _fmt(v: Any) -> Any:

@@ -17,7 +17,6 @@ same configurations, the ratio, and the paper's cell and ratio where the paper h
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import re
@@ -25,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from biped_mj.cli import COMMANDS, UsageError
+from biped_mj.errors import BipedError
 
 SPLITS = ("train", "val", "test")
 
@@ -161,7 +160,7 @@ def _run_info(run: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """(selected.json, the selected checkpoint's training config) of a run directory."""
     sel_path = run / "selected.json"
     if not sel_path.exists():
-        raise UsageError(f"{run}: no selected.json (run `biped-mj eval --select` first)")
+        raise BipedError(f"{run}: no selected.json (run `biped-mj eval --select` first)")
     sel = json.loads(sel_path.read_text())
     cfg: dict[str, Any] = {}
     try:
@@ -182,12 +181,12 @@ def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float) -> list[di
     path = cpg_dir / f"cpg_mujoco_{split}.csv"
     if split not in cache:
         if not path.exists():
-            raise UsageError(f"no CPG results {path} (run `biped-mj grid --grid {split} --out "
+            raise BipedError(f"no CPG results {path} (run `biped-mj grid --grid {split} --out "
                              f"{path}`)")  # fmt: skip
         cache[split] = (read_results(path), read_header(path).get("seconds"))
     rows, cpg_seconds = cache[split]
     if cpg_seconds is not None and abs(float(cpg_seconds) - float(seconds)) > 1e-9:
-        raise UsageError(f"{path} was simulated for {cpg_seconds} s but the network for "
+        raise BipedError(f"{path} was simulated for {cpg_seconds} s but the network for "
                          f"{seconds} s: the verdicts are not comparable")  # fmt: skip
     return rows
 
@@ -223,7 +222,7 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
             continue
         path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
         if not path.exists():
-            raise UsageError(f"{run}: missing {path}")
+            raise BipedError(f"{run}: missing {path}")
         rows = read_results(path)
         cpg_rows = _cpg_rows(cpg_dir, split, cache, sel.get("seconds", 10.0))
         c = compare(rows, cpg_rows, f"{run.name} {label}")
@@ -264,30 +263,3 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
         for r in rows
     )
     return head + body
-
-
-def _args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("runs", nargs="+", help="run directories with selected.json")
-    p.add_argument("--cpg", default="out/grids",
-                   help="folder with the CPG's cpg_mujoco_{train,val,test}.csv")
-    p.add_argument("--out", "-o", default=None, help="Markdown table (default: print only)")
-    p.add_argument("--maps", default=None, help="folder for the comparison maps (PNG)")
-
-
-def cmd_results(args) -> int:
-    """Success of selected networks beside the CPG on the same configurations, and the paper."""
-    from biped_mj.files import atomic_write_text
-
-    cache: dict = {}
-    rows = []
-    for run in args.runs:
-        rows += summarise_run(run, args.cpg, args.maps, cache)
-    text = table_markdown(rows)
-    print(text, end="")
-    if args.out:
-        atomic_write_text(args.out, text)
-        print(f"wrote {args.out}")
-    return 0
-
-
-COMMANDS["results"] = (_args, cmd_results)

@@ -16,6 +16,8 @@ import dataclasses
 import io
 import json
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,13 +26,14 @@ import numpy as np
 
 from biped_mj import __version__
 from biped_mj.control.cpg import CPG, CPGParams
+from biped_mj.control.pipelines import PIPELINES
+from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import ConstantController, SimResult, ZeroController, simulate
-from biped_mj.files import atomic_write_bytes
+from biped_mj.files import atomic_write_bytes, plain
 from biped_mj.physics.config import RunConfig, make_engine
-from biped_mj.physics.params import DT, BodyParams, Options, q_to_x
+from biped_mj.physics.geometry import q_to_x
+from biped_mj.physics.params import DT, BodyParams, Options
 
-#: keep PIPELINES in step with biped_mj.control.pipelines.PIPELINES (this module must import light)
-PIPELINES = ("torque", "nn+pid", "nn+nn")
 CONTROLLERS = ("cpg", "zero", "constant", *PIPELINES)
 
 
@@ -62,14 +65,14 @@ class RolloutSpec:
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
-            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+            raise BipedError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         self._check_pipeline()
         if not (math.isfinite(self.seconds) and 0 < self.seconds <= 600):
-            raise ValueError(f"seconds must be in (0, 600], got {self.seconds!r}")
+            raise BipedError(f"seconds must be in (0, 600], got {self.seconds!r}")
         if int(self.every) != self.every or self.every < 1:
-            raise ValueError(f"every must be a positive integer, got {self.every!r}")
+            raise BipedError(f"every must be a positive integer, got {self.every!r}")
         if len(self.torques) != 6 or not all(math.isfinite(t) for t in self.torques):
-            raise ValueError(f"torques must be 6 finite numbers, got {self.torques!r}")
+            raise BipedError(f"torques must be 6 finite numbers, got {self.torques!r}")
         self._factory = None
 
     def _check_pipeline(self) -> None:
@@ -77,24 +80,24 @@ class RolloutSpec:
         if c not in PIPELINES:
             for name in ("checkpoint", "replacement", "pid"):
                 if getattr(self, name) is not None:
-                    raise ValueError(f"{name} only applies to a network pipeline "
+                    raise BipedError(f"{name} only applies to a network pipeline "
                                      f"{PIPELINES}, not to controller {c!r}")  # fmt: skip
             return
         if self.checkpoint is None:
-            raise ValueError(f"controller {c!r} needs a checkpoint (the "
+            raise BipedError(f"controller {c!r} needs a checkpoint (the "
                              f"{'torque' if c == 'torque' else 'position'} network)")
         if c == "nn+nn" and self.replacement is None:
-            raise ValueError("controller 'nn+nn' needs a replacement (the PID-replacement "
+            raise BipedError("controller 'nn+nn' needs a replacement (the PID-replacement "
                              "network)")  # fmt: skip
         if c != "nn+nn" and self.replacement is not None:
-            raise ValueError(f"controller {c!r} takes no replacement network (nn+nn does), got "
+            raise BipedError(f"controller {c!r} takes no replacement network (nn+nn does), got "
                              f"{str(self.replacement)!r}")  # fmt: skip
         if c != "nn+pid" and self.pid is not None:
-            raise ValueError(f"PID settings only apply to controller 'nn+pid', not {c!r}")
+            raise BipedError(f"PID settings only apply to controller 'nn+pid', not {c!r}")
         for name in ("checkpoint", "replacement"):
             path = getattr(self, name)
             if path is not None and not Path(path).exists():
-                raise ValueError(f"{name} {str(path)!r}: no such checkpoint file or run "
+                raise BipedError(f"{name} {str(path)!r}: no such checkpoint file or run "
                                  "directory")  # fmt: skip
 
     def replace(self, **changes: Any) -> RolloutSpec:
@@ -167,21 +170,8 @@ def run(spec: RolloutSpec, progress=None) -> tuple[dict[str, np.ndarray], SimRes
         traj["cpg_u"], traj["cpg_v"] = arr["cpg_u"][:, 0], arr["cpg_v"][:, 0]
     meta = spec.meta()
     meta["success"] = res.success.to_records()[0]
-    traj["meta"] = np.array(json.dumps(clean_json(meta)))
+    traj["meta"] = np.array(json.dumps(plain(meta)))
     return traj, res
-
-
-def clean_json(o: Any) -> Any:
-    """Plain-JSON copy: numpy scalars to Python, NaN and inf to None."""
-    if isinstance(o, dict):
-        return {k: clean_json(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [clean_json(v) for v in o]
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
 
 
 def save_npz(path: str | Path, traj: dict[str, np.ndarray]) -> None:
@@ -189,3 +179,38 @@ def save_npz(path: str | Path, traj: dict[str, np.ndarray]) -> None:
     buf = io.BytesIO()
     np.savez_compressed(buf, **traj)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def record_video(
+    spec,
+    out_path: str | Path,
+    fps: float = 30,
+    width: int = 640,
+    height: int = 360,
+    shadows: bool = False,
+    reflections: bool = False,
+    progress: Callable[[int], Any] | None = None,
+    **render_kwargs: Any,
+) -> dict[str, Any]:
+    """Run the rollout ``spec`` (a :class:`biped_mj.experiments.rollout.RolloutSpec`) and render it.
+
+    The spec's ``every`` is replaced by :func:`frame_every` (fps, spec.dt). ``progress`` is
+    the rollout's per-physics-step callback. Returns :func:`render_traj`'s dict plus
+    ``simulate_seconds``, ``every`` and ``success`` (the rollout's success record); the
+    trajectory itself is under ``traj``.
+    """
+    from biped_mj.viz.video import check_out, check_size, frame_every, render_traj
+
+    out = check_out(out_path)  # fail before simulating
+    check_size(width, height)
+    if not (math.isfinite(fps) and fps > 0):
+        raise BipedError(f"fps must be a positive number, got {fps!r}")
+    spec = spec.replace(every=frame_every(fps, spec.dt))  # keeps loaded networks
+    t0 = time.perf_counter()
+    traj, res = run(spec, progress=progress)
+    sim_s = time.perf_counter() - t0
+    info = render_traj(traj, out, fps=fps, width=width, height=height, shadows=shadows,
+                       reflections=reflections, **render_kwargs)  # fmt: skip
+    info.update(simulate_seconds=sim_s, every=spec.every, success=res.success.to_records()[0],
+                traj=traj)  # fmt: skip
+    return info

@@ -17,8 +17,6 @@ provenance (search settings, seed, generations, score, date, package version).
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import pickle
 import time
@@ -30,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from biped_mj import __version__
-from biped_mj.cli import COMMANDS, UsageError, _pos_float, build_model_params
+from biped_mj.errors import BipedError
 from biped_mj.files import atomic_write_bytes
 from biped_mj.physics.config import RunConfig
 
@@ -154,7 +152,7 @@ def tune(
         import dataclasses
 
         if dataclasses.replace(state.settings, generations=settings.generations) != settings:
-            raise ValueError(f"{state_path} was made with other settings ({state.settings}); "
+            raise BipedError(f"{state_path} was made with other settings ({state.settings}); "
                              "delete it or pass --no-resume")  # fmt: skip
         state.settings = settings  # more generations than before is allowed
         log(f"resuming at generation {state.generation} (best score {state.best_score:.4f})")
@@ -203,53 +201,3 @@ def tune(
     }
     best.save(out, provenance)
     return state
-
-
-def _args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", "-o", required=True, help="preset JSON to write")
-    p.add_argument("--generations", type=int, default=12)
-    p.add_argument("--popsize", type=int, default=10)
-    p.add_argument("--sigma0", type=_pos_float, default=0.15)
-    p.add_argument("--seconds", type=_pos_float, default=5.0, help="run length per evaluation")
-    p.add_argument("--u0", default="3,4.75,6.5,8.25,10", help="sub-grid speed excitations")
-    p.add_argument("--ramps", default=None,
-                   help="sub-grid ramps (deg), e.g. --ramps=-7,0,7; default 8 in [-7, 7]")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--threads", type=int, default=0)
-    p.add_argument("--no-resume", action="store_true")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--cpg-preset", default="taga", help="starting point")
-
-
-def _floats(text: str, what: str) -> tuple[float, ...]:
-    try:
-        vals = tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise UsageError(f"{what}: not a comma-separated list of numbers: {text!r}") from None
-    if not vals or not all(math.isfinite(v) for v in vals):
-        raise UsageError(f"{what}: need finite numbers, got {text!r}")
-    return vals
-
-
-def cmd_tune(args) -> int:
-    """CMA-ES search of CPG parameters maximising walking success on a sub-grid."""
-    out = Path(args.out)
-    if out.suffix != ".json":
-        raise UsageError(f"--out must end in .json, got {args.out!r}")
-    if args.generations < 1 or args.popsize < 2:
-        raise UsageError("--generations must be >= 1 and --popsize >= 2")
-    body, opts, base = build_model_params(args.set, args.option, args.cpg_preset)
-    settings = TuneSettings(
-        u0=_floats(args.u0, "--u0"),
-        ramps=_floats(args.ramps, "--ramps") if args.ramps else TuneSettings().ramps,
-        seconds=args.seconds, sigma0=args.sigma0, popsize=args.popsize,
-        generations=args.generations, seed=args.seed,
-    )  # fmt: skip
-    state = tune(out, settings, base, body, opts, resume=not args.no_resume, nthread=args.threads)
-    print(json.dumps({"preset": str(out), "score": state.best_score,
-                      "generations": state.generation}))  # fmt: skip
-    return 0
-
-
-COMMANDS["tune-cpg"] = (_args, cmd_tune)

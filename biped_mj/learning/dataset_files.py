@@ -31,12 +31,9 @@ a failure leaves neither a partial target nor the temporary file behind.
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import json
 import os
-import subprocess
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,11 +43,13 @@ import h5py
 import numpy as np
 
 from biped_mj import __version__
+from biped_mj.errors import BipedError
+from biped_mj.files import atomic_path, git_commit, plain
+from biped_mj.learning.names import SCENARIOS
 from biped_mj.learning.scaling import MinMaxScaling
 
 FORMAT = "biped-mj-dataset"
 FORMAT_VERSION = 1
-SCENARIOS = ("torque", "position", "pid")
 SPLITS = ("train", "val", "test")
 REQUIRED_PATTERN_COLUMNS = ("u0", "ramp_deg")
 #: Root attributes written by the format itself; meta keys may not use these names.
@@ -84,59 +83,14 @@ class SplitData:
     patterns: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def git_commit() -> str:
-    """HEAD of the git checkout holding this package, "-dirty" appended if tracked files
-    differ from it; "unknown" when that cannot be found (not a checkout, no git, no commit).
-    Read-only: never takes the index lock."""
-    here = Path(__file__).resolve().parent
-
-    def _git(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run(
-            ["git", "--no-optional-locks", *args],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=False,
-        )
-
-    try:
-        head = _git("rev-parse", "--verify", "HEAD")
-        if head.returncode != 0 or not head.stdout.strip():
-            return "unknown"
-        commit = head.stdout.strip()
-        st = _git("status", "--porcelain", "--untracked-files=no")
-        if st.returncode == 0 and st.stdout.strip():
-            commit += "-dirty"
-        return commit
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    if isinstance(o, tuple | set | frozenset):
-        return list(o)
-    if hasattr(o, "to_attrs"):
-        return o.to_attrs()
-    if hasattr(o, "to_dict"):
-        return o.to_dict()
-    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
-
-
 def _dumps(value: Any) -> str:
-    return json.dumps(value, default=_json_default, sort_keys=True, allow_nan=True)
+    return json.dumps(plain(value, nonfinite="keep"), sort_keys=True, allow_nan=True)
 
 
 def _check_names(label: str, names: Sequence[str], n: int) -> tuple[str, ...]:
     names = tuple(str(s) for s in names)
     if len(names) != n:
-        raise ValueError(f"{label}: {len(names)} entries for {n} channels")
+        raise BipedError(f"{label}: {len(names)} entries for {n} channels")
     return names
 
 
@@ -146,27 +100,27 @@ def _validate_split(
     x = np.asarray(sd.inputs)
     y = np.asarray(sd.outputs)
     if x.ndim != 3 or x.shape[-1] != cin:
-        raise ValueError(f"split {name!r}: inputs have shape {x.shape}, expected (P, T, {cin})")
+        raise BipedError(f"split {name!r}: inputs have shape {x.shape}, expected (P, T, {cin})")
     if y.ndim != 3 or y.shape[-1] != cout:
-        raise ValueError(f"split {name!r}: outputs have shape {y.shape}, expected (P, T, {cout})")
+        raise BipedError(f"split {name!r}: outputs have shape {y.shape}, expected (P, T, {cout})")
     if x.shape[:2] != y.shape[:2]:
-        raise ValueError(f"split {name!r}: inputs {x.shape} and outputs {y.shape} differ in (P, T)")
+        raise BipedError(f"split {name!r}: inputs {x.shape} and outputs {y.shape} differ in (P, T)")
     for label, a in (("inputs", x), ("outputs", y)):
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"split {name!r}: {label} contain NaN or inf")
+            raise BipedError(f"split {name!r}: {label} contain NaN or inf")
     missing = [c for c in REQUIRED_PATTERN_COLUMNS if c not in sd.patterns]
     if missing:
-        raise ValueError(f"split {name!r}: patterns table lacks columns {missing}")
+        raise BipedError(f"split {name!r}: patterns table lacks columns {missing}")
     cols: dict[str, np.ndarray] = {}
     for c, v in sd.patterns.items():
         a = np.asarray(v)
         if a.shape != (x.shape[0],):
-            raise ValueError(
+            raise BipedError(
                 f"split {name!r}: pattern column {c!r} has shape {a.shape}, expected "
                 f"({x.shape[0]},)"
             )
         if "/" in c or not c:
-            raise ValueError(f"split {name!r}: bad pattern column name {c!r}")
+            raise BipedError(f"split {name!r}: bad pattern column name {c!r}")
         cols[str(c)] = a
     return x, y, cols
 
@@ -227,7 +181,7 @@ def _check_train_fit(
         off = ~s.passthrough & ((np.abs(lo - s.data_min) > tol) | (np.abs(hi - s.data_max) > tol))
         if off.any():
             bad = [s.names[j] for j in np.nonzero(off)[0]]
-            raise ValueError(
+            raise BipedError(
                 f"{label} was not fitted on the train split: min/max differ for channels "
                 f"{bad} (use MinMaxScaling.fit(train data), or require_train_fit=False)"
             )
@@ -278,87 +232,66 @@ def write_dataset(
             "replace it"
         )
     if scenario not in SCENARIOS:
-        raise ValueError(f"scenario {scenario!r} is not one of {SCENARIOS}")
+        raise BipedError(f"scenario {scenario!r} is not one of {SCENARIOS}")
     unknown = [s for s in splits if s not in SPLITS]
     if unknown:
-        raise ValueError(f"unknown split names {unknown}; allowed {SPLITS}")
+        raise BipedError(f"unknown split names {unknown}; allowed {SPLITS}")
     if "train" not in splits:
-        raise ValueError("splits must include 'train' (the scalings are fitted on it)")
+        raise BipedError("splits must include 'train' (the scalings are fitted on it)")
     input_names = tuple(str(n) for n in input_names)
     output_names = tuple(str(n) for n in output_names)
     cin, cout = len(input_names), len(output_names)
     input_units = _check_names("input_units", input_units, cin)
     output_units = _check_names("output_units", output_units, cout)
     if scaling_in.names != input_names:
-        raise ValueError(
+        raise BipedError(
             f"scaling_in channels {list(scaling_in.names)} differ from input_names "
             f"{list(input_names)}"
         )
     if scaling_out.names != output_names:
-        raise ValueError(
+        raise BipedError(
             f"scaling_out channels {list(scaling_out.names)} differ from output_names "
             f"{list(output_names)}"
         )
     meta = dict(meta or {})
     clash = [k for k in meta if k in RESERVED_ATTRS]
     if clash:
-        raise ValueError(f"meta keys {clash} collide with the format's attributes")
+        raise BipedError(f"meta keys {clash} collide with the format's attributes")
     meta_json = {str(k): _dumps(v) for k, v in meta.items()}
     checked = {
         name: _validate_split(name, sd, cin, cout)
         for name, sd in sorted(splits.items(), key=lambda kv: SPLITS.index(kv[0]))
     }
     if checked["train"][0].shape[0] == 0:
-        raise ValueError("the train split has no patterns")
+        raise BipedError("the train split has no patterns")
     if require_train_fit:
         _check_train_fit(checked["train"][0], checked["train"][1], scaling_in, scaling_out)
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = FORMAT
-            f.attrs["format_version"] = FORMAT_VERSION
-            f.attrs["scenario"] = scenario
-            f.attrs["package_version"] = __version__
-            f.attrs["git_commit"] = git_commit()
-            f.attrs["command"] = command
-            f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-            f.attrs["meta_keys"] = _dumps(list(meta_json))
-            for k, v in meta_json.items():
-                f.attrs[k] = v
-            ch = f.create_group("channels")
-            for label, names in (
-                ("inputs", input_names),
-                ("outputs", output_names),
-                ("input_units", input_units),
-                ("output_units", output_units),
-            ):
-                ch.create_dataset(label, data=np.array(names, dtype=object), dtype=_STR)
-            sc = f.create_group("scaling")
-            _write_scaling(sc.create_group("inputs"), scaling_in)
-            _write_scaling(sc.create_group("outputs"), scaling_out)
-            sc.attrs["fitted_on"] = "train"
-            for name, (x, y, cols) in checked.items():
-                _write_split(f, name, x, y, cols, scaling_in, scaling_out)
-        umask = os.umask(0o022)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it a normal file's mode
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    with contextlib.suppress(OSError):  # make the rename durable too
-        dfd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["scenario"] = scenario
+        f.attrs["package_version"] = __version__
+        f.attrs["git_commit"] = git_commit()
+        f.attrs["command"] = command
+        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+        f.attrs["meta_keys"] = _dumps(list(meta_json))
+        for k, v in meta_json.items():
+            f.attrs[k] = v
+        ch = f.create_group("channels")
+        for label, names in (
+            ("inputs", input_names),
+            ("outputs", output_names),
+            ("input_units", input_units),
+            ("output_units", output_units),
+        ):
+            ch.create_dataset(label, data=np.array(names, dtype=object), dtype=_STR)
+        sc = f.create_group("scaling")
+        _write_scaling(sc.create_group("inputs"), scaling_in)
+        _write_scaling(sc.create_group("outputs"), scaling_out)
+        sc.attrs["fitted_on"] = "train"
+        for name, (x, y, cols) in checked.items():
+            _write_split(f, name, x, y, cols, scaling_in, scaling_out)
     return path
 
 
@@ -456,16 +389,16 @@ def read_dataset(path: str | os.PathLike[str]) -> Dataset:
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise ValueError(f"{path}: not an HDF5 file ({e})") from None
+        raise BipedError(f"{path}: not an HDF5 file ({e})") from None
     with f:
         fmt = f.attrs.get("format")
         if fmt is None:
-            raise ValueError(f"{path}: not a {FORMAT} file (root attribute 'format' is missing)")
+            raise BipedError(f"{path}: not a {FORMAT} file (root attribute 'format' is missing)")
         if fmt != FORMAT:
-            raise ValueError(f"{path}: format is {fmt!r}, not {FORMAT!r}")
+            raise BipedError(f"{path}: format is {fmt!r}, not {FORMAT!r}")
         version = int(f.attrs.get("format_version", -1))
         if version != FORMAT_VERSION:
-            raise ValueError(
+            raise BipedError(
                 f"{path}: format_version {version} is not supported (this reader: {FORMAT_VERSION})"
             )
         required = [
@@ -484,11 +417,11 @@ def read_dataset(path: str | os.PathLike[str]) -> Dataset:
         for s in splits:
             missing += [f"{s}/{d}" for d in ("inputs", "outputs", "patterns") if d not in f[s]]
         if missing:
-            raise ValueError(f"{path}: {FORMAT} file is missing {missing}")
+            raise BipedError(f"{path}: {FORMAT} file is missing {missing}")
         meta_keys = json.loads(f.attrs["meta_keys"])
         absent = [k for k in meta_keys if k not in f.attrs]
         if absent:
-            raise ValueError(f"{path}: meta attributes {absent} listed in meta_keys are missing")
+            raise BipedError(f"{path}: meta attributes {absent} listed in meta_keys are missing")
         meta = {k: json.loads(f.attrs[k]) for k in meta_keys}
         provenance = {
             k: (f.attrs[k].item() if isinstance(f.attrs.get(k), np.generic) else f.attrs.get(k))
@@ -509,7 +442,7 @@ def read_dataset(path: str | os.PathLike[str]) -> Dataset:
             shapes={s: (f[s]["inputs"].shape, f[s]["outputs"].shape) for s in splits},
         )
     if ds.scaling_in.names != ds.input_names or ds.scaling_out.names != ds.output_names:
-        raise ValueError(f"{path}: /scaling channel names differ from /channels")
+        raise BipedError(f"{path}: /scaling channel names differ from /channels")
     return ds
 
 

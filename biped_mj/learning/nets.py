@@ -49,9 +49,7 @@ NetKind = Literal["lstm", "ffn"]
 LayerSpec = tuple[str, int]
 State = tuple[tuple[torch.Tensor, torch.Tensor], ...]
 
-LAYER_TYPES = ("lstm", "tanh")
-INITS = ("pytorch", "matlab")
-ARCHITECTURE_NAMES = ("c1", "c2", "c3", "c4", "c5", "ffn3", "ffn5")
+from biped_mj.learning.names import ARCHITECTURE_NAMES, INITS, LAYER_TYPES  # noqa: E402
 
 
 @dataclass

@@ -49,7 +49,6 @@ import math
 import os
 import random
 import re
-import tempfile
 import time
 import warnings
 from dataclasses import asdict, dataclass, fields
@@ -61,6 +60,8 @@ import torch
 from torch import nn
 
 import biped_mj
+from biped_mj.errors import BipedError
+from biped_mj.files import atomic_write_bytes, plain
 from biped_mj.learning.nets import NetConfig, SequenceNet, build, weight_parameters
 
 CHECKPOINT_FORMAT = "biped-mj-checkpoint"
@@ -117,28 +118,28 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str):
-            raise ValueError(f"scenario must be a string, got {self.scenario!r}")
+            raise BipedError(f"scenario must be a string, got {self.scenario!r}")
         if not (isinstance(self.l2, int | float) and math.isfinite(self.l2) and self.l2 >= 0):
-            raise ValueError(f"l2 must be a finite number >= 0, got {self.l2!r}")
+            raise BipedError(f"l2 must be a finite number >= 0, got {self.l2!r}")
         for name in ("batch_size", "epochs", "save_every"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+                raise BipedError(f"{name} must be a positive integer, got {value!r}")
             setattr(self, name, int(value))
         for name in ("horizon_start", "horizon_epochs"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+                raise BipedError(f"{name} must be an integer >= 0, got {value!r}")
             setattr(self, name, int(value))
         if not (isinstance(self.lr, int | float) and math.isfinite(self.lr) and self.lr > 0):
-            raise ValueError(f"lr must be a finite number > 0, got {self.lr!r}")
+            raise BipedError(f"lr must be a finite number > 0, got {self.lr!r}")
         if not (isinstance(self.dt, int | float) and math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be a finite number > 0, got {self.dt!r}")
+            raise BipedError(f"dt must be a finite number > 0, got {self.dt!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+            raise BipedError(f"seed must be an integer, got {self.seed!r}")
         self.seed = int(self.seed)
         if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", str(self.device)):
-            raise ValueError(
+            raise BipedError(
                 f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {self.device!r}"
             )
         self.l2, self.lr, self.dt = float(self.l2), float(self.lr), float(self.dt)
@@ -166,7 +167,7 @@ def sequence_loss(outputs: torch.Tensor, targets: torch.Tensor, dt: float) -> to
         dt: time step (s).
     """
     if outputs.shape != targets.shape:
-        raise ValueError(
+        raise BipedError(
             f"outputs {tuple(outputs.shape)} and targets {tuple(targets.shape)} differ in shape"
         )
     per_pattern = (outputs - targets).pow(2).sum(dim=(1, 2))
@@ -201,42 +202,11 @@ def objective(
 # ----------------------------------------------------------------------------- files
 
 
-def _atomic_write_bytes(path: Path, payload: bytes) -> None:
-    """Write ``payload`` to ``path`` through a temporary file and :func:`os.replace`."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(payload)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def to_plain(obj: Any) -> Any:
-    """Convert numpy arrays/scalars, tuples, paths and bytes into plain Python containers
-    (lists, dicts, str, int, float, bool, None), so that metadata loads with
-    ``weights_only=True`` and serialises to JSON."""
-    if isinstance(obj, dict):
-        return {str(k): to_plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [to_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, torch.Tensor):
-        return obj.detach().cpu().tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    if isinstance(obj, bytes):
-        return obj.decode("utf-8", errors="replace")
-    if obj is None or isinstance(obj, str | int | float | bool):
-        return obj
-    raise ValueError(f"metadata value of type {type(obj).__name__} is not plain data: {obj!r}")
+    """Plain Python containers (lists, dicts, str, int, float, bool, None) of ``obj``, so that
+    metadata loads with ``weights_only=True`` and serialises to JSON; NaN and inf are kept
+    (:func:`biped_mj.files.plain`)."""
+    return plain(obj, nonfinite="keep")
 
 
 def _rng_state(shuffle_gen: torch.Generator | None) -> dict[str, Any]:
@@ -317,7 +287,7 @@ def save_checkpoint(
     buf = io.BytesIO()
     torch.save(ckpt, buf)
     path = Path(path)
-    _atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -339,15 +309,15 @@ def load_checkpoint(
         ckpt = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # any unpickling failure means "not ours"
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        raise ValueError(
+        raise BipedError(
             f"{path} is not a biped-mj checkpoint (torch.load failed: "
             f"{exc.__class__.__name__}: {first[:200]})"
         ) from exc
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path} is not a biped-mj checkpoint (no format {CHECKPOINT_FORMAT!r})")
+        raise BipedError(f"{path} is not a biped-mj checkpoint (no format {CHECKPOINT_FORMAT!r})")
     version = ckpt.get("format_version")
     if not isinstance(version, int) or version > CHECKPOINT_FORMAT_VERSION:
-        raise ValueError(
+        raise BipedError(
             f"{path} has checkpoint format_version {version!r}; this "
             f"biped_mj reads up to {CHECKPOINT_FORMAT_VERSION}"
         )
@@ -387,7 +357,7 @@ def _write_log(path: Path, history: list[dict[str, Any]]) -> None:
     writer.writeheader()
     for row in history:
         writer.writerow({k: ("" if row.get(k) is None else row[k]) for k in LOG_COLUMNS})
-    _atomic_write_bytes(path, buf.getvalue().encode())
+    atomic_write_bytes(path, buf.getvalue().encode())
 
 
 # ----------------------------------------------------------------------------- training
@@ -407,7 +377,7 @@ def _as_tensor(a: Any, name: str) -> torch.Tensor:
         else a.detach().to(torch.float32)
     )
     if t.dim() != 3:
-        raise ValueError(f"{name} must have shape (P, T, C), got {tuple(t.shape)}")
+        raise BipedError(f"{name} must have shape (P, T, C), got {tuple(t.shape)}")
     return t
 
 
@@ -416,19 +386,19 @@ def _split(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     pair = data[key]
     if not isinstance(pair, list | tuple) or len(pair) != 2:
-        raise ValueError(f"data[{key!r}] must be (inputs, outputs)")
+        raise BipedError(f"data[{key!r}] must be (inputs, outputs)")
     x, y = (
         _as_tensor(pair[0], f"data[{key!r}] inputs"),
         _as_tensor(pair[1], f"data[{key!r}] outputs"),
     )
     if x.shape[:2] != y.shape[:2]:
-        raise ValueError(
+        raise BipedError(
             f"data[{key!r}] inputs {tuple(x.shape)} and outputs {tuple(y.shape)} differ in (P, T)"
         )
     if x.shape[0] < 1:
-        raise ValueError(f"data[{key!r}] has no patterns")
+        raise BipedError(f"data[{key!r}] has no patterns")
     if x.shape[2] != net_config.n_in or y.shape[2] != net_config.n_out:
-        raise ValueError(
+        raise BipedError(
             f"data[{key!r}] has {x.shape[2]} inputs / {y.shape[2]} outputs, "
             f"the network {net_config.n_in} / {net_config.n_out}"
         )
@@ -440,7 +410,7 @@ def _check_resume(
 ) -> None:
     # (older checkpoints lack fields added since: compare with the defaults filled in)
     if NetConfig.from_dict(ckpt["net_config"]).to_dict() != net_config.to_dict():
-        raise ValueError(
+        raise BipedError(
             f"cannot resume from {path}: its net_config {ckpt['net_config']} "
             f"differs from {net_config.to_dict()}"
         )
@@ -450,7 +420,7 @@ def _check_resume(
     new = config.to_dict()
     changed = sorted(k for k in new if k not in RESUMABLE_CHANGES and old.get(k) != new[k])
     if changed:
-        raise ValueError(
+        raise BipedError(
             f"cannot resume from {path}: train_config differs in "
             + ", ".join(f"{k} ({old.get(k)!r} -> {new[k]!r})" for k in changed)
         )
@@ -512,7 +482,7 @@ def train(
         when that is already past ``config.epochs``).
     """
     if "train" not in data:
-        raise ValueError("data needs a 'train' entry (inputs, outputs)")
+        raise BipedError("data needs a 'train' entry (inputs, outputs)")
     x_train, y_train = _split(data, "train", net_config)
     val = _split(data, "val", net_config) if data.get("val") is not None else None
     out_dir = Path(out_dir)

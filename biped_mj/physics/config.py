@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from biped_mj.errors import BipedError
 from biped_mj.physics.params import DT, BodyParams, Options
 from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
 
@@ -33,15 +34,15 @@ class RunConfig:
         for name in ("u0", "ramp_deg", "roughness", "mass_scale"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
+                raise BipedError(f"{name} must be a finite number, got {v!r}")
         if abs(self.ramp_deg) > MAX_RAMP_DEG:
-            raise ValueError(
+            raise BipedError(
                 f"ramp_deg must be within +-{MAX_RAMP_DEG} degrees, got {self.ramp_deg}"
             )
         if self.mass_scale <= 0:
-            raise ValueError(f"mass_scale must be > 0, got {self.mass_scale}")
+            raise BipedError(f"mass_scale must be > 0, got {self.mass_scale}")
         if math.isnan(self.torque_limit) or self.torque_limit <= 0:
-            raise ValueError(f"torque_limit must be > 0 (inf = none), got {self.torque_limit}")
+            raise BipedError(f"torque_limit must be > 0 (inf = none), got {self.torque_limit}")
         Terrain(self.roughness, self.terrain_seed)  # validates both
 
     @property
@@ -59,16 +60,16 @@ def read_configs_csv(path: str | Path) -> list[RunConfig]:
     """Configurations from a CSV with columns u0, ramp_deg and optionally the other fields."""
     path = Path(path)
     if not path.exists():
-        raise ValueError(f"configuration file {path} does not exist")
+        raise BipedError(f"configuration file {path} does not exist")
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
         cols = reader.fieldnames or []
         missing = {"u0", "ramp_deg"} - set(cols)
         if missing:
-            raise ValueError(f"{path}: missing column(s) {sorted(missing)} (have {cols})")
+            raise BipedError(f"{path}: missing column(s) {sorted(missing)} (have {cols})")
         unknown = [c for c in cols if c not in CONFIG_COLUMNS]
         if unknown:
-            raise ValueError(f"{path}: unknown column(s) {unknown} (known: {list(CONFIG_COLUMNS)})")
+            raise BipedError(f"{path}: unknown column(s) {unknown} (known: {list(CONFIG_COLUMNS)})")
         out = []
         for line, row in enumerate(reader, start=2):
             try:
@@ -79,9 +80,9 @@ def read_configs_csv(path: str | Path) -> list[RunConfig]:
                     vals[k] = int(v) if k == "terrain_seed" else float(v)
                 out.append(RunConfig(**vals))
             except ValueError as e:
-                raise ValueError(f"{path}, line {line}: {e}") from e
+                raise BipedError(f"{path}, line {line}: {e}") from e
     if not out:
-        raise ValueError(f"{path}: no configurations")
+        raise BipedError(f"{path}: no configurations")
     return out
 
 
@@ -98,7 +99,7 @@ def make_engine(
     from biped_mj.physics.reference import ReferenceEngine
 
     if kind not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, got {kind!r}")
+        raise BipedError(f"engine must be one of {ENGINES}, got {kind!r}")
     cls = MujocoEngine if kind == "mujoco" else ReferenceEngine
     return cls(
         n=len(configs),

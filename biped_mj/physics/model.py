@@ -16,6 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from biped_mj.errors import BipedError
 from biped_mj.physics.params import DT, BodyParams, Options
 from biped_mj.physics.terrain import CELL, N_CELLS, X_START, Terrain
 
@@ -102,14 +103,23 @@ def build_spec(
     return spec
 
 
-def add_heightfield(spec: mujoco.MjSpec, terrain: Terrain, samples_per_cell: int = 8) -> None:
-    """Replace the floor plane by a heightfield of the terrain's cells (visual only)."""
-    h = terrain.heights()
-    cols = np.repeat(h, samples_per_cell)
+def heightfield_data(
+    terrain: Terrain, samples_per_cell: int = 8
+) -> tuple[np.ndarray, float, float]:
+    """The heightfield of a terrain: (elevation (2, ncol) in [0, 1], lowest z (m), span (m)).
+
+    Cells are sampled ``samples_per_cell`` times; MuJoCo's height is ``lo + span * elevation``.
+    """
+    cols = np.repeat(terrain.heights(), samples_per_cell)
     lo, hi = float(min(cols.min(), 0.0)), float(max(cols.max(), 0.0))
     span = max(hi - lo, 1e-6)
-    ncol = cols.size
-    data = np.tile((cols - lo) / span, (2, 1))
+    return np.tile((cols - lo) / span, (2, 1)), lo, span
+
+
+def add_heightfield(spec: mujoco.MjSpec, terrain: Terrain, samples_per_cell: int = 8) -> None:
+    """Replace the floor plane by a heightfield of the terrain's cells (visual only)."""
+    data, lo, span = heightfield_data(terrain, samples_per_cell)
+    ncol = data.shape[1]
     length = N_CELLS * CELL
     # sample k sits at X_START + (k + 0.5) * CELL / samples_per_cell, so cells keep their edges
     radius_x = 0.5 * length * (ncol - 1) / ncol
@@ -121,6 +131,21 @@ def add_heightfield(spec: mujoco.MjSpec, terrain: Terrain, samples_per_cell: int
         name="terrain", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="terrain",
         pos=[X_START + 0.5 * length, 0.0, lo], material="groundplane", contype=0, conaffinity=0,
     )  # fmt: skip
+
+
+def scale_masses(spec: mujoco.MjSpec, mass_scale: float) -> None:
+    """Multiply every body's mass and inertia in ``spec`` by ``mass_scale`` (paper sec. 4.4).
+
+    Compiles to the same masses and inertias as scaling the compiled model's ``body_mass`` and
+    ``body_inertia``, as :class:`biped_mj.physics.mujoco_engine.MujocoEngine` does per simulation.
+    """
+    if not (np.isfinite(mass_scale) and mass_scale > 0):
+        raise BipedError(f"mass_scale must be a positive finite number, got {mass_scale!r}")
+    if mass_scale == 1.0:
+        return
+    for b in spec.bodies:
+        b.mass = b.mass * mass_scale
+        b.inertia = [v * mass_scale for v in b.inertia]
 
 
 def build_model(

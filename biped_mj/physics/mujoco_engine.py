@@ -35,13 +35,16 @@ import mujoco.batch
 import numpy as np
 
 from biped_mj.physics import ground
+from biped_mj.physics.geometry import feet_from_q, q_to_qpos, qpos_to_q
 from biped_mj.physics.model import ACT, NU, build_model
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.params import DT, BodyParams, Options, initial_q
+from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q
 from biped_mj.physics.reference import gravity_components
 from biped_mj.physics.terrain import Terrain, height, terrain_table
 
-HALF_PI = 0.5 * np.pi
+#: Where in a physics step the switches and held factors are decided (fraction of dt): at the
+#: step's midpoint, predicted from the step-start state (see :meth:`MujocoEngine.step`).
+MIDPOINT = 0.5
 
 
 def _vec(a, n: int) -> np.ndarray:
@@ -108,13 +111,13 @@ class MujocoEngine:
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         q = np.broadcast_to(initial_q() if q is None else q, (n, 6))
         qd = np.zeros((n, 6)) if qd is None else np.broadcast_to(qd, (n, 6))
-        self.qpos[:] = _to_mj(q)
-        self.qvel[:] = _to_mj(qd)
+        self.qpos[:] = q_to_qpos(q)
+        self.qvel[:] = q_to_qpos(qd)
         self.ctrl[:] = 0.0
         self.ids = np.arange(n)
         self.t = 0.0
         # every anchor starts at its foot, also for a foot that starts below a rough cell
-        self.anchor = self._feet(q, qd)[0].copy()
+        self.anchor = feet_from_q(q, qd, self.body)[0].copy()
         self._cache = None
 
     @property
@@ -129,23 +132,10 @@ class MujocoEngine:
     def generalized(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) (k, 6) of the active simulations with absolute angles theta1..theta4."""
         if len(self.ids) == self.n:
-            return self.qpos @ _FROM_MJ, self.qvel @ _FROM_MJ
-        return self.qpos[self.ids] @ _FROM_MJ, self.qvel[self.ids] @ _FROM_MJ
+            return qpos_to_q(self.qpos), qpos_to_q(self.qvel)
+        return qpos_to_q(self.qpos[self.ids]), qpos_to_q(self.qvel[self.ids])
 
-    # ------------------------------------------------------------------ kinematics / ground
-    def _feet(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        l1, l2 = self.body.l1, self.body.l2
-        ang = q[:, 2:6]
-        w = qd[:, 2:6]
-        c, s = np.cos(ang), np.sin(ang)
-        p = np.empty((q.shape[0], 2, 2))
-        v = np.empty_like(p)
-        p[:, :, 0] = q[:, 0:1] + l1 * c[:, :2] + l2 * c[:, 2:]
-        p[:, :, 1] = q[:, 1:2] - l1 * s[:, :2] - l2 * s[:, 2:]
-        v[:, :, 0] = qd[:, 0:1] - l1 * s[:, :2] * w[:, :2] - l2 * s[:, 2:] * w[:, 2:]
-        v[:, :, 1] = qd[:, 1:2] - l1 * c[:, :2] * w[:, :2] - l2 * c[:, 2:] * w[:, 2:]
-        return p, v
-
+    # ------------------------------------------------------------------ ground
     def _below(self, p: np.ndarray) -> np.ndarray:
         if self.table is None:
             return p[..., 1] < 0.0
@@ -158,7 +148,7 @@ class MujocoEngine:
         """
         if self._cache is None:
             q, qd = self.generalized()
-            p, v = self._feet(q, qd)
+            p, v = feet_from_q(q, qd, self.body)
             is_below = self._below(p)
             all_active = len(self.ids) == self.n
             anchor = self.anchor if all_active else self.anchor[self.ids]
@@ -190,7 +180,7 @@ class MujocoEngine:
         # switches and held factors are decided at the step's midpoint, predicted to second
         # order from the step-start state (positions + dt/2 velocities): the reference's RK4
         # evaluates them at its stages, whose weights centre on the midpoint
-        h = 0.5 * self.dt if self.predict else 0.0
+        h = MIDPOINT * self.dt if self.predict else 0.0
         w = obs.omega
         th = obs.theta + h * w
         ctrl[:, ACT["hip_damping"]] = np.abs(th[:, :2] - HALF_PI)
@@ -243,7 +233,7 @@ class MujocoEngine:
         obs = obs or self.observe()
         theta, fgy = obs.theta, obs.fg_vertical
         if self.predict:  # feedback at the step's predicted midpoint (see step())
-            h = 0.5 * self.dt
+            h = MIDPOINT * self.dt
             theta = theta + h * obs.omega
             p = obs.feet + h * obs.feet_vel
             anchor = self._anchor_active
@@ -265,31 +255,3 @@ class MujocoEngine:
             mujoco.mj_energyVel(m, d)
             out[j] = d.energy[0] + d.energy[1]
         return out
-
-
-def _to_mj(q: np.ndarray) -> np.ndarray:
-    """[x1, x2, th1, th2, th3, th4] -> MuJoCo qpos [x, z, th1, th3-th1, th2, th4-th2]."""
-    out = np.empty_like(q)
-    out[:, 0:2] = q[:, 0:2]
-    out[:, 2] = q[:, 2]
-    out[:, 3] = q[:, 4] - q[:, 2]
-    out[:, 4] = q[:, 3]
-    out[:, 5] = q[:, 5] - q[:, 3]
-    return out
-
-
-#: q = qpos @ _FROM_MJ (and qd = qvel @ _FROM_MJ)
-_FROM_MJ = np.zeros((6, 6))
-for _i, _j in ((0, 0), (1, 1), (2, 2), (4, 3), (2, 4), (3, 4), (4, 5), (5, 5)):
-    _FROM_MJ[_i, _j] = 1.0
-
-
-def _from_mj(qm: np.ndarray) -> np.ndarray:
-    """MuJoCo qpos (or qvel) -> [x1, x2, th1, th2, th3, th4]."""
-    out = np.empty_like(qm)
-    out[:, 0:2] = qm[:, 0:2]
-    out[:, 2] = qm[:, 2]
-    out[:, 3] = qm[:, 4]
-    out[:, 4] = qm[:, 2] + qm[:, 3]
-    out[:, 5] = qm[:, 4] + qm[:, 5]
-    return out

@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from biped_mj.physics.params import BodyParams, q_to_x
+from biped_mj.physics.geometry import q_to_x
+from biped_mj.physics.params import BodyParams
 
 
 @dataclass

@@ -17,6 +17,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from biped_mj.errors import BipedError
+
 KneeStop = Literal["spring", "printed"]
 AnkleGate = Literal["step", "force"]
 Feedback = Literal["symmetric", "cpp"]
@@ -60,7 +62,7 @@ class BodyParams:
     def scaled(self, mass_scale: float) -> BodyParams:
         """The same robot with every mass multiplied by ``mass_scale`` (paper sec. 4.4)."""
         if not (math.isfinite(mass_scale) and mass_scale > 0):
-            raise ValueError(f"mass_scale must be a positive finite number, got {mass_scale!r}")
+            raise BipedError(f"mass_scale must be a positive finite number, got {mass_scale!r}")
         return dataclasses.replace(
             self, M=self.M * mass_scale, m1=self.m1 * mass_scale, m2=self.m2 * mass_scale
         )
@@ -93,14 +95,18 @@ class Options:
 
     def __post_init__(self) -> None:
         if self.knee not in ("spring", "printed"):
-            raise ValueError(f"knee must be 'spring' or 'printed', got {self.knee!r}")
+            raise BipedError(f"knee must be 'spring' or 'printed', got {self.knee!r}")
         if self.ankle_gate not in ("step", "force"):
-            raise ValueError(f"ankle_gate must be 'step' or 'force', got {self.ankle_gate!r}")
+            raise BipedError(f"ankle_gate must be 'step' or 'force', got {self.ankle_gate!r}")
         if self.feedback not in ("symmetric", "cpp"):
-            raise ValueError(f"feedback must be 'symmetric' or 'cpp', got {self.feedback!r}")
+            raise BipedError(f"feedback must be 'symmetric' or 'cpp', got {self.feedback!r}")
         if not (math.isfinite(self.stabilization) and self.stabilization >= 0):
-            raise ValueError(f"stabilization must be >= 0, got {self.stabilization!r}")
+            raise BipedError(f"stabilization must be >= 0, got {self.stabilization!r}")
 
+
+#: pi/2 (rad): the angle of a segment hanging straight down (the hip damping and the CPG
+#: feedback measure limb angles from it).
+HALF_PI = 0.5 * math.pi
 
 #: Physics time step of the paper (s): 10 kHz.
 DT = 1e-4
@@ -125,56 +131,9 @@ TORQUE_NAMES = ("Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6")
 GROUND_NAMES = ("Fg1", "Fg2", "Fg3", "Fg4")
 
 
-def q_to_x(q: np.ndarray, qd: np.ndarray, body: BodyParams) -> tuple[np.ndarray, np.ndarray]:
-    """Maximal coordinates from the paper's generalized ones.
-
-    Args:
-        q: (..., 6) = [x1, x2, theta1, theta2, theta3, theta4] (m, rad), absolute angles.
-        qd: (..., 6) their time derivatives.
-        body: lengths.
-
-    Returns:
-        x, xd: (..., 14) positions/angles and velocities of the maximal coordinates.
-    """
-    q = np.asarray(q, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    h1, h2 = body.l1 / 2.0, body.l2 / 2.0
-    x1, x2, t1, t2, t3, t4 = np.moveaxis(q, -1, 0)
-    v1, v2, w1, w2, w3, w4 = np.moveaxis(qd, -1, 0)
-    c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
-    c3, s3, c4, s4 = np.cos(t3), np.sin(t3), np.cos(t4), np.sin(t4)
-    x3, x4 = x1 + h1 * c1, x2 - h1 * s1
-    x6, x7 = x1 + h1 * c2, x2 - h1 * s2
-    x9, x10 = x1 + 2 * h1 * c1 + h2 * c3, x2 - 2 * h1 * s1 - h2 * s3
-    x12, x13 = x1 + 2 * h1 * c2 + h2 * c4, x2 - 2 * h1 * s2 - h2 * s4
-    x = np.stack([x1, x2, x3, x4, t1, x6, x7, t2, x9, x10, t3, x12, x13, t4], axis=-1)
-    xd3, xd4 = v1 - h1 * s1 * w1, v2 - h1 * c1 * w1
-    xd6, xd7 = v1 - h1 * s2 * w2, v2 - h1 * c2 * w2
-    xd9 = v1 - 2 * h1 * s1 * w1 - h2 * s3 * w3
-    xd10 = v2 - 2 * h1 * c1 * w1 - h2 * c3 * w3
-    xd12 = v1 - 2 * h1 * s2 * w2 - h2 * s4 * w4
-    xd13 = v2 - 2 * h1 * c2 * w2 - h2 * c4 * w4
-    xd = np.stack(
-        [v1, v2, xd3, xd4, w1, xd6, xd7, w2, xd9, xd10, w3, xd12, xd13, w4], axis=-1
-    )
-    return x, xd
-
-
 def initial_q() -> np.ndarray:
     """The paper's initial generalized coordinates [x1, x2, theta1..theta4], shape (6,)."""
     return np.array([*INITIAL_HIP, *INITIAL_ANGLES], dtype=float)
-
-
-def feet_from_x(x: np.ndarray, xd: np.ndarray, body: BodyParams) -> tuple[np.ndarray, np.ndarray]:
-    """Foot positions and velocities, (..., 2, 2) = [right, left] x [x, y], from maximal coords."""
-    h2 = body.l2 / 2.0
-    out_p, out_v = [], []
-    for cx, cy, a in ((8, 9, 10), (11, 12, 13)):
-        ca, sa = np.cos(x[..., a]), np.sin(x[..., a])
-        w = xd[..., a]
-        out_p.append(np.stack([x[..., cx] + h2 * ca, x[..., cy] - h2 * sa], axis=-1))
-        out_v.append(np.stack([xd[..., cx] - h2 * sa * w, xd[..., cy] - h2 * ca * w], axis=-1))
-    return np.stack(out_p, axis=-2), np.stack(out_v, axis=-2)
 
 
 # --------------------------------------------------------------------------------------
@@ -199,7 +158,7 @@ def apply_body_overrides(body: BodyParams, values: dict[str, float]) -> BodyPara
     names = body_field_names()
     for k, v in values.items():
         if k not in names:
-            raise ValueError(f"unknown model parameter {k!r} (known: {', '.join(names)})")
+            raise BipedError(f"unknown model parameter {k!r} (known: {', '.join(names)})")
         if not math.isfinite(float(v)):
-            raise ValueError(f"model parameter {k} must be finite, got {v!r}")
+            raise BipedError(f"model parameter {k} must be finite, got {v!r}")
     return dataclasses.replace(body, **{k: float(v) for k, v in values.items()})

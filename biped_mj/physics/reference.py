@@ -24,16 +24,13 @@ failed (``select``) so that they stop costing time.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from biped_mj.physics import ground
+from biped_mj.physics.geometry import feet_from_x, q_to_x, x_to_q
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.params import DT, BodyParams, Options, initial_q, q_to_x
+from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q
 from biped_mj.physics.terrain import Terrain, terrain_table
-
-HALF_PI = 0.5 * math.pi
 
 
 def gravity_components(ramp_deg: np.ndarray, g: float) -> tuple[np.ndarray, np.ndarray]:
@@ -97,7 +94,7 @@ class ReferenceEngine:
         self.x, self.xd = self.x.copy(), self.xd.copy()
         self.t = 0.0
         # every anchor starts at its foot, also for a foot that starts below a rough cell
-        self.anchor = self.feet(self.x, self.xd)[0].copy()
+        self.anchor = feet_from_x(self.x, self.xd, self.body)[0].copy()
 
     def select(self, keep: np.ndarray) -> None:
         """Keep only the active rows ``keep`` (local indices or a boolean mask)."""
@@ -111,35 +108,21 @@ class ReferenceEngine:
     def active(self) -> int:
         return len(self.ids)
 
-    # ------------------------------------------------------------------ kinematics
-    def feet(self, x: np.ndarray, xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        h2 = 0.5 * self.body.l2
-        a = x[:, [10, 13]]
-        w = xd[:, [10, 13]]
-        ca, sa = np.cos(a), np.sin(a)
-        p = np.empty((x.shape[0], 2, 2))
-        v = np.empty_like(p)
-        p[:, :, 0] = x[:, [8, 11]] + h2 * ca
-        p[:, :, 1] = x[:, [9, 12]] - h2 * sa
-        v[:, :, 0] = xd[:, [8, 11]] - h2 * sa * w
-        v[:, :, 1] = xd[:, [9, 12]] - h2 * ca * w
-        return p, v
-
+    # ------------------------------------------------------------------ ground
     def _refresh(self) -> None:
-        p, _ = self.feet(self.x, self.xd)
+        p, _ = feet_from_x(self.x, self.xd, self.body)
         ground.refresh_anchors(self.anchor, p, ground.below(p, self.table))
 
     def ground_forces(self, x: np.ndarray, xd: np.ndarray):
         """(Fg (k, 2, 2), below (k, 2), feet, feet_vel) at a state, with the current anchors."""
-        p, v = self.feet(x, xd)
+        p, v = feet_from_x(x, xd, self.body)
         is_below = ground.below(p, self.table)
         fg = ground.forces(p, v, self.anchor, is_below, self.body.kg, self.body.bg)
         return fg, is_below, p, v
 
     def observe(self) -> Observation:
         fg, is_below, p, v = self.ground_forces(self.x, self.xd)
-        q = self.x[:, [0, 1, 4, 7, 10, 13]]
-        qd = self.xd[:, [0, 1, 4, 7, 10, 13]]
+        q, qd = x_to_q(self.x, self.xd)
         return Observation(self.t, q, qd, p, v, fg.reshape(-1, 4), is_below, self.body,
                            self.x, self.xd)  # fmt: skip
 

@@ -13,10 +13,13 @@ far more than any 10 s walk (< 20 m).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+
+from biped_mj.errors import BipedError
 
 CELL = 0.1  #: cell width (m)
 X_START = -5.0  #: left edge of the first rough cell (m)
@@ -43,9 +46,9 @@ class Terrain:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.roughness) and 0.0 <= self.roughness <= 0.5):
-            raise ValueError(f"roughness must be in [0, 0.5] m, got {self.roughness!r}")
+            raise BipedError(f"roughness must be in [0, 0.5] m, got {self.roughness!r}")
         if int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"terrain seed must be a non-negative integer, got {self.seed!r}")
+            raise BipedError(f"terrain seed must be a non-negative integer, got {self.seed!r}")
 
     @property
     def flat(self) -> bool:
@@ -88,3 +91,20 @@ def height(table: np.ndarray, x: np.ndarray) -> np.ndarray:
     idx = np.clip(idx + 1, 0, N_CELLS + 1).astype(np.intp)
     rows = np.arange(table.shape[0]).reshape((-1,) + (1,) * (x.ndim - 1))
     return table[rows, idx]
+
+
+def height_scalar(row: Sequence[float], x: float) -> float:
+    """:func:`height` for one simulation and one position, in float arithmetic (no NumPy).
+
+    Args:
+        row: that simulation's padded cell heights, ``terrain_table([terrain])[0].tolist()``.
+        x: position along the surface (m).
+
+    Returns:
+        yg(x) (m), the value :func:`height` gives (0 outside the rough span and for non-finite x).
+    """
+    v = (x - X_START) / CELL
+    if not math.isfinite(v):
+        return row[0]
+    i = math.floor(v) + 1
+    return row[0 if i < 0 else (N_CELLS + 1 if i > N_CELLS + 1 else i)]

@@ -12,23 +12,32 @@ over one control step of ``_CONTROL_TIMESTEP`` = 0.01 s (100 Hz, the paper's con
 i.e. 100 physics steps. The ground (spring-damper with a touchdown anchor), the hip damping and
 the knee stopper are gated actuators whose gates and anchors must be refreshed before EVERY
 physics step (see :mod:`biped_mj.physics.mujoco_engine`). ``dm_control.mujoco.Physics.step(n)`` calls
-``mj_step`` n times with no hook, so :meth:`Physics.step` is overridden: it loops over single
-``mj_step`` calls and, before each, does exactly what :meth:`MujocoEngine.step` does for one
-simulation (anchors of the feet above the terrain move to the feet; hip-damping factor, knee-stop
-gate, ground gates and the sinking-damper gate decided at the step's predicted midpoint; the
-anchors written to the mocap bodies). The update is scalar Python on one MjData (no NumPy on
-tiny arrays): ~7 us per physics step next to MuJoCo's ~10 us for the RK4 step itself, i.e.
-~60 % of bare ``mj_step`` throughput (plain env ~360-400 control steps/s on a loaded 2-core
-machine where 100 bare mj_steps run ~640 times/s; with ``cpg=True`` ~150-165 steps/s). With
-``legacy_step`` (dm_control's default) one ``mj_step1`` after the loop keeps the derived fields
-current, as dm_control does for RK4. Warnings raise ``PhysicsError`` as in dm_control. The fall
-criteria are checked inside the loop every ``_CHECK_EVERY`` = 10 physics steps (1 ms, as
+``mj_step`` n times with no hook, so :meth:`Physics.step` is overridden: it runs the suite's
+kernel (:class:`biped_mj.suite.kernel.Kernel`), which loops over single ``mj_step`` calls and,
+before each, does exactly what :meth:`MujocoEngine.step` does for one simulation (anchors of the
+feet above the terrain move to the feet; hip-damping factor, knee-stop gate, ground gates and the
+sinking-damper gate decided at the step's predicted midpoint; the anchors written to the mocap
+bodies), in scalar Python on one MjData (no NumPy on tiny arrays; see the kernel's docstring for
+why it exists and what holds it to the engine). With ``legacy_step`` (dm_control's default) one
+``mj_step1`` after the loop keeps the derived fields current, as dm_control does for RK4.
+Warnings raise ``PhysicsError`` as in dm_control. The fall criteria are checked inside the loop
+every ``kernel.CHECK_EVERY`` = 10 physics steps (1 ms, as
 :func:`biped_mj.experiments.simulate.simulate`).
 
 All episode state lives in MjData, so ``Physics.copy()``, pickling and ``get_state()`` /
 ``set_state()`` (whose state here is qpos, qvel, act, the anchors ``mocap_pos`` and
 ``userdata``) carry it. ``userdata`` = [CPG u (12), CPG v (12), held action (6), fall code, fall
 time]; ``mj_resetData`` zeros it, which is the paper's initial CPG state.
+
+The configuration travels with the model
+----------------------------------------
+Every model built here (:func:`make_physics`, :func:`get_model_and_assets`) carries its
+:class:`BipedConfig` as JSON in an MJCF custom text element (:data:`CONFIG_TEXT`), and the
+masses are scaled in the model itself. A Physics built by any dm_control route
+(``Physics.from_xml_string(*get_model_and_assets(config))``, ``from_model``, copies, pickles)
+reads the configuration back from there and checks it against the model (gravity = ramp,
+heightfield = terrain, masses, lengths, gains): a model without it, or one that contradicts it,
+raises ``ValueError`` instead of running with a default configuration.
 
 Actions and the CPG
 -------------------
@@ -63,6 +72,8 @@ by the ramp angle so that it shows the world view (a sloped floor, vertical grav
 from __future__ import annotations
 
 import collections
+import dataclasses
+import json
 import math
 from dataclasses import dataclass, field
 
@@ -75,12 +86,15 @@ from dm_control.utils import containers, rewards
 from dm_env import specs
 
 from biped_mj.control import cpg as _cpg
+from biped_mj.errors import BipedError
 from biped_mj.experiments.success import DEFAULT_CRITERIA, REASONS, SuccessCriteria
 from biped_mj.physics import ground as _ground
-from biped_mj.physics.model import ACT, build_spec
-from biped_mj.physics.params import DT, TORQUE_NAMES, BodyParams, Options, initial_q, q_to_x
+from biped_mj.physics.geometry import feet_from_q, q_to_qpos, q_to_x, qpos_to_q
+from biped_mj.physics.model import ACT, build_spec, heightfield_data, scale_masses
+from biped_mj.physics.params import DT, TORQUE_NAMES, BodyParams, Options, initial_q
 from biped_mj.physics.reference import gravity_components
-from biped_mj.physics.terrain import CELL, DEFAULT_SEED, N_CELLS, X_START, Terrain, terrain_table
+from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
+from biped_mj.suite import kernel as _kernel
 
 _DEFAULT_TIME_LIMIT = 10.0  # s: the paper's runs
 _CONTROL_TIMESTEP = 0.01  # s: 100 Hz, the paper's controller rate
@@ -93,14 +107,13 @@ _MAX_RAMP_DEG = 30.0
 _DEFAULT_ROUGHNESS = 0.01  # m, one of the paper's multipliers
 _MAX_ROUGHNESS = 0.5  # m (biped_mj.physics.terrain's bound)
 _WALK_SPEED = 0.6  # m/s: the paper's minimum mean speed; the move reward is 1 above it
-_CHECK_EVERY = 10  # physics steps between fall checks (1 ms, as biped_mj.experiments.simulate)
 
-# userdata layout
-_U, _V, _ACTION = slice(0, 12), slice(12, 24), slice(24, 30)
-_FALL_CODE, _FALL_TIME = 30, 31
-_NUSERDATA = 32
+#: Name of the MJCF custom text element that carries the model's BipedConfig (JSON).
+CONFIG_TEXT = "biped_mj_config"
+_CONFIG_FORMAT = 1
+#: Relative tolerance of the model-vs-config check: MuJoCo's XML keeps 6 significant digits.
+_MODEL_RTOL = 1e-5
 
-_HALF_PI = 0.5 * math.pi
 _INF = float("inf")
 _HIP_RGBA = (0.25, 0.25, 0.25, 1.0)  # the model's hip material
 _HIP_HIGHLIGHT = (0.1, 0.75, 0.2, 1.0)  # hip colour at reward 1 (visualize_reward)
@@ -184,15 +197,48 @@ def _make_config(ramp_deg=0.0, roughness=0.0, terrain_seed=DEFAULT_SEED, u0=None
     )  # fmt: skip
 
 
+def config_to_json(config: BipedConfig) -> str:
+    """The config as JSON (exact: floats are written by ``repr``); see :func:`config_from_json`."""
+    return json.dumps({"format": _CONFIG_FORMAT, "config": dataclasses.asdict(config)},
+                      sort_keys=True)  # fmt: skip
+
+
+def config_from_json(text: str) -> BipedConfig:
+    """The :class:`BipedConfig` written by :func:`config_to_json` (ValueError if it is not one)."""
+    try:
+        doc = json.loads(text)
+        if doc.get("format") != _CONFIG_FORMAT:
+            raise BipedError(f"format {doc.get('format')!r}, expected {_CONFIG_FORMAT}")
+        d = dict(doc["config"])
+        cpg = d.pop("cpg")
+        config = BipedConfig(
+            body=BodyParams(**d.pop("body")), options=Options(**d.pop("options")),
+            terrain=Terrain(**d.pop("terrain")), criteria=SuccessCriteria(**d.pop("criteria")),
+            cpg=None if cpg is None else _cpg.CPGParams.from_dict(cpg),
+            feedback_params=_cpg.CPGParams.from_dict(d.pop("feedback_params")),
+            ramp_deg=float(d.pop("ramp_deg")), mass_scale=float(d.pop("mass_scale")),
+            torque_limit=float(d.pop("torque_limit")), u0=float(d.pop("u0")),
+        )  # fmt: skip
+        if d:
+            raise BipedError(f"unknown field(s) {sorted(d)}")
+    except (TypeError, KeyError, AttributeError, ValueError) as e:
+        raise BipedError(f"not a taga_biped configuration ({CONFIG_TEXT}): {e}") from None
+    return config
+
+
 # ---------------------------------------------------------------------------------- model
 
 
-def _spec(config: BipedConfig) -> mj.MjSpec:
-    """The scene's MjSpec for a config: parameters, terrain heightfield, gravity, cameras."""
+def _spec(config: BipedConfig, scale: bool = True) -> mj.MjSpec:
+    """The scene's MjSpec for a config: parameters, terrain heightfield, gravity, cameras, the
+    config itself (custom text :data:`CONFIG_TEXT`) and, with ``scale``, the scaled masses."""
     spec = build_spec(config.body, config.options, config.terrain, "RK4", _PHYSICS_TIMESTEP)
+    if scale:
+        scale_masses(spec, config.mass_scale)
     gx, gz = gravity_components(config.ramp_deg, config.body.g)
     spec.option.gravity = [float(gx), 0.0, float(gz)]
-    spec.nuserdata = _NUSERDATA
+    spec.nuserdata = _kernel.NUSERDATA
+    spec.add_text(name=CONFIG_TEXT, data=config_to_json(config))
     for i, tex in enumerate(spec.textures):  # the scene's skybox texture has no name
         if not tex.name:
             tex.name = f"texture{i}"
@@ -209,11 +255,13 @@ def _spec(config: BipedConfig) -> mj.MjSpec:
 def get_model_and_assets(config: BipedConfig | None = None):
     """Returns a tuple containing the model XML string and a dict of assets.
 
-    The XML is ``models/scene.xml`` with the config's parameters written in
-    (``build_spec(...).to_xml()``); its textures are builtin, so the assets dict is empty.
-    Note: MuJoCo writes numbers with 6 significant digits (and the config's ``mass_scale`` is
-    applied to the compiled model, not written here), so the tasks build their Physics from the
-    compiled spec (:func:`make_physics`), which keeps full precision.
+    The XML is ``models/scene.xml`` with the config's parameters and scaled masses written in
+    and the config itself as the custom text :data:`CONFIG_TEXT` (``_spec(config).to_xml()``);
+    its textures are builtin, so the assets dict is empty. ``Physics.from_xml_string(xml,
+    assets)`` recovers the config from it. Note: MuJoCo writes numbers with 6 significant
+    digits (e.g. the thigh inertia 0.145833 for 0.1458333...), so that route's dynamics agree
+    with :func:`make_physics` (compiled from the spec, full precision) to about 1e-6 only; the
+    tasks use :func:`make_physics`.
     """
     return _spec(config or BipedConfig()).to_xml(), {}
 
@@ -221,10 +269,13 @@ def get_model_and_assets(config: BipedConfig | None = None):
 def make_physics(config: BipedConfig | None = None) -> Physics:
     """A configured :class:`Physics` compiled from the spec (exact parameters).
 
-    The mass scale multiplies the compiled masses and inertias, as :class:`MujocoEngine` does.
+    The mass scale multiplies the compiled masses and inertias, as :class:`MujocoEngine` does
+    (scaling the spec instead, as :func:`get_model_and_assets` must, gives the same masses but
+    other compile-time constants, e.g. ``body_subtreemass``, and so dynamics that differ at the
+    rounding level, ~1e-15).
     """
     config = config or BipedConfig()
-    model = _spec(config).compile()
+    model = _spec(config, scale=False).compile()
     if config.mass_scale != 1.0:
         model.body_mass[:] *= config.mass_scale
         model.body_inertia[:] *= config.mass_scale
@@ -233,86 +284,81 @@ def make_physics(config: BipedConfig | None = None) -> Physics:
     return physics
 
 
-# ---------------------------------------------------------------------------------- fast CPG
+def model_config(model) -> BipedConfig:
+    """The :class:`BipedConfig` a model carries (custom text :data:`CONFIG_TEXT`).
 
+    Args:
+        model: a ``mujoco.MjModel`` or dm_control's wrapper of one.
 
-class _FastCPG:
-    """biped_mj.control.cpg.CPG.step for one simulation, fused for speed (~3x fewer NumPy calls).
-
-    Same equations, same RK4 over one physics step with the feedback held, same midpoint
-    torque hold and ankle gate; it differs from ``CPG.step`` only by floating-point rounding
-    (the 24 neuron states are advanced as one affine system ``z' = A [u, v, y, 1]``). The
-    state z = [u (12), v (12)] is passed in and returned; tests compare it with ``CPG.step``.
+    Raises:
+        ValueError: the model carries none (it was not built by :func:`get_model_and_assets`
+            or :func:`make_physics`) or it cannot be read.
     """
+    m = getattr(model, "ptr", model)
+    i = mj.mj_name2id(m, mj.mjtObj.mjOBJ_TEXT, CONFIG_TEXT)
+    if i < 0:
+        raise BipedError(
+            f"this model carries no taga_biped configuration (no custom text {CONFIG_TEXT!r}): "
+            "build it with get_model_and_assets(config) or make_physics(config); a Physics "
+            "would otherwise run a default configuration that its model does not show"
+        )
+    a, n = int(m.text_adr[i]), int(m.text_size[i])
+    return config_from_json(bytes(m.text_data[a : a + n]).rstrip(b"\x00").decode())
 
-    def __init__(self, params: _cpg.CPGParams, options: Options) -> None:
-        p = self.p = params
-        self.symmetric = options.feedback == "symmetric"
-        self.step_gate = options.ankle_gate == "step"
-        tau, tau_a = p.time_constants()
-        self.inv_tau = 1.0 / tau
-        a = np.zeros((24, 37))
-        a[:12, :12] = -np.diag(self.inv_tau)
-        a[:12, 12:24] = -p.beta * np.diag(self.inv_tau)
-        a[:12, 24:36] = self.inv_tau[:, None] * p.weights()
-        a[12:, 12:24] = -np.diag(1.0 / tau_a)
-        a[12:, 24:36] = np.diag(1.0 / tau_a)
-        self.a = a
-        self.buf = np.ones(37)
-        self.k = np.empty((4, 24))
-        self.rk_w = np.array([1.0, 2.0, 2.0, 1.0])
-        self.u0 = p.u0
 
-    def feedback(self, th1, th2, th3, th4, w3, w4, hr, hl) -> list[float]:
-        """Feed1..Feed12 exactly as biped_mj.control.cpg.feedback, for one state (scalars)."""
-        p = self.p
-        d1, d2, d3, d4 = th1 - _HALF_PI, th2 - _HALF_PI, th3 - _HALF_PI, th4 - _HALF_PI
-        hip_r = p.a1 * d1 - p.a2 * d2 + p.a3 * d3 * hr
-        hip_l = p.a1 * d2 - p.a2 * d1 + p.a3 * d4 * hl
-        f0 = hip_r + p.a4 * hl
-        f2 = hip_l + p.a4 * hr
-        if self.symmetric:
-            f1, f3 = -f0, -f2
-        else:
-            f1, f3 = -hip_r + p.a4 * hl, -hip_l + p.a4 * hr
-        f4 = -p.a5 * d4 * hl
-        f6 = -p.a5 * d3 * hr
-        f8 = (-p.a6 * d3 - p.a8 * w3) * hr - p.a7 * d4 * hl
-        f10 = (-p.a6 * d4 - p.a8 * w4) * hl - p.a7 * d3 * hr
-        return [f0, f1, f2, f3, f4, -f4, f6, -f6, f8, -f8, f10, -f10]
+def check_model(model, config: BipedConfig) -> None:
+    """Raise ValueError unless ``model`` is the scene of ``config``.
 
-    def step(self, z, theta, w3, w4, fgr, fgl, dt):
-        """Advance z = [u, v] (24,) by dt; returns (z_new, [Tr1..Tr6])."""
-        hr, hl = float(fgr > 0.0), float(fgl > 0.0)
-        feed = self.feedback(*theta, w3, w4, hr, hl)
-        a, buf, k = self.a, self.buf, self.k
-        a[:12, 36] = (np.array(feed) + self.u0) * self.inv_tau
-        h = 0.5 * dt
-        mx, mm = np.maximum, np.matmul
-        buf[:24] = z
-        mx(z[:12], 0.0, out=buf[24:36])
-        mm(a, buf, out=k[0])
-        for j, c in ((1, h), (2, h), (3, dt)):
-            np.multiply(k[j - 1], c, out=buf[:24])
-            buf[:24] += z
-            mx(buf[:12], 0.0, out=buf[24:36])
-            mm(a, buf, out=k[j])
-        zn = z + (dt / 6.0) * (self.rk_w @ k)
-        y = np.maximum(0.5 * (z[:12] + zn[:12]), 0.0).tolist()
-        p = self.p
-        if self.step_gate:
-            gr, gl = hr, hl
-        else:
-            gr, gl = max(fgr, 0.0), max(fgl, 0.0)
-        tr = [
-            p.p_he * y[1] - p.p_hf * y[0],
-            p.p_he * y[3] - p.p_hf * y[2],
-            p.p_ke * y[5] - p.p_kf * y[4],
-            p.p_ke * y[7] - p.p_kf * y[6],
-            (p.p_ae * y[9] - p.p_af * y[8]) * gr,
-            (p.p_ae * y[11] - p.p_af * y[10]) * gl,
-        ]
-        return zn, tr
+    Checked (to :data:`_MODEL_RTOL`, the XML's precision): userdata size, gravity (ramp),
+    heightfield (terrain), masses and inertias (mass scale), lengths and passive/ground gains.
+    """
+    m = getattr(model, "ptr", model)
+    if m.nuserdata < _kernel.NUSERDATA:
+        raise BipedError(
+            f"the model has nuserdata={m.nuserdata}; build it with "
+            f"get_model_and_assets()/make_physics() ({_kernel.NUSERDATA} needed)"
+        )
+    b = config.body
+    sb = b.scaled(config.mass_scale)
+    gx, gz = gravity_components(config.ramp_deg, b.g)
+    knee = [0.0, -b.kk, -b.bk] if config.options.knee == "spring" else [1.0, 0.0, 0.0]
+    want = {
+        "gravity (ramp_deg)": (m.opt.gravity, [gx, 0.0, gz]),
+        "hip mass": (m.body("hip").mass, [sb.M]),
+    }
+    for side in ("r", "l"):
+        th, sh = m.body(f"{side}_thigh"), m.body(f"{side}_shank")
+        want.update({
+            f"{side} thigh mass, inertia": ([th.mass[0], th.inertia[1]], [sb.m1, sb.I1]),
+            f"{side} shank mass, inertia": ([sh.mass[0], sh.inertia[1]], [sb.m2, sb.I2]),
+            f"{side} lengths l1, l2": ([sh.pos[0], m.site(f"{side}_foot").pos[0]], [b.l1, b.l2]),
+            f"{side} ground gains": (m.actuator(f"{side}_ground_x").gainprm[1:3], [-b.kg, -b.bg]),
+            f"{side} hip damping": (m.actuator(f"{side}_hip_damping").gainprm[2], -b.b1),
+            f"{side} knee stop": (m.actuator(f"{side}_knee_stop").gainprm[:3], knee),
+        })  # fmt: skip
+    for what, (got, expected) in want.items():
+        if not np.allclose(got, expected, rtol=_MODEL_RTOL, atol=1e-12):
+            raise BipedError(
+                f"the model does not match its taga_biped configuration: {what} is "
+                f"{np.asarray(got).tolist()}, the configuration gives {np.asarray(expected).tolist()}"
+            )
+    if config.terrain.flat:
+        if m.nhfield:
+            raise BipedError("the model has a terrain heightfield but its configuration is flat")
+    else:
+        if m.nhfield != 1:
+            raise BipedError(
+                f"the configuration has rough terrain {config.terrain} but the model has "
+                f"{m.nhfield} heightfields"
+            )
+        data, _, span = heightfield_data(config.terrain)
+        got = np.asarray(m.hfield_data[: data.size])
+        if (m.hfield_data.size != data.size or not np.isclose(m.hfield_size[0, 2], span, rtol=_MODEL_RTOL)
+                or not np.allclose(got, data.ravel(), rtol=0, atol=_MODEL_RTOL)):  # fmt: skip
+            raise BipedError(
+                f"the model's heightfield is not the terrain of its configuration "
+                f"{config.terrain}"
+            )
 
 
 # ---------------------------------------------------------------------------------- physics
@@ -323,30 +369,21 @@ class Physics(mujoco.Physics):
 
     # ---------------------------------------------------------------- configuration
     def _reload_from_data(self, data):
+        """Every dm_control route (constructors, copy, unpickling, reload_from_*) ends here: the
+        configuration is read back from the model (ValueError if it carries none)."""
         super()._reload_from_data(data)
-        if getattr(self, "_config", None) is None:
-            self.configure(BipedConfig())
+        self.configure(model_config(self.model))
 
     def configure(self, config: BipedConfig) -> None:
-        """Attach a config (body lengths, terrain, CPG, limits) to this physics."""
-        if self.model.nuserdata < _NUSERDATA:
-            raise ValueError(
-                f"the model has nuserdata={self.model.nuserdata}; build it with "
-                f"get_model_and_assets()/make_physics() ({_NUSERDATA} needed)"
-            )
+        """Attach a config (body lengths, terrain, CPG, limits) to this physics.
+
+        Raises ValueError if the model is not the scene of ``config`` (:func:`check_model`).
+        """
+        check_model(self.model, config)
         self._config = config
-        self._flat = config.terrain.flat
-        self._hrow = terrain_table([config.terrain])[0].tolist()
-        self._cpg = None
-        if config.cpg is not None:
-            self._cpg = _FastCPG(config.cpg, config.options)
-        b = config.body
-        self._geom = (b.l1, b.l2, b.kg, b.bg, b.kk, b.bk)
+        self._kernel = _kernel.Kernel(config.body, config.options, config.terrain,
+                                      config.torque_limit, config.cpg, config.criteria)  # fmt: skip
         self._limit = config.torque_limit
-        self._anchor_y = (
-            float(self.model.body_pos[self.model.body("r_anchor").id, 1]),
-            float(self.model.body_pos[self.model.body("l_anchor").id, 1]),
-        )
 
     @property
     def config(self) -> BipedConfig:
@@ -367,28 +404,18 @@ class Physics(mujoco.Physics):
 
     def __setstate__(self, state):
         data, config = state
-        self._config = None
         super().__setstate__(data)
         self.configure(config)
 
     # ---------------------------------------------------------------- terrain
     def terrain_height(self, x: float) -> float:
         """yg(x) (m): biped_mj.physics.terrain.height for one position, in scalar arithmetic."""
-        if self._flat:
-            return 0.0
-        v = (x - X_START) / CELL
-        if not math.isfinite(v):
-            return self._hrow[0]
-        i = math.floor(v) + 1
-        return self._hrow[0 if i < 0 else (N_CELLS + 1 if i > N_CELLS + 1 else i)]
+        return self._kernel.terrain_height(x)
 
     # ---------------------------------------------------------------- readers
     def generalized(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd), each (6,): [x1, x2, theta1..theta4] with absolute angles, and rates."""
-        out = []
-        for a in (self.data.qpos, self.data.qvel):
-            out.append(np.array([a[0], a[1], a[2], a[4], a[2] + a[3], a[4] + a[5]]))
-        return out[0], out[1]
+        return qpos_to_q(self.data.qpos), qpos_to_q(self.data.qvel)
 
     def hip_position(self) -> np.ndarray:
         """Hip (x1, x2) (m), slope frame."""
@@ -403,22 +430,14 @@ class Physics(mujoco.Physics):
         return self.generalized()[1][2:]
 
     def velocities14(self) -> np.ndarray:
-        """The 14 maximal velocities x1'..x14' (m/s, rad/s), biped_mj.physics.params.q_to_x."""
+        """The 14 maximal velocities x1'..x14' (m/s, rad/s), biped_mj.physics.geometry.q_to_x."""
         q, qd = self.generalized()
         return q_to_x(q, qd, self._config.body)[1]
 
     def feet(self) -> tuple[np.ndarray, np.ndarray]:
         """Foot positions and velocities, each (2, 2) = [right, left] x [x, y]."""
         q, qd = self.generalized()
-        l1, l2 = self._config.body.l1, self._config.body.l2
-        c, s, w = np.cos(q[2:]), np.sin(q[2:]), qd[2:]
-        p = np.empty((2, 2))
-        v = np.empty((2, 2))
-        p[:, 0] = q[0] + l1 * c[:2] + l2 * c[2:]
-        p[:, 1] = q[1] - l1 * s[:2] - l2 * s[2:]
-        v[:, 0] = qd[0] - l1 * s[:2] * w[:2] - l2 * s[2:] * w[2:]
-        v[:, 1] = qd[1] - l1 * c[:2] * w[:2] - l2 * c[2:] * w[2:]
-        return p, v
+        return feet_from_q(q, qd, self._config.body)
 
     def foot_positions(self) -> np.ndarray:
         """(2, 2) = [right, left] x [x, y] (m)."""
@@ -468,11 +487,11 @@ class Physics(mujoco.Physics):
 
     def cpg_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The internal CPG's (u, v), each (12,) (zeros unless cpg=True)."""
-        return np.array(self.data.userdata[_U]), np.array(self.data.userdata[_V])
+        return np.array(self.data.userdata[_kernel.U]), np.array(self.data.userdata[_kernel.V])
 
     def action(self) -> np.ndarray:
         """The held action (6,) (N m): the torque, or the residual added to the CPG."""
-        return np.array(self.data.userdata[_ACTION])
+        return np.array(self.data.userdata[_kernel.ACTION])
 
     def torques(self) -> np.ndarray:
         """Tr1..Tr6 (N m) applied in the last physics step."""
@@ -480,12 +499,12 @@ class Physics(mujoco.Physics):
 
     def fall_reason(self) -> str | None:
         """The first fall criterion that tripped this episode (a biped_mj.experiments.success reason)."""
-        code = int(self.data.userdata[_FALL_CODE])
+        code = int(self.data.userdata[_kernel.FALL_CODE])
         return REASONS[code] if code else None
 
     def fall_time(self) -> float:
         """Time (s) of the fall (NaN if none)."""
-        return float(self.data.userdata[_FALL_TIME]) if self.fall_reason() else math.nan
+        return float(self.data.userdata[_kernel.FALL_TIME]) if self.fall_reason() else math.nan
 
     # ---------------------------------------------------------------- control
     def set_control(self, control):
@@ -496,8 +515,8 @@ class Physics(mujoco.Physics):
         lim = self._limit
         if lim != _INF:
             a = np.clip(a, -lim, lim)
-        self.data.userdata[_ACTION] = a
-        if self._cpg is None:
+        self.data.userdata[_kernel.ACTION] = a
+        if self._config.cpg is None:
             self.data.ctrl[:6] = a
 
     # ---------------------------------------------------------------- stepping
@@ -505,116 +524,13 @@ class Physics(mujoco.Physics):
         """Advance by ``nstep`` physics steps, refreshing gates and anchors before each.
 
         Each step reproduces :meth:`MujocoEngine.step` (and ``step_cpg`` with ``cpg=True``)
-        for one simulation; the fall criteria are checked every ``_CHECK_EVERY`` steps.
+        for one simulation; the fall criteria are checked every ``kernel.CHECK_EVERY`` steps
+        (:meth:`biped_mj.suite.kernel.Kernel.run`).
         """
         with self.check_invalid_state():
-            self._run(int(nstep))
+            self._kernel.run(self.model.ptr, self.data.ptr, int(nstep))
             if self.legacy_step:
                 mj.mj_step1(self.model.ptr, self.data.ptr)
-
-    def _run(self, nstep: int) -> None:
-        m, d = self.model.ptr, self.data.ptr
-        qpos, qvel, ctrl, mocap, ud = d.qpos, d.qvel, d.ctrl, d.mocap_pos, d.userdata
-        l1, l2, kg, bg, kk, bk = self._geom
-        printed = self._config.options.knee == "printed"
-        yg = self.terrain_height
-        flat = self._flat
-        dt = m.opt.timestep
-        h = 0.5 * dt
-        cos, sin = math.cos, math.sin
-        cpg = self._cpg
-        lim = self._limit
-        clip = lim != _INF
-        if cpg is not None:
-            z = np.array(ud[:24])
-            residual = ud[_ACTION].tolist()
-            cstep = cpg.step
-        k0 = int(round(d.time / dt))
-        check = not ud[_FALL_CODE]
-        gates = [0.0] * 10
-        for i in range(nstep + 1):
-            x1, x2, t1, k1, t2, k2 = qpos.tolist()
-            v1, v2, w1, kw1, w2, kw2 = qvel.tolist()
-            t3, t4, w3, w4 = t1 + k1, t2 + k2, w1 + kw1, w2 + kw2
-            c1, s1, c2, s2 = cos(t1), sin(t1), cos(t2), sin(t2)
-            c3, s3, c4, s4 = cos(t3), sin(t3), cos(t4), sin(t4)
-            prx = x1 + l1 * c1 + l2 * c3
-            pry = x2 - l1 * s1 - l2 * s3
-            plx = x1 + l1 * c2 + l2 * c4
-            ply = x2 - l1 * s2 - l2 * s4
-            vrx = v1 - l1 * s1 * w1 - l2 * s3 * w3
-            vry = v2 - l1 * c1 * w1 - l2 * c3 * w3
-            vlx = v1 - l1 * s2 * w2 - l2 * s4 * w4
-            vly = v2 - l1 * c2 * w2 - l2 * c4 * w4
-            if flat:
-                below_r, below_l = pry < 0.0, ply < 0.0
-            else:
-                below_r, below_l = pry < yg(prx), ply < yg(plx)
-            if check and (k0 + i) % _CHECK_EVERY == 0:
-                code = self._fall_check(x1, x2, prx, pry, plx, ply, below_r or below_l,
-                                        max(abs(v1), abs(v2), abs(w1), abs(w2), abs(w3),
-                                            abs(w4)))  # fmt: skip
-                if code:
-                    ud[_FALL_CODE] = code
-                    ud[_FALL_TIME] = d.time
-                    check = False
-            if i == nstep:
-                break
-            # anchors: feet above the terrain at the step start carry their anchor along
-            if not below_r:
-                mocap[0, 0], mocap[0, 2] = prx, pry
-            if not below_l:
-                mocap[1, 0], mocap[1, 2] = plx, ply
-            # switches and held factors at the step's predicted midpoint
-            th1, th2 = t1 + h * w1, t2 + h * w2
-            th3, th4 = t3 + h * w3, t4 + h * w4
-            mrx, mry, mlx, mly = prx + h * vrx, pry + h * vry, plx + h * vlx, ply + h * vly
-            if flat:
-                gr, gl = mry < 0.0, mly < 0.0
-            else:
-                gr, gl = mry < yg(mrx), mly < yg(mlx)
-            gates[0] = abs(th1 - _HALF_PI)
-            gates[1] = abs(th2 - _HALF_PI)
-            if printed:  # kk h(-q) - bk f(-q) q', held
-                gates[2] = kk * (th1 > th3) - bk * max(th1 - th3, 0.0) * (w3 - w1)
-                gates[3] = kk * (th2 > th4) - bk * max(th2 - th4, 0.0) * (w4 - w2)
-            else:
-                gates[2] = float(th1 > th3)
-                gates[3] = float(th2 > th4)
-            gates[4] = gates[5] = float(gr)
-            gates[6] = float(gr and vry < 0.0)
-            gates[7] = gates[8] = float(gl)
-            gates[9] = float(gl and vly < 0.0)
-            ctrl[6:16] = gates
-            if cpg is not None:  # MujocoEngine.step_cpg: feedback at the predicted midpoint
-                fgr = (-kg * (mry - mocap[0, 2]) + bg * max(0.0, -vry)) * gr
-                fgl = (-kg * (mly - mocap[1, 2]) + bg * max(0.0, -vly)) * gl
-                z, tr = cstep(z, (th1, th2, th3, th4), w3, w4, fgr, fgl, dt)
-                for j in range(6):
-                    t = tr[j] + residual[j]
-                    tr[j] = (lim if t > lim else (-lim if t < -lim else t)) if clip else t
-                ctrl[:6] = tr
-            mj.mj_step(m, d)
-        if cpg is not None:
-            ud[:24] = z
-
-    def _fall_check(self, x1, x2, prx, pry, plx, ply, any_contact, vmax) -> int:
-        """biped_mj.experiments.success's per-check criteria for one state (0 = passed), in CHECK_ORDER."""
-        c = self._config.criteria
-        hg = self.terrain_height(x1)
-        gr, gl = self.terrain_height(prx), self.terrain_height(plx)
-        big = max(abs(x1), abs(x2), abs(prx), abs(pry), abs(plx), abs(ply), vmax)
-        if not math.isfinite(big + hg + gr + gl):
-            return REASONS.index("nonfinite")
-        if big > c.max_abs_state:
-            return REASONS.index("unstable")
-        if x2 - hg < c.min_hip_height:
-            return REASONS.index("low_hip")
-        if pry > x2 or ply > x2:
-            return REASONS.index("foot_above_hip")
-        if not any_contact and min(pry - gr, ply - gl) > c.max_jump:
-            return REASONS.index("jump")
-        return 0
 
 
 # ---------------------------------------------------------------------------------- tasks
@@ -722,16 +638,19 @@ class Walk(base.Task):
         terrain. The paper's episodes are deterministic (``init_noise`` = 0, the default).
         """
         physics.reset(keyframe_id=physics.model.key("home").id)
+        if physics.config != self._config:
+            raise BipedError(
+                "the Physics and the task have different taga_biped configurations: build the "
+                "physics from the task's config (make_physics(config) or "
+                "get_model_and_assets(config))"
+            )
         # the state from biped_mj.physics.params (the keyframe's theta2 is 1 ulp off 0.57 pi)
-        x1, x2, t1, t2, t3, t4 = initial_q().tolist()
-        physics.data.qpos[:] = [x1, x2, t1, t3 - t1, t2, t4 - t2]
+        physics.data.qpos[:] = q_to_qpos(initial_q())
         if self._init_noise > 0:
             d = physics.data
-            dq = self.random.normal(0.0, self._init_noise, size=4)
-            d.qpos[2] += dq[0]  # theta1
-            d.qpos[4] += dq[1]  # theta2
-            d.qpos[3] += dq[2] - dq[0]  # theta3 - theta1 keeps theta3 + its noise
-            d.qpos[5] += dq[3] - dq[1]
+            dq = np.zeros(6)
+            dq[2:] = self.random.normal(0.0, self._init_noise, size=4)  # theta1..theta4
+            d.qpos[:] += q_to_qpos(dq)  # the map is linear
             p = physics.foot_positions()
             gap = min(p[j, 1] - physics.terrain_height(p[j, 0]) for j in range(2))
             if gap < 1e-3:
@@ -751,8 +670,8 @@ class Walk(base.Task):
         obs["contact"] = physics.contact()
         obs["hip_height"] = np.array([physics.hip_height()])
         obs["hip_speed"] = np.array([physics.hip_speed()])
-        obs["u0"] = np.array([self._config.u0])
-        obs["ramp_deg"] = np.array([self._config.ramp_deg])
+        obs["u0"] = np.array([physics.config.u0])
+        obs["ramp_deg"] = np.array([physics.config.ramp_deg])  # the model's gravity (checked)
         return obs
 
     def get_reward(self, physics):
@@ -802,7 +721,7 @@ def cpg_policy(env, params: _cpg.CPGParams | None = None):
         return lambda time_step: zero.copy()
     config = task.config
     params = params or config.feedback_params
-    fast = _FastCPG(params, config.options)
+    fast = _kernel.FastCPG(params, config.options)
     dt = env.physics.timestep()
     n_sub = int(round(env.control_timestep() / dt))
     state = {"z": np.zeros(24)}

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from biped_mj.files import atomic_path
-from biped_mj.physics.params import BodyParams, feet_from_x
+from biped_mj.physics.geometry import feet_from_x
+from biped_mj.physics.params import BodyParams
 
 
 def gait_plot(traj: dict, path: str | Path, title: str = "") -> None:

@@ -42,13 +42,14 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from biped_mj.errors import BipedError
 from biped_mj.files import atomic_path
+from biped_mj.physics.geometry import feet_from_x
 from biped_mj.physics.params import (
     ANGLE_IDX,
     GROUND_NAMES,
     TORQUE_NAMES,
     BodyParams,
-    feet_from_x,
 )
 from biped_mj.physics.terrain import DEFAULT_SEED, Terrain, height, terrain_table
 
@@ -110,7 +111,7 @@ def _parse_meta(meta: Any) -> dict[str, Any]:
     else:
         arr = np.asarray(meta)
         if arr.shape != ():
-            raise ValueError(
+            raise BipedError(
                 f"traj['meta'] must be a 0-d array holding a JSON string, got shape {arr.shape}"
             )
         s = arr[()]
@@ -119,13 +120,13 @@ def _parse_meta(meta: Any) -> dict[str, Any]:
         try:
             raw = json.loads(str(s))
         except json.JSONDecodeError as e:
-            raise ValueError(f"traj['meta'] is not valid JSON: {e}") from e
+            raise BipedError(f"traj['meta'] is not valid JSON: {e}") from e
         if not isinstance(raw, dict):
-            raise ValueError(f"traj['meta'] must be a JSON object, got {type(raw).__name__}")
+            raise BipedError(f"traj['meta'] must be a JSON object, got {type(raw).__name__}")
     out = {**META_DEFAULTS, **raw}
     body = out.get("body") or {}
     if not isinstance(body, dict):
-        raise ValueError(f"traj['meta']['body'] must be an object, got {type(body).__name__}")
+        raise BipedError(f"traj['meta']['body'] must be an object, got {type(body).__name__}")
     known = {f.name for f in fields(BodyParams)}
     out["body"] = {k: float(v) for k, v in body.items() if k in known}
     for k in ("ramp_deg", "roughness"):
@@ -144,16 +145,16 @@ def validate_traj(traj: dict[str, Any]) -> dict[str, Any]:
     key or the bad shape.
     """
     if not hasattr(traj, "keys"):
-        raise ValueError(f"traj must be a mapping of named arrays, got {type(traj).__name__}")
+        raise BipedError(f"traj must be a mapping of named arrays, got {type(traj).__name__}")
     missing = [k for k in REQUIRED if k not in traj]
     if missing:
-        raise ValueError(f"traj is missing required key(s) {missing} (has {sorted(traj.keys())})")
+        raise BipedError(f"traj is missing required key(s) {missing} (has {sorted(traj.keys())})")
     out: dict[str, Any] = {}
     t = np.asarray(traj["t"], dtype=float)
     if t.ndim != 1 or t.shape[0] < 1:
-        raise ValueError(f"traj['t'] must have shape (T,) with T >= 1, got {t.shape}")
+        raise BipedError(f"traj['t'] must have shape (T,) with T >= 1, got {t.shape}")
     if not np.all(np.isfinite(t)):
-        raise ValueError("traj['t'] has non-finite values")
+        raise BipedError("traj['t'] has non-finite values")
     n = t.shape[0]
     out["t"] = t
     for k, cols in {**REQUIRED, **OPTIONAL}.items():
@@ -161,7 +162,7 @@ def validate_traj(traj: dict[str, Any]) -> dict[str, Any]:
             continue
         a = np.asarray(traj[k], dtype=float)
         if a.shape != (n, cols):
-            raise ValueError(
+            raise BipedError(
                 f"traj[{k!r}] must have shape (T, {cols}) = ({n}, {cols}), got {a.shape}"
             )
         out[k] = a

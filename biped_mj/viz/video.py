@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from biped_mj.errors import BipedError
 from biped_mj.files import atomic_path
 from biped_mj.physics.params import DT, BodyParams, Options
 from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
@@ -67,7 +68,7 @@ if TYPE_CHECKING:
 if sys.platform.startswith("linux") and "mujoco" not in sys.modules:
     os.environ.setdefault("MUJOCO_GL", "egl")  # must precede the first `import mujoco`
 
-__all__ = ["add_video_args", "record_video", "render_traj", "video_main"]
+__all__ = ["frame_every", "render_traj"]
 
 CAMERA = "video"
 #: camera defaults: distance to the look-at point (m), elevation (deg, < 0 looks down),
@@ -108,17 +109,17 @@ def _meta(traj: dict) -> dict[str, Any]:
     return json.loads(str(np.asarray(m)))
 
 
-def _check_out(out_path: str | Path) -> Path:
+def check_out(out_path: str | Path) -> Path:
     out = Path(out_path)
     if out.suffix.lower() != ".mp4":
-        raise ValueError(f"video output must end in .mp4, got {str(out_path)!r}")
+        raise BipedError(f"video output must end in .mp4, got {str(out_path)!r}")
     return out
 
 
-def _check_size(width: int, height: int) -> None:
+def check_size(width: int, height: int) -> None:
     for name, v in (("width", width), ("height", height)):
         if int(v) != v or not 16 <= v <= MAX_SIZE or v % 2:
-            raise ValueError(f"{name} must be an even number of pixels in [16, {MAX_SIZE}], "
+            raise BipedError(f"{name} must be an even number of pixels in [16, {MAX_SIZE}], "
                              f"got {v!r} (H.264 yuv420p needs even sizes)")  # fmt: skip
 
 
@@ -130,7 +131,7 @@ def frame_indices(t: np.ndarray, fps: float, seconds: float | None = None) -> np
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size == 0:
-        raise ValueError("traj['t'] must be a non-empty 1-D array")
+        raise BipedError("traj['t'] must be a non-empty 1-D array")
     if seconds is None:
         step = float(np.median(np.diff(t))) if t.size > 1 else 0.0
         seconds = float(t[-1] - t[0]) + step
@@ -162,17 +163,17 @@ def _camera_pose(lookat: np.ndarray, ramp_deg: float, distance: float, elevation
 
 def _poses(q: np.ndarray) -> np.ndarray:
     """MuJoCo qpos per sample; a non-finite sample (diverged run) repeats the last good one."""
-    from biped_mj.physics.mujoco_engine import _to_mj
+    from biped_mj.physics.geometry import q_to_qpos
 
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != 6:
-        raise ValueError(f"traj['q'] must have shape (T, 6), got {q.shape}")
+        raise BipedError(f"traj['q'] must have shape (T, 6), got {q.shape}")
     ok = np.all(np.isfinite(q), axis=1)
     if not ok.any():
-        raise ValueError("traj['q'] has no finite sample to draw")
+        raise BipedError("traj['q'] has no finite sample to draw")
     good = np.maximum.accumulate(np.where(ok, np.arange(len(q)), -1))
     good[good < 0] = int(np.argmax(ok))
-    return _to_mj(q[good])
+    return q_to_qpos(q[good])
 
 
 def _new_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
@@ -235,15 +236,15 @@ def render_traj(
     """
     import mujoco
 
-    out = _check_out(out_path)
+    out = check_out(out_path)
     if not (math.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be a positive number, got {fps!r}")
-    _check_size(width, height)
+        raise BipedError(f"fps must be a positive number, got {fps!r}")
+    check_size(width, height)
     for name, v in (("distance", distance), ("elevation", elevation), ("look_height", look_height)):
         if not math.isfinite(v):
-            raise ValueError(f"{name} must be finite, got {v!r}")
+            raise BipedError(f"{name} must be finite, got {v!r}")
     if not (distance > 0 and -89.0 <= elevation <= 89.0):
-        raise ValueError(f"need distance > 0 and elevation in [-89, 89] deg, got "
+        raise BipedError(f"need distance > 0 and elevation in [-89, 89] deg, got "
                          f"{distance!r}, {elevation!r}")  # fmt: skip
     meta = _meta(traj)
     if ramp_deg is None:
@@ -368,7 +369,7 @@ def _child_main(job_path: str) -> int:
     return 0
 
 
-# ------------------------------------------------------------------------- rollout + CLI
+# ------------------------------------------------------------------------- frames
 
 
 def frame_every(fps: float, dt: float = DT) -> int:
@@ -382,90 +383,6 @@ def frame_every(fps: float, dt: float = DT) -> int:
     if abs(steps - round(steps)) < 1e-6 * steps:
         return max(1, int(round(steps)))
     return max(1, int(steps // 4))
-
-
-def record_video(
-    spec,
-    out_path: str | Path,
-    fps: float = 30,
-    width: int = 640,
-    height: int = 360,
-    shadows: bool = False,
-    reflections: bool = False,
-    progress: Callable[[int], Any] | None = None,
-    **render_kwargs: Any,
-) -> dict[str, Any]:
-    """Run the rollout ``spec`` (a :class:`biped_mj.experiments.rollout.RolloutSpec`) and render it.
-
-    The spec's ``every`` is replaced by :func:`frame_every` (fps, spec.dt). ``progress`` is
-    the rollout's per-physics-step callback. Returns :func:`render_traj`'s dict plus
-    ``simulate_seconds``, ``every`` and ``success`` (the rollout's success record); the
-    trajectory itself is under ``traj``.
-    """
-    from biped_mj.experiments.rollout import run
-
-    out = _check_out(out_path)  # fail before simulating
-    _check_size(width, height)
-    if not (math.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be a positive number, got {fps!r}")
-    spec = spec.replace(every=frame_every(fps, spec.dt))  # keeps loaded networks
-    t0 = time.perf_counter()
-    traj, res = run(spec, progress=progress)
-    sim_s = time.perf_counter() - t0
-    info = render_traj(traj, out, fps=fps, width=width, height=height, shadows=shadows,
-                       reflections=reflections, **render_kwargs)  # fmt: skip
-    info.update(simulate_seconds=sim_s, every=spec.every, success=res.success.to_records()[0],
-                traj=traj)  # fmt: skip
-    return info
-
-
-def add_video_args(p) -> None:
-    """The ``video`` sub-command's arguments (with ``biped_mj.cli``'s shared helpers)."""
-    from biped_mj.cli import _add_config_args, _add_controller_args, _add_model_args, _pos_float
-
-    _add_controller_args(p)
-    _add_config_args(p)
-    p.add_argument("--seconds", type=_pos_float, default=3.0, help="simulated (= video) time")
-    p.add_argument("--fps", type=_pos_float, default=30.0)
-    p.add_argument("--width", type=int, default=640, help="pixels (even)")
-    p.add_argument("--height", type=int, default=360, help="pixels (even)")
-    p.add_argument("--out", "-o", default="biped.mp4", help="output .mp4")
-    _add_model_args(p)
-
-
-def video_main(args) -> int:
-    """Simulate a rollout and render it to an MP4 (side view tracking the hip, slope shown)."""
-    from biped_mj.cli import (
-        UsageError,
-        _config,
-        _controller_fields,
-        _pipeline_line,
-        build_model_params,
-    )
-    from biped_mj.experiments.rollout import RolloutSpec
-
-    if Path(args.out).suffix.lower() != ".mp4":
-        raise UsageError(f"--out must end in .mp4, got {args.out!r}")
-    try:
-        _check_size(args.width, args.height)
-    except ValueError as e:
-        raise UsageError(str(e)) from None
-    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
-    cfg = _config(args)
-    spec = RolloutSpec(config=cfg, seconds=args.seconds, body=body, options=opts,
-                       cpg=cpg.with_overrides({"u0": cfg.u0}),
-                       **_controller_fields(args))  # fmt: skip
-    line = _pipeline_line(spec)  # loads the networks (and checks them) before simulating
-    if line:
-        print(line, flush=True)
-    info = record_video(spec, args.out, fps=args.fps, width=args.width, height=args.height)
-    r = info["success"]
-    print(f"{'walks' if r['success'] else 'fails (' + str(r['reason']) + ')'}; "
-          f"simulated {spec.seconds:g} s in {info['simulate_seconds']:.1f} s, rendered "
-          f"{info['frames']} frames {info['width']}x{info['height']} in "
-          f"{info['render_seconds']:.1f} s ({info['ms_per_frame']:.0f} ms/frame, "
-          f"{info['backend']}), total {info['seconds']:.1f} s; wrote {info['path']}")  # fmt: skip
-    return 0
 
 
 if __name__ == "__main__":  # the GL fallback's child: python -m biped_mj.viz.video JOB.json

@@ -1,0 +1,266 @@
+"""Argument helpers shared by the sub-commands: numbers, model and controller options, PID.
+
+Library functions never see an argparse Namespace: these helpers turn the options into the
+library's typed values (:class:`~biped_mj.physics.config.RunConfig`, body, options, CPG and
+PID settings), and bad values into :class:`~biped_mj.errors.UsageError` (one line, exit 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from biped_mj.errors import UsageError
+
+
+def finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    v = finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return v
+
+
+def torque_limit_arg(text: str) -> float:
+    if text.lower() in ("inf", "none"):
+        return math.inf
+    return positive_float(text)
+
+
+def parse_assignments(items: list[str], what: str) -> dict[str, str]:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UsageError(f"{what} expects NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "taga"):
+    """(BodyParams, Options, CPGParams) from ``--set NAME=VALUE`` and ``--option NAME=VALUE``."""
+    from biped_mj.control.cpg import CPGParams, preset
+    from biped_mj.physics.params import BodyParams, Options, apply_body_overrides
+
+    body_names = {f.name for f in dataclasses.fields(BodyParams)}
+    cpg_names = {f.name for f in dataclasses.fields(CPGParams)}
+    body_vals, cpg_vals = {}, {}
+    for k, v in parse_assignments(sets, "--set").items():
+        try:
+            val = float(v)
+        except ValueError:
+            raise UsageError(f"--set {k}: not a number: {v!r}") from None
+        if not math.isfinite(val):
+            raise UsageError(f"--set {k}: must be finite, got {v!r}")
+        if k in body_names:
+            body_vals[k] = val
+        elif k in cpg_names:
+            cpg_vals[k] = val
+        else:
+            raise UsageError(
+                f"--set: unknown parameter {k!r} (model: {', '.join(sorted(body_names))}; "
+                f"CPG: {', '.join(sorted(cpg_names))})"
+            )
+    opt_fields = {f.name: f for f in dataclasses.fields(Options)}
+    opt_vals: dict[str, Any] = {}
+    for k, v in parse_assignments(options, "--option").items():
+        if k not in opt_fields:
+            raise UsageError(f"--option: unknown option {k!r} (known: {', '.join(opt_fields)})")
+        if k == "ground_moment":
+            if v.lower() not in ("true", "false", "1", "0"):
+                raise UsageError(f"--option ground_moment must be true or false, got {v!r}")
+            opt_vals[k] = v.lower() in ("true", "1")
+        elif k == "stabilization":
+            opt_vals[k] = float(v)
+        else:
+            opt_vals[k] = v
+    body = apply_body_overrides(BodyParams(), body_vals)
+    opts = Options(**opt_vals)
+    cpg = preset(cpg_preset).with_overrides(cpg_vals)
+    return body, opts, cpg
+
+
+def add_model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a model or CPG parameter by its name on the model page")
+    p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                   help="pick a Decision's alternative, e.g. knee=printed")
+    p.add_argument("--cpg-preset", default="taga", help="CPG parameter set (taga, wide, ...)")
+
+
+def add_config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--u0", type=finite_float, default=4.5,
+                   help="speed excitation (4.5 walks on the level)")
+    p.add_argument("--ramp", type=finite_float, default=0.0, help="ramp angle (deg, + uphill)")
+    p.add_argument("--roughness", type=finite_float, default=0.0, help="terrain multiplier (m)")
+    p.add_argument("--terrain-seed", type=int, default=0)
+    p.add_argument("--mass-scale", type=positive_float, default=1.0)
+    p.add_argument("--torque-limit", type=torque_limit_arg, default=math.inf, help="N m per joint")
+
+
+def run_config(args):
+    from biped_mj.physics.config import RunConfig
+
+    return RunConfig(u0=args.u0, ramp_deg=args.ramp, roughness=args.roughness,
+                     terrain_seed=args.terrain_seed, mass_scale=args.mass_scale,
+                     torque_limit=args.torque_limit)  # fmt: skip
+
+
+def parse_torques(text: str) -> tuple[float, ...]:
+    parts = [p for p in text.replace(" ", "").split(",") if p]
+    if len(parts) != 6:
+        raise UsageError(f"--torques needs 6 comma-separated numbers, got {text!r}")
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"--torques: not numbers: {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise UsageError(f"--torques must be finite, got {text!r}")
+    return vals
+
+
+def add_controller_args(p: argparse.ArgumentParser) -> None:
+    """``--controller`` (CPG, zero, constant torques or a trained network pipeline) and its
+    ``--torques``, ``--checkpoint``, ``--replacement`` and ``--pid-*`` options."""
+    from biped_mj.experiments.rollout import CONTROLLERS
+
+    p.add_argument("--controller", choices=CONTROLLERS, default="cpg",
+                   help="cpg: Taga's CPG; zero; constant: --torques; torque: torque network; "
+                        "nn+pid: position network + PID; nn+nn: position network + "
+                        "PID-replacement network")  # fmt: skip
+    p.add_argument("--torques", default=None,
+                   help='Tr1..Tr6 (N m) for --controller constant, e.g. "10,-10,5,-5,0,0"')
+    p.add_argument("--checkpoint", default=None,
+                   help="torque (torque) or position (nn+pid, nn+nn) network: a checkpoint file "
+                        "or a run directory (its selected.pt, else its latest checkpoint)")
+    p.add_argument("--replacement", default=None,
+                   help="PID-replacement network for --controller nn+nn (file or run directory)")
+    add_pid_args(p)
+
+
+def controller_fields(args) -> dict[str, Any]:
+    """The RolloutSpec fields chosen by :func:`add_controller_args`'s options."""
+    if args.torques and args.controller != "constant":
+        raise UsageError(f"--torques only applies to --controller constant, not "
+                         f"{args.controller!r}")  # fmt: skip
+    return {"controller": args.controller,
+            "torques": parse_torques(args.torques) if args.torques else (0.0,) * 6,
+            "checkpoint": args.checkpoint, "replacement": args.replacement,
+            "pid": pid_from_args(args, args.controller, "--controller")}  # fmt: skip
+
+
+def pipeline_line(spec) -> str | None:
+    """One line naming the network(s) a pipeline spec loaded (None for the other controllers)."""
+    f = spec.pipeline_factory()
+    if f is None:
+        return None
+    d = f.description
+    nets = [d["checkpoint"]] + ([d["replacement"]] if d.get("replacement") else [])
+    text = " + ".join(f"{n['path']} (epoch {n['epoch']})" for n in nets)
+    if d.get("pid"):
+        text += " + PID " + ", ".join(f"{k}={v}" for k, v in d["pid"].items())
+    return f"{spec.controller}: {text}"
+
+
+def progress_bar(total: int, desc: str):
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False,
+               disable=not sys.stderr.isatty())  # fmt: skip
+    return bar
+
+
+def grid_name(text: str) -> str:
+    """argparse type: a paper grid (train, val, test) or a sub-grid such as sub2_val."""
+    from biped_mj.experiments.grid import is_grid_name
+
+    if not is_grid_name(text):
+        raise argparse.ArgumentTypeError(
+            f"unknown grid {text!r}: train, val, test, or sub<K>_<grid> (every K-th u0 and "
+            "ramp, e.g. sub2_val)")
+    return text
+
+
+def add_pid_args(p: argparse.ArgumentParser) -> None:
+    """The ``--pid-*`` options of the nn+pid pipeline (read by :func:`pid_from_args`)."""
+    g = p.add_argument_group("PID (nn+pid)")
+    g.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: biped_mj DEFAULT_PID)")
+    g.add_argument("--pid-rate", type=positive_float, default=None, help="PID rate (Hz)")
+    g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
+    g.add_argument("--pid-sign", choices=["stable", "paper", "stable_ankle"], default=None)
+    g.add_argument("--pid-torque-limit", type=torque_limit_arg, default=None, help="PID output clip (N m)")
+    g.add_argument("--pid-json", default=None,
+                   help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report)")
+
+
+def pid_from_args(args, pipeline: str | None = None,
+                   flag: str = "--pipeline") -> dict[str, Any] | None:  # fmt: skip
+    """PID settings from the options of :func:`add_pid_args` (None unless ``pipeline``, default
+    ``args.pipeline``, is nn+pid; ``flag`` names the option choosing it in errors)."""
+    given = any(getattr(args, k) is not None for k in
+                ("pid_gains", "pid_rate", "pid_reference", "pid_sign", "pid_torque_limit",
+                 "pid_json"))  # fmt: skip
+    if (args.pipeline if pipeline is None else pipeline) != "nn+pid":
+        if given:
+            raise UsageError(f"the --pid-* options only apply to {flag} nn+pid")
+        return None
+    from biped_mj.control.pid import DEFAULT_PID, parse_gains, pid_settings_from_doc
+    from biped_mj.files import read_json
+
+    pid = dict(DEFAULT_PID)
+    source = "the library default (the paper's gains)"
+    if args.pid_json:
+        pid.update(pid_settings_from_doc(read_json(args.pid_json, "--pid-json")))
+        source = f"--pid-json {args.pid_json}"
+    elif getattr(args, "checkpoint", None) and Path(args.checkpoint).exists():
+        from biped_mj.control.pipelines import recorded_pid
+
+        rec = recorded_pid(args.checkpoint)
+        if rec is not None:  # the PID this network was selected with
+            pid.update(rec[1])
+            source = f"the checkpoint's selection record {rec[0]}"
+    if args.pid_gains:
+        pid.update(parse_gains(args.pid_gains))
+    if args.pid_rate is not None:
+        pid["rate_hz"] = args.pid_rate
+    if args.pid_reference is not None:
+        pid["reference"] = args.pid_reference
+    if args.pid_sign is not None:
+        pid["sign_convention"] = args.pid_sign
+    if args.pid_torque_limit is not None:
+        pid["torque_limit"] = None if math.isinf(args.pid_torque_limit) else args.pid_torque_limit
+    from biped_mj.control.pid import resolve_pid_settings
+
+    if not (args.pid_gains or args.pid_json):
+        print(f"PID gains from {source}", file=sys.stderr)
+    return resolve_pid_settings(pid)
+
+
+def fixed_settings(args) -> dict[str, Any]:
+    fixed = {}
+    for name in ("roughness", "mass_scale", "torque_limit"):
+        v = getattr(args, name, None)
+        if v is not None:
+            fixed[name] = v
+    return fixed
+
+
+def sweep_settings(args):
+    """The :class:`~biped_mj.experiments.evaluation.SweepSettings` of the sweep options."""
+    from biped_mj.experiments.evaluation import SweepSettings
+
+    return SweepSettings(engine=args.engine, seconds=args.seconds, chunk=args.chunk,
+                         nthread=args.threads, resume=not args.no_resume)  # fmt: skip

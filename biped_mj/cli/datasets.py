@@ -1,0 +1,78 @@
+"""``biped-mj datasets build|info``: the supervised data sets (torque, position, PID)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from biped_mj.cli.common import add_model_args, build_model_params
+from biped_mj.cli.registry import register
+from biped_mj.control.pid import DEFAULT_PID, parse_gains
+from biped_mj.errors import UsageError
+from biped_mj.experiments.datasets import build
+from biped_mj.files import command_line
+
+
+def _args(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="action", required=True)
+    b = sub.add_parser("build", help="build torque.h5, position.h5 and pid.h5")
+    b.add_argument("--out", "-o", default="data", help="output directory")
+    for split in ("train", "val", "test"):
+        b.add_argument(f"--configs-{split}", default=None,
+                       help=f"CSV of configurations instead of the paper's {split} grid")
+    b.add_argument("--seconds", type=float, default=10.0)
+    b.add_argument("--chunk", type=int, default=64, help="simulations per chunk (memory)")
+    b.add_argument("--no-pid", action="store_true", help="skip pid.h5")
+    b.add_argument("--pid-rate", type=float, default=None, help="PID rate (Hz); default: tuned")
+    b.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
+    b.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: the paper's)")
+    b.add_argument("--grid-results", default=None,
+                   help="also write the sweep's verdicts as grid CSVs and maps into this dir")
+    b.add_argument("--force", action="store_true",
+                   help="discard a partial build (<out>/.build) made with other settings")
+    add_model_args(b)
+    i = sub.add_parser("info", help="summarise a data set file")
+    i.add_argument("path")
+
+
+def cmd_datasets(args) -> int:
+    """Build or inspect the supervised data sets (torque, position, PID)."""
+    if args.action == "info":
+        from biped_mj.learning.dataset_files import info
+
+        print(info(args.path))
+        return 0
+    from biped_mj.experiments.grid import grid_configs
+    from biped_mj.physics.config import read_configs_csv
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file; the data sets go into a directory")
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise UsageError(f"--seconds must be > 0, got {args.seconds}")
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    grids = {}
+    for split in ("train", "val", "test"):
+        path = getattr(args, f"configs_{split}")
+        grids[split] = read_configs_csv(path) if path else grid_configs(split)
+    pid = None
+    if not args.no_pid:
+        pid = dict(DEFAULT_PID)
+        if args.pid_rate:
+            pid["rate_hz"] = args.pid_rate
+        if args.pid_reference:
+            pid["reference"] = args.pid_reference
+        if args.pid_gains:
+            pid.update(parse_gains(args.pid_gains))
+    summary = build(out, grids, cpg, body, opts, seconds=args.seconds,
+                    chunk=args.chunk, force=args.force, pid=pid,
+                    command=command_line(),
+                    grid_results=Path(args.grid_results) if args.grid_results else None,
+                    )  # fmt: skip
+    print(json.dumps(summary))
+    return 0
+
+
+register("datasets", _args)(cmd_datasets)

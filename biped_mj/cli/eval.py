@@ -1,0 +1,226 @@
+"""``biped-mj eval``: the success test of a trained pipeline, checkpoint selection, the MSE.
+
+One evaluation::
+
+    biped-mj eval --pipeline torque --checkpoint runs/torque_l2-0.5_m199/ckpt_epoch000500.pt \\
+        --grid val [--seconds 10] [--roughness R --mass-scale S --torque-limit L] \\
+        --out results.csv [--map map.png]
+    biped-mj eval --pipeline nn+pid --checkpoint checkpoints/position.pt --configs my.csv \\
+        --out r.csv [--pid-gains KP,KI,KD --pid-rate 1000 --pid-reference linear]
+    biped-mj eval --pipeline nn+nn --checkpoint runs/position/ --replacement runs/pid/ ...
+
+Checkpoint selection (the paper's Fig. 9)::
+
+    biped-mj eval --pipeline torque --checkpoint runs/torque_l2-0.5_m199/ --select \\
+        [--grids val] [--track train,test] [--final train,val,test]
+
+The library side is :mod:`biped_mj.experiments.evaluation`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from biped_mj.cli.common import (
+    add_model_args,
+    add_pid_args,
+    build_model_params,
+    fixed_settings,
+    grid_name,
+    pid_from_args,
+    positive_float,
+    sweep_settings,
+    torque_limit_arg,
+)
+from biped_mj.cli.registry import register
+from biped_mj.control.pipelines import PIPELINES, LoadedNet, make_factory
+from biped_mj.errors import UsageError
+from biped_mj.experiments.evaluation import (
+    SelectionSpec,
+    approximation_mse,
+    config_set,
+    config_sets,
+    job_description,
+    run_evaluation,
+    score,
+    score_line,
+    select_checkpoint,
+)
+
+
+def _eval_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--pipeline", choices=PIPELINES, required=True,
+                   help="torque: torque net; nn+pid: position net + PID; nn+nn: position net + "
+                        "PID-replacement net")  # fmt: skip
+    p.add_argument("--checkpoint", required=True,
+                   help="checkpoint file or run directory (torque or position network)")
+    p.add_argument("--replacement", default=None, help="PID-replacement network (nn+nn)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--grid", type=grid_name, metavar="GRID",
+                     help="one of the paper's grids (train, val, test) or a sub-grid (sub2_val)")
+    src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, ...]")
+    p.add_argument("--seconds", type=positive_float, default=10.0)
+    p.add_argument("--roughness", type=float, default=None, help="for every configuration (m)")
+    p.add_argument("--mass-scale", type=positive_float, default=None)
+    p.add_argument("--torque-limit", type=torque_limit_arg, default=None, help="N m per joint")
+    p.add_argument("--out", "-o", default=None,
+                   help="results .csv/.h5 (with --select: the selection table .csv)")
+    p.add_argument("--map", default=None, help="success map PNG (one evaluation)")
+    p.add_argument("--mse", action="store_true",
+                   help="also print the approximation MSE per split of the checkpoint")
+    p.add_argument("--data", default=None,
+                   help="data set for the MSE (default: the one the checkpoint was trained on)")
+    p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
+    p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
+    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
+    p.add_argument("--no-resume", action="store_true", help="ignore partial/earlier results")
+    add_pid_args(p)
+    s = p.add_argument_group("checkpoint selection")
+    s.add_argument("--select", nargs="?", const="checkpoint", choices=["checkpoint", "replacement"],
+                   default=None, help="evaluate every checkpoint of the run directory given as "
+                   "--checkpoint (or --replacement) and select the best")  # fmt: skip
+    s.add_argument("--grids", default=None,
+                   help="selection sets, comma-separated grid names or CSVs (default: --grid / "
+                        "--configs, else val)")  # fmt: skip
+    s.add_argument("--epochs", default=None, metavar="FIRST[:STEP]",
+                   help="only checkpoints with epoch >= FIRST (and a multiple of STEP), to keep "
+                        "a long run's selection affordable")
+    s.add_argument("--track", default=None,
+                   help="sets evaluated at EVERY checkpoint and plotted against epoch, but not "
+                        "used to select (the paper's Fig. 9 curves for train and test)")
+    s.add_argument("--final", default="train,val,test",
+                   help="sets the selected checkpoint is evaluated on ('none' to skip)")
+    s.add_argument("--plot", default=None, help="success-vs-epoch PNG (default: beside --out)")
+    s.add_argument("--eval-dir", default=None, help="per-checkpoint results (default RUN/eval)")
+    s.add_argument("--no-mse", action="store_true", help="skip the MSE of the selected network")
+    add_model_args(p)
+
+
+def _check_common(args) -> None:
+    if args.chunk < 1:
+        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.threads < 0:
+        raise UsageError(f"--threads must be >= 0, got {args.threads}")
+    if args.pipeline == "nn+nn" and not args.replacement:
+        raise UsageError("--pipeline nn+nn needs --replacement (the PID-replacement network)")
+    if args.replacement and args.pipeline != "nn+nn":
+        raise UsageError("--replacement only applies to --pipeline nn+nn")
+    if args.select == "replacement" and args.pipeline != "nn+nn":
+        raise UsageError("--select replacement only applies to --pipeline nn+nn")
+    if args.map and Path(args.map).suffix != ".png":
+        raise UsageError(f"--map must end in .png, got {args.map!r}")
+    if args.plot and Path(args.plot).suffix != ".png":
+        raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    for name in ("checkpoint", "replacement"):
+        v = getattr(args, name)
+        if v and not Path(v).exists():
+            raise FileNotFoundError(f"--{name} {v}: no such file or directory")
+
+
+def _note_options(net, opts) -> None:
+    ds_opts = net.dataset_value("options")
+    if isinstance(ds_opts, dict):
+        diff = {k: (ds_opts[k], v) for k, v in opts.__dict__.items() if k in ds_opts
+                and ds_opts[k] != v}  # fmt: skip
+        if diff:
+            print(f"note: the simulated model's options differ from the data set's: {diff}")
+
+
+def _epoch_filter(text: str) -> tuple[int, int]:
+    """``"FIRST[:STEP]"`` -> (first, step)."""
+    try:
+        parts = [int(v) for v in text.split(":")]
+    except ValueError:
+        parts = []
+    if len(parts) not in (1, 2) or parts[0] < 0 or (len(parts) == 2 and parts[1] < 1):
+        raise UsageError(f"--epochs needs FIRST or FIRST:STEP (integers, STEP >= 1), got {text!r}")
+    return parts[0], parts[1] if len(parts) == 2 else 1
+
+
+def _cmd_select(args, pid, body, opts) -> int:
+    which = args.select
+    run_dir = Path(args.checkpoint if which == "checkpoint" else args.replacement)
+    if not run_dir.is_dir():
+        raise UsageError(f"--select needs a run directory as --{which}, got {run_dir}")
+    epochs = _epoch_filter(args.epochs) if args.epochs is not None else (0, 1)
+    if args.epochs is not None:
+        from biped_mj.learning.training import list_checkpoints
+
+        if not any(e >= epochs[0] and e % epochs[1] == 0 for e, _ in list_checkpoints(run_dir)):
+            raise UsageError(f"{run_dir}: no checkpoint matches --epochs {args.epochs}")
+    fixed = fixed_settings(args)
+    if args.grids and (args.grid or args.configs):
+        raise UsageError("give the selection sets either with --grids or with --grid/--configs")
+    sel_text = args.grids or args.grid or args.configs or "val"
+    table = Path(args.out) if args.out else run_dir / "selection.csv"
+    if table.suffix != ".csv":
+        raise UsageError(f"with --select, --out is the selection table and must end in .csv, "
+                         f"got {table}")  # fmt: skip
+    other = None
+    if args.pipeline == "nn+nn":
+        other = args.replacement if which == "checkpoint" else args.checkpoint
+    spec = SelectionSpec(
+        pipeline=args.pipeline, run_dir=run_dir, which=which, other=other, pid=pid, body=body,
+        options=opts, sweep=sweep_settings(args), selection_sets=config_sets(sel_text, fixed),
+        track_sets=config_sets(args.track, fixed), final_sets=config_sets(args.final, fixed),
+        table=table, plot=Path(args.plot) if args.plot else None,
+        eval_dir=Path(args.eval_dir) if args.eval_dir else None,
+        epochs=epochs,
+        mse=not args.no_mse, data=args.data, fixed=fixed,
+    )  # fmt: skip
+    select_checkpoint(spec, log=lambda text: print(text, flush=True))
+    return 0
+
+
+@register("eval", _eval_args)
+def cmd_eval(args) -> int:
+    """Run the success test of a trained pipeline on configurations (or select a checkpoint)."""
+    _check_common(args)
+    pid = pid_from_args(args)
+    body, opts, _ = build_model_params(args.set, args.option, args.cpg_preset)
+    if args.select:
+        return _cmd_select(args, pid, body, opts)
+    if args.grids or args.track or args.epochs:
+        raise UsageError("--grids, --track and --epochs are for --select; give --grid or "
+                         "--configs")  # fmt: skip
+    if not (args.grid or args.configs):
+        raise UsageError("give --grid NAME or --configs FILE.csv (or --select)")
+    if not args.out:
+        raise UsageError("--out is required (results .csv or .h5)")
+    out = Path(args.out)
+    if out.suffix not in (".csv", ".h5", ".hdf5"):
+        raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
+    net = LoadedNet.load(args.checkpoint)
+    rep = LoadedNet.load(args.replacement) if args.replacement else None
+    factory = make_factory(args.pipeline, net, rep, pid, body)
+    label, cfgs = config_set(args.grid or args.configs, fixed_settings(args))
+    sweep = sweep_settings(args)
+    job = job_description(args.pipeline, factory, label, cfgs, sweep, body, opts)
+    _note_options(net, opts)
+    print(f"{args.pipeline}: {net.path} (epoch {net.epoch})"
+          + (f" + {rep.path} (epoch {rep.epoch})" if rep else "")
+          + (f" + PID {pid}" if pid else "") + f" on {label} ({len(cfgs)} configurations, "
+          f"{args.seconds:g} s)", flush=True)  # fmt: skip
+    rows, wall, _ = run_evaluation(factory, cfgs, out, job, sweep, body, opts,
+                                   f"{args.pipeline} {label}",
+                                   Path(args.map) if args.map else None,
+                                   reuse=False, progress=sys.stderr.isatty())  # fmt: skip
+    from collections import Counter
+
+    sc = score(rows)
+    counts = Counter(r["reason"] for r in rows)
+    print(score_line(f"{args.pipeline} on {label}", sc, wall, False)
+          + f"; failures: {dict(counts)}; wrote {out}" + (f" and {args.map}" if args.map else ""))
+    if args.mse:
+        for i, n in enumerate([net] + ([rep] if rep else [])):
+            t0 = time.time()
+            mse = approximation_mse(n, args.data if i == 0 else None)
+            print(f"approximation MSE of {n.path} (scaled): "
+                  + ", ".join(f"{k} {v:.6g}" for k, v in mse.items())
+                  + f" ({time.time() - t0:.1f} s)")  # fmt: skip
+    return 0
+
+

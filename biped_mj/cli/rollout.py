@@ -1,0 +1,71 @@
+"""``biped-mj rollout``: simulate one configuration and save the trajectory (.npz)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from biped_mj.cli.common import (
+    add_config_args,
+    add_controller_args,
+    add_model_args,
+    build_model_params,
+    controller_fields,
+    pipeline_line,
+    positive_float,
+    progress_bar,
+    run_config,
+)
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+
+
+def _rollout_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
+    add_controller_args(p)
+    add_config_args(p)
+    p.add_argument("--seconds", type=positive_float, default=3.0)
+    p.add_argument("--every", type=int, default=10, help="record every N physics steps")
+    p.add_argument("--integrator", default="RK4", choices=["RK4", "implicitfast", "Euler"])
+    p.add_argument("--out", "-o", default="traj.npz")
+    p.add_argument("--plot", default=None, help="also draw the gait (hip, feet, angles) to a PNG")
+    add_model_args(p)
+
+
+
+
+
+
+@register("rollout", _rollout_args)
+def cmd_rollout(args) -> int:
+    """Simulate one configuration with either engine and save the trajectory (.npz)."""
+    from biped_mj.experiments.rollout import RolloutSpec, run, save_npz
+
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    cfg = run_config(args)
+    spec = RolloutSpec(engine=args.engine, config=cfg, seconds=args.seconds, every=args.every,
+                       body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}),
+                       integrator=args.integrator, **controller_fields(args))  # fmt: skip
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"--out must end in .npz, got {args.out!r}")
+    if args.plot and Path(args.plot).suffix != ".png":
+        raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    line = pipeline_line(spec)  # loads the networks (and checks them) before simulating
+    if line:
+        print(line, flush=True)
+    bar = progress_bar(int(round(spec.seconds / spec.dt)), f"{args.engine} rollout")
+    traj, res = run(spec, progress=bar.update)
+    bar.close()
+    save_npz(out, traj)
+    if args.plot:
+        from biped_mj.viz.plots import gait_plot
+
+        gait_plot(traj, args.plot)
+    r = res.success.to_records()[0]
+    print(f"{args.engine}: {'walks' if r['success'] else 'fails (' + r['reason'] + ')'}; "
+          f"mean speed {r['mean_speed']:.3f} m/s, min hip height {r['min_height']:.3f} m; "
+          f"wrote {out} ({len(traj['t'])} frames)")  # fmt: skip
+    return 0
+
+

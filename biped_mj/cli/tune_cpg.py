@@ -1,0 +1,63 @@
+"""``biped-mj tune-cpg``: CMA-ES search of a wider-walking CPG (the paper's Remark 2)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from biped_mj.cli.common import build_model_params, positive_float
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+from biped_mj.experiments.tune_cpg import TuneSettings, tune
+
+
+def _args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", "-o", required=True, help="preset JSON to write")
+    p.add_argument("--generations", type=int, default=12)
+    p.add_argument("--popsize", type=int, default=10)
+    p.add_argument("--sigma0", type=positive_float, default=0.15)
+    p.add_argument("--seconds", type=positive_float, default=5.0, help="run length per evaluation")
+    p.add_argument("--u0", default="3,4.75,6.5,8.25,10", help="sub-grid speed excitations")
+    p.add_argument("--ramps", default=None,
+                   help="sub-grid ramps (deg), e.g. --ramps=-7,0,7; default 8 in [-7, 7]")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--no-resume", action="store_true")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--cpg-preset", default="taga", help="starting point")
+
+
+def _floats(text: str, what: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise UsageError(f"{what}: not a comma-separated list of numbers: {text!r}") from None
+    if not vals or not all(math.isfinite(v) for v in vals):
+        raise UsageError(f"{what}: need finite numbers, got {text!r}")
+    return vals
+
+
+def cmd_tune(args) -> int:
+    """CMA-ES search of CPG parameters maximising walking success on a sub-grid."""
+    out = Path(args.out)
+    if out.suffix != ".json":
+        raise UsageError(f"--out must end in .json, got {args.out!r}")
+    if args.generations < 1 or args.popsize < 2:
+        raise UsageError("--generations must be >= 1 and --popsize >= 2")
+    body, opts, base = build_model_params(args.set, args.option, args.cpg_preset)
+    settings = TuneSettings(
+        u0=_floats(args.u0, "--u0"),
+        ramps=_floats(args.ramps, "--ramps") if args.ramps else TuneSettings().ramps,
+        seconds=args.seconds, sigma0=args.sigma0, popsize=args.popsize,
+        generations=args.generations, seed=args.seed,
+    )  # fmt: skip
+    state = tune(out, settings, base, body, opts, resume=not args.no_resume, nthread=args.threads)
+    print(json.dumps({"preset": str(out), "score": state.best_score,
+                      "generations": state.generation}))  # fmt: skip
+    return 0
+
+
+register("tune-cpg", _args)(cmd_tune)
