@@ -50,6 +50,23 @@ def check_writable(path: str | Path, what: str = "output") -> Path:
     return path
 
 
+def check_writable_dir(path: str | Path, what: str = "output folder") -> Path:
+    """Refuse, before any work, an output FOLDER that cannot be written: an existing path that
+    is not a directory, or a folder (or its nearest existing ancestor, where it will be
+    created) that is not a writable directory. Returns ``path`` as a :class:`Path`."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise BipedError(f"{what} {path} is a file, not a directory")
+    target = path
+    while not target.exists() and target != target.parent:
+        target = target.parent
+    if not target.is_dir():
+        raise BipedError(f"{what} {path}: {target} is not a directory")
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise BipedError(f"{what} {path}: {target} is not writable")
+    return path
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temp path beside ``path``; on success rename it to ``path``, else delete it."""

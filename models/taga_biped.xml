@@ -1,6 +1,6 @@
 <!--
   Taga (1991) planar point-foot biped, as used by Catalbas & Morgul.
-  Parameters from shared/docs/taga_model.md; biped_mj.model rewrites them from BodyParams.
+  Parameters from docs/model.md; biped_mj.physics.model rewrites them from BodyParams.
 
   Frame: the walking plane is MuJoCo's x-z plane (x forward, z up = the paper's y). Hinge axes
   are +y, so a hinge angle q turns a segment lying along its body's +x to (cos q, 0, -sin q):

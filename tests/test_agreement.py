@@ -1,6 +1,6 @@
 """MuJoCo engine vs the NumPy reference: a CI-sized version of benchmarks/agreement.py.
 
-Both engines integrate the model page's equations with RK4 at dt = 1e-4 s, the reference in
+Both engines integrate docs/model.md's equations with RK4 at dt = 1e-4 s, the reference in
 maximal coordinates with Baumgarte stabilisation, MuJoCo in generalized coordinates with the
 ground, hip damping and knee stop as actuators whose switches are decided once per step. The
 trajectories are compared every 1 ms on the hip position (m) and the four limb angles (rad).
@@ -49,6 +49,25 @@ def test_cpg_driven_on_a_ramp():
     hip, ang = differences([RunConfig(u0=4.5, ramp_deg=-2.8)], 0.3, cpg=True)
     assert hip < 3e-5  # measured 1.1e-5 m (issue bound 1e-4 m)
     assert ang < 1.5e-4  # measured 6.3e-5 rad (issue bound 5e-4 rad)
+
+
+def test_open_loop_constant_torques_mass_scale():
+    """As the open-loop test with every mass and inertia x 1.2 (paper sec. 4.4): the reference
+    scales its masses, MuJoCo its compiled body_mass / body_inertia; same bounds as at 1.0."""
+    hip, ang = differences([RunConfig(mass_scale=1.2)], 0.3, cpg=False)
+    assert hip < 1e-5  # measured 5.5e-6 m (4.5e-6 m at mass scale 1)
+    assert ang < 2e-5  # measured 1.4e-5 rad (6.6e-6 rad at mass scale 1)
+
+
+def test_cpg_driven_mass_scale():
+    """Taga's CPG, u0 = 4 on the level with mass scale 1.2, 0.3 s; the CPG test's bounds.
+
+    (Measured, not tested: u0 = 4.5 at -2.8 degrees with mass scale 1.2 gives 2.6e-5 m and
+    3.1e-4 rad, above this file's 1.5e-4 rad bound but within the issue's 5e-4 rad.)
+    """
+    hip, ang = differences([RunConfig(u0=4.0, mass_scale=1.2)], 0.3, cpg=True)
+    assert hip < 3e-5  # measured 5.0e-6 m
+    assert ang < 1.5e-4  # measured 5.1e-5 rad
 
 
 @pytest.mark.slow

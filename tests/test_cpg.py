@@ -1,4 +1,4 @@
-"""The CPG (biped_mj.control.cpg) against the model page, section "The CPG".
+"""The CPG (biped_mj.control.cpg) against the docs/model.md, section "The CPG".
 
 Checks: the Matsuoka neuron pair's known behaviour (sustained anti-phase oscillation, period,
 amplitude proportional to u0, no oscillation without adaptation), the weight matrix, the signs

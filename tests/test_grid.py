@@ -1,4 +1,4 @@
-"""The paper's grids and the batched, resumable grid runner (biped_mj.experiments.grid, ``biped-mj grid``).
+"""The paper's grids and the resumable grid runner (biped_mj.experiments.grid, ``biped-mj grid``).
 
 Every simulation here is a fraction of a second of a handful of configurations, so the file
 runs in well under a minute on two loaded cores. The verdicts of such short runs are mostly

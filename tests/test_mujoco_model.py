@@ -1,4 +1,4 @@
-"""The MJCF model of the biped (biped_mj.physics.model, models/*.xml) against the model page.
+"""The MJCF model of the biped (biped_mj.physics.model, models/*.xml) against the docs/model.md.
 
 MuJoCo's walking plane is its x-z plane (paper y = MuJoCo z); qpos = [x1, x2, theta1,
 theta3 - theta1, theta2, theta4 - theta2] (biped_mj.physics.geometry.q_to_qpos). Every check here is
@@ -226,7 +226,7 @@ def test_torque_actuator_signs(model, name):
 
 
 def test_passive_actuators_match_page(model):
-    """Hip damping, knee stop (spring) and knee damping give the page's torques on theta."""
+    """Hip damping, knee stop (spring) and knee damping give the model document's torques on theta."""
     b = BodyParams()
     rng = np.random.default_rng(3)
     q, qd = random_q(rng, 1)

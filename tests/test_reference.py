@@ -1,6 +1,6 @@
 """Physics checks of the NumPy reference (and the same invariants of the MuJoCo engine).
 
-Invariants of the model page's equations that hold whatever the parameters:
+Invariants of docs/model.md's equations that hold whatever the parameters:
 
 * with every dissipative and ground gain at 0 and no torque, the total energy is conserved;
 * the joint constraints hold (Baumgarte stabilisation keeps them, and drift appears without it);

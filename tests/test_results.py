@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from biped_mj.errors import BipedError
 from biped_mj.experiments.results import PAPER_CPG, compare, paper_cell, split_of
 
 
@@ -31,8 +32,74 @@ def test_compare_counts_and_ratio() -> None:
         compare([_row(2, 0, 1, roughness=0.01)], cpg, "x")
 
 
-def test_paper_cells() -> None:
-    assert paper_cell("torque", 0.5, 199) == (53.06, 31.22, 33.55)
-    assert paper_cell("nn+pid", 0.05, 199) == (71.69, 64.67, 55.16)
+def _csv(path, rows, seconds=10.0) -> None:
+    lines = [f"# seconds: {seconds}", "u0,ramp_deg,roughness,success,reason"]
+    lines += [f"{u},{r},0,{int(ok)},{'ok' if ok else 'low_hip'}" for u, r, ok in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _run(tmp_path, pipeline, l2, batch_size, epoch=7):
+    import json
+
+    import torch
+
+    run = tmp_path / f"{pipeline.replace('+', '')}_run"
+    (run / "eval").mkdir(parents=True)
+    sel = {"epoch": epoch, "pipeline": pipeline, "seconds": 10.0, "mse": {"val": 0.25},
+           "scores": {"sub2_val": {}, "sub2_test": {}, "my-configs": {}}}  # fmt: skip
+    (run / "selected.json").write_text(json.dumps(sel))
+    torch.save({"train_config": {"l2": l2, "batch_size": batch_size},
+                "metadata": {"arch": "c1"}}, run / "selected.pt")  # fmt: skip
+    _csv(run / "eval" / f"sub2_val_epoch{epoch:06d}.csv",
+         [(4.5, 0, 1), (5, 1, 1), (6, -1, 0), (7, 2, 1)])  # fmt: skip
+    _csv(run / "eval" / f"sub2_test_epoch{epoch:06d}.csv", [(4.5, 0, 0), (5, 1, 1)])
+    cpg = tmp_path / "grids"
+    cpg.mkdir(exist_ok=True)
+    _csv(cpg / "cpg_mujoco_val.csv", [(7, 2, 0), (6, -1, 1), (5, 1, 1), (4.5, 0, 0), (9, 9, 1)])
+    _csv(cpg / "cpg_mujoco_test.csv", [(5, 1, 1), (4.5, 0, 1)])
+    return run, cpg
+
+
+def test_summarise_run_against_the_cpg_and_the_paper(tmp_path) -> None:
+    """A run's selected checkpoint read against the CPG's same configurations and the paper
+    cell of its (L2, M): the counts, rates and ratios are computed from the files."""
+    from biped_mj.experiments.results import PAPER_TABLE5, SPLITS, summarise_run, table_markdown
+
+    run, cpg = _run(tmp_path, "torque", 0.5, 199)
+    rows = summarise_run(run, cpg)
+    by = {r["split"]: r for r in rows}
+    assert [r["set"] for r in rows] == ["sub2_val", "sub2_test"]  # "my-configs": no split
+    v, t = by["val"], by["test"]
+    assert (v["n"], v["walks"], v["cpg_walks"], v["only_net"], v["only_cpg"]) == (4, 3, 2, 2, 1)
+    assert v["rate"] == pytest.approx(0.75) and v["ratio"] == pytest.approx(1.5)
+    assert (t["n"], t["walks"], t["cpg_walks"]) == (2, 1, 2) and t["ratio"] == 0.5
+    for split, r in by.items():  # the paper's cell of (L2 0.5, M 199), per split
+        want = PAPER_TABLE5[(0.5, 199)][SPLITS.index(split)]
+        assert r["paper"] == want
+        assert r["paper_ratio"] == pytest.approx(want / PAPER_CPG[split])
+        assert r["epoch"] == 7 and r["arch"] == "c1" and r["pipeline"] == "torque"
+    assert v["mse"] == 0.25 and t["mse"] is None
+    md = table_markdown(rows)
+    assert "3/4 (75.00 %)" in md and "2/4 (50.00 %)" in md and "| 1.50 |" in md
+    assert f"{PAPER_TABLE5[(0.5, 199)][1]:.2f} %" in md
+    # CPG results simulated for another duration are not comparable
+    _csv(cpg / "cpg_mujoco_val.csv", [(7, 2, 0)], seconds=5.0)
+    with pytest.raises(BipedError, match="not comparable"):
+        summarise_run(run, cpg)
+
+
+def test_paper_cell_lookup_normalises_the_training_config(tmp_path) -> None:
+    from biped_mj.experiments.results import PAPER_NN_NN, PAPER_TABLE7, summarise_run
+
+    # the checkpoint's config holds L2 and M as whatever training stored (e.g. M as a float)
+    assert paper_cell("nn+pid", 0.05, 40.0) == PAPER_TABLE7[(0.05, 40)]
+    assert paper_cell("torque", "0.5", 199) == paper_cell("torque", 0.5, 199) is not None
+    assert paper_cell("nn+nn", None, None) == PAPER_NN_NN
+    assert paper_cell("torque", None, 199) is None and paper_cell("cpg", 0.5, 199) is None
     assert paper_cell("torque", 0.0005, 40) is None  # not in the paper's Table 5
-    assert PAPER_CPG["val"] == 21.67
+    # a run whose (L2, M) the paper has no cell for: no paper column, the rest computed
+    run, cpg = _run(tmp_path, "nn+pid", 0.0005, 3)
+    rows = summarise_run(run, cpg)
+    assert [r["paper"] for r in rows] == [None, None]
+    assert [r["paper_ratio"] for r in rows] == [None, None]
+    assert rows[0]["walks"] == 3 and rows[0]["pipeline"] == "nn+pid"

@@ -6,6 +6,7 @@ control step costs ~2-3 ms, one with the internal CPG ~5 ms, so episodes here ar
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pickle
 
@@ -15,12 +16,10 @@ from dm_control.mujoco.wrapper.mjbindings import constants
 from dm_control.rl import control
 
 from biped_mj import suite
-from biped_mj.control.cpg import CPG, CPGParams
-from biped_mj.experiments.success import SuccessMonitor
-from biped_mj.physics.mujoco_engine import MujocoEngine
+from biped_mj.control.cpg import CPGParams
 from biped_mj.physics.params import INITIAL_ANGLES, INITIAL_HIP, Options
 from biped_mj.physics.terrain import Terrain
-from biped_mj.suite import taga_biped
+from biped_mj.suite import kernel, taga_biped
 
 TASKS = [dict(domain=d, task=t) for d, t in suite.ALL_TASKS]
 OBS_SHAPES = {
@@ -149,6 +148,77 @@ def test_get_model_and_assets():
     physics = taga_biped.Physics.from_xml_string(xml, assets)  # the dm_control route
     physics.reset(keyframe_id=0)
     assert physics.limb_angles() == pytest.approx(INITIAL_ANGLES, abs=1e-5)  # 6 digits in XML
+    assert physics.config == taga_biped.BipedConfig()
+
+
+#: a configuration unlike the default in everything the model shows
+XML_CONFIG = taga_biped._make_config(ramp_deg=5.0, roughness=0.02, terrain_seed=3, u0=4.0,
+                                     mass_scale=1.2, torque_limit=math.inf, cpg=True)  # fmt: skip
+
+
+def test_xml_route_carries_the_configuration():
+    """Physics.from_xml_string(*get_model_and_assets(config)) is the config's physics: the
+    contact sees the heightfield's terrain, the ramp observation reads the gravity's ramp, the
+    masses are scaled, and it walks as make_physics(config) does (to the XML's 6 digits)."""
+    xml, assets = taga_biped.get_model_and_assets(XML_CONFIG)
+    physics = taga_biped.Physics.from_xml_string(xml, assets)
+    assert physics.config == XML_CONFIG
+    assert taga_biped.model_config(physics.model) == XML_CONFIG
+    exact = taga_biped.make_physics(XML_CONFIG)
+    assert exact.config == XML_CONFIG
+    for x in (-0.24, 0.17, 0.37, 3.33):
+        assert physics.terrain_height(x) == exact.terrain_height(x) != 0.0
+    np.testing.assert_allclose(physics.model.body_mass, exact.model.body_mass, rtol=1e-6)
+    np.testing.assert_allclose(physics.model.opt.gravity, exact.model.opt.gravity, rtol=1e-6)
+    envs = [control.Environment(p, suite.Walk(XML_CONFIG), time_limit=0.5,
+                                control_timestep=0.01) for p in (physics, exact)]  # fmt: skip
+    steps = [env.reset() for env in envs]
+    assert steps[0].observation["ramp_deg"][0] == 5.0
+    for _ in range(50):
+        steps = [env.step(np.zeros(6)) for env in envs]
+    for name in steps[1].observation:
+        np.testing.assert_allclose(steps[0].observation[name], steps[1].observation[name],
+                                   rtol=0, atol=1e-6, err_msg=name)  # measured <= 1.5e-7
+    assert physics.fall_reason() is None and np.abs(physics.cpg_state()[0]).max() > 0.1
+    # the other dm_control routes carry it too
+    assert physics.copy().config == XML_CONFIG
+    assert pickle.loads(pickle.dumps(physics)).config == XML_CONFIG
+    assert taga_biped.Physics.from_model(physics.model).config == XML_CONFIG
+
+
+def test_xml_route_refuses_a_model_without_or_against_its_configuration():
+    from biped_mj.physics.model import build_spec
+
+    bare = build_spec().to_xml()  # the scene with no configuration in it
+    with pytest.raises(ValueError, match="no taga_biped configuration"):
+        taga_biped.Physics.from_xml_string(bare)
+    # a configuration that contradicts the model: flat-level XML, rough-ramp configuration
+    xml, _ = taga_biped.get_model_and_assets()
+    text = taga_biped.config_to_json(taga_biped.BipedConfig())
+    assert xml.count(text) == 1
+    for wrong, match in [
+        (dataclasses.replace(taga_biped.BipedConfig(), ramp_deg=5.0), "gravity"),
+        (dataclasses.replace(taga_biped.BipedConfig(), mass_scale=1.2), "mass"),
+        (dataclasses.replace(taga_biped.BipedConfig(), terrain=Terrain(0.02)), "rough terrain"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            taga_biped.Physics.from_xml_string(xml.replace(text, taga_biped.config_to_json(wrong)))
+    with pytest.raises(ValueError, match="not a taga_biped configuration"):
+        taga_biped.Physics.from_xml_string(xml.replace(text, '{"format": 1, "config": {}}'))
+    # configure() checks as well, and a task refuses a physics of another configuration
+    physics = taga_biped.make_physics()
+    with pytest.raises(ValueError, match="gravity"):
+        physics.configure(dataclasses.replace(physics.config, ramp_deg=3.0))
+    env = control.Environment(physics, suite.Walk(XML_CONFIG))
+    with pytest.raises(ValueError, match="different taga_biped configurations"):
+        env.reset()
+
+
+def test_config_json_round_trip():
+    for config in (taga_biped.BipedConfig(), XML_CONFIG,
+                   dataclasses.replace(XML_CONFIG, options=Options(knee="printed"))):  # fmt: skip
+        text = taga_biped.config_to_json(config)
+        assert taga_biped.config_from_json(text) == config
 
 
 # ----------------------------------------------------------------------------- specs
@@ -265,26 +335,6 @@ def test_zero_torque_falls_and_terminates_with_discount_zero():
     assert env.physics.fall_reason() is None and math.isnan(env.physics.fall_time())
 
 
-def test_fall_check_agrees_with_success_monitor():
-    """The physics' 1 ms fall check gives the SuccessMonitor's reason and time."""
-    physics = taga_biped.make_physics(taga_biped._make_config())
-    physics.reset(keyframe_id=0)
-    monitor = SuccessMonitor(1)
-    for _ in range(3000):
-        p = physics.foot_positions()
-        q, qd = physics.generalized()
-        failed = monitor.update(physics.time(), q[None, :2], p[None], np.zeros(1),
-                                np.zeros((1, 2)), physics.contact()[None] > 0,
-                                velocity_max=np.abs(qd).max()[None])  # fmt: skip
-        if failed.any():
-            break
-        physics.step(10)
-    res = monitor.result(physics.time())
-    assert res.reason[0] in FALLS
-    assert res.reason[0] == physics.fall_reason()
-    assert res.t_fail[0] == pytest.approx(physics.fall_time(), abs=1e-9)
-
-
 def test_reward_shape():
     env = suite.load("taga_biped", "walk")
     env.reset()
@@ -327,7 +377,7 @@ def test_get_state_set_state_round_trip():
     env.step(np.zeros(6))
     physics = env.physics
     state = physics.get_state()
-    assert state.size == 6 + 6 + 6 + taga_biped._NUSERDATA
+    assert state.size == 6 + 6 + 6 + kernel.NUSERDATA
     physics.step(300)
     after = physics.get_state()
     physics.set_state(state)
@@ -336,63 +386,6 @@ def test_get_state_set_state_round_trip():
 
 
 # ----------------------------------------------------------------------------- the CPG
-
-
-@pytest.mark.parametrize(
-    "options",
-    [Options(), Options(feedback="cpp", ankle_gate="force")],
-)
-def test_fast_cpg_matches_cpg_step(options):
-    rng = np.random.default_rng(1)
-    params = CPGParams(u0=5.0)
-    ref = CPG(params, n=1, options=options)
-    fast = taga_biped._FastCPG(params, options)
-    z = np.zeros(24)
-    for _ in range(200):
-        theta = 0.5 * np.pi + 0.3 * rng.standard_normal(4)
-        w = rng.standard_normal(2)
-        fg = rng.choice([0.0, 300.0, -5.0], size=2)
-        feed = fast.feedback(*theta, *w, float(fg[0] > 0), float(fg[1] > 0))
-        np.testing.assert_allclose(feed, ref.feedback(theta[None], w[None], fg[None])[0],
-                                   rtol=0, atol=1e-14)  # fmt: skip
-        tr_ref = ref.step(theta[None], w[None], fg[None], 1e-4)[0]
-        z, tr = fast.step(z, tuple(theta), w[0], w[1], fg[0], fg[1], 1e-4)
-        np.testing.assert_allclose(z[:12], ref.u[0], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(z[12:], ref.v[0], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(tr, tr_ref, rtol=0, atol=1e-9)
-
-
-@pytest.mark.parametrize(
-    "task, kwargs, engine_kwargs",
-    [
-        ("walk", {}, {}),
-        ("ramp", {"ramp_deg": -5.0}, {"ramp_deg": -5.0}),
-        ("rough", {"roughness": 0.01}, {"terrains": Terrain(0.01)}),
-    ],
-)
-def test_env_reproduces_the_mujoco_engine(task, kwargs, engine_kwargs):
-    """cpg=True: the per-physics-step gates, anchors and CPG are MujocoEngine.step_cpg's."""
-    env = suite.load("taga_biped", task, task_kwargs={"cpg": True, "u0": 4.0, **kwargs})
-    policy = suite.cpg_policy(env)
-    ts = env.reset()
-    engine = MujocoEngine(1, nthread=1, **engine_kwargs)
-    cpg = CPG(CPGParams(u0=4.0), n=1)
-    physics = env.physics
-    for _ in range(40):  # 0.4 s
-        ts = env.step(policy(ts))
-        for _ in range(100):
-            engine.step_cpg(cpg)
-        obs = engine.observe()
-        q, qd = physics.generalized()
-        np.testing.assert_allclose(q, obs.q[0], rtol=0, atol=1e-10)
-        np.testing.assert_allclose(qd, obs.qd[0], rtol=0, atol=1e-8)
-        np.testing.assert_allclose(physics.cpg_state()[0], cpg.u[0], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(physics.ground_forces(), obs.ground_force[0], atol=1e-5)
-        np.testing.assert_array_equal(physics.contact() > 0, obs.contact[0])
-        np.testing.assert_allclose(ts.observation["velocities"], obs.xd[0], atol=1e-8)
-        np.testing.assert_allclose(physics.anchors(), engine.anchor[0], atol=1e-10)
-        if ts.last():
-            break
 
 
 def test_cpg_walks_in_the_env():

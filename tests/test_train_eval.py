@@ -129,14 +129,57 @@ def runs(data, tmp_path_factory) -> dict[str, Path]:
 # ----------------------------------------------------------------------------- train
 
 
-def test_arch_names_match_nets() -> None:
-    from biped_mj.cli.train import ARCH_NAMES
-    from biped_mj.control.pipelines import PIPELINES
-    from biped_mj.experiments.evaluation import PIPELINE_NAMES
-    from biped_mj.learning.nets import ARCHITECTURE_NAMES
+def _subcommand(parser, name: str):
+    import argparse
 
-    assert ARCH_NAMES == ARCHITECTURE_NAMES
-    assert PIPELINE_NAMES == PIPELINES
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices[name]
+
+
+def _choices(parser, dest: str) -> tuple[str, ...]:
+    return tuple(next(a for a in parser._actions if a.dest == dest).choices)
+
+
+def test_cli_choices_build_networks_and_pipelines(tmp_path) -> None:
+    """Every ``train --arch`` choice of the real parser builds a network of the right shape,
+    every builder is offered, and every ``eval --pipeline`` / ``rollout --controller`` network
+    pipeline is one the library dispatches on (it asks for its checkpoint, not the name)."""
+    from biped_mj.cli import make_parser
+    from biped_mj.control.pipelines import make_factory
+    from biped_mj.errors import BipedError
+    from biped_mj.experiments.rollout import RolloutSpec
+    from biped_mj.learning.nets import ARCHITECTURES, architecture, build
+
+    parser = make_parser()
+    archs = _choices(_subcommand(parser, "train"), "arch")
+    assert set(archs) == set(ARCHITECTURES) and len(archs) >= 7
+    x = torch.zeros(2, 5, 32)
+    for name in archs:
+        args = parser.parse_args(["train", "--scenario", "torque", "--arch", name])
+        assert args.arch == name
+        cfg = architecture(name, 32, 6)
+        assert (cfg.n_in, cfg.n_out) == (32, 6)
+        with torch.no_grad():
+            y, _ = build(cfg)(x)
+        assert y.shape == (2, 5, 6) and torch.isfinite(y).all(), name
+    with pytest.raises(SystemExit) as e:
+        parser.parse_args(["train", "--scenario", "torque", "--arch", "c9"])
+    assert e.value.code == 2
+    with pytest.raises(ValueError, match="unknown architecture"):
+        architecture("c9", 32, 6)
+
+    pipelines = _choices(_subcommand(parser, "eval"), "pipeline")
+    assert set(pipelines) == {"torque", "nn+pid", "nn+nn"}
+    for p in pipelines:  # a known pipeline goes on to load its (missing) checkpoint
+        with pytest.raises(FileNotFoundError):
+            make_factory(p, tmp_path / "missing.pt")
+    with pytest.raises(BipedError, match="pipeline must be one of"):
+        make_factory("nn+xx", tmp_path / "missing.pt")
+    controllers = _choices(_subcommand(parser, "rollout"), "controller")
+    assert set(pipelines) <= set(controllers)
+    for p in pipelines:  # a rollout with a pipeline controller needs the network
+        with pytest.raises(BipedError, match="needs a checkpoint"):
+            RolloutSpec(controller=p)
 
 
 def test_train_writes_checkpoints_with_metadata(runs, data) -> None:
@@ -320,9 +363,29 @@ def test_position_pipelines_closed_loop(runs, pipeline) -> None:
     ctrl = factory(CONFIGS[:2])
     assert isinstance(ctrl, PositionNNNN if rep else PositionNNPID)
     assert ctrl.control_dt == (0.01 if rep else 0.002)
-    res = run_grid(CONFIGS[:2], factory, seconds=0.1, chunk=1, nthread=1, progress=False)
-    assert len(res.rows) == 2 and all(r["reason"] for r in res.rows)
-    assert json.dumps(factory.description)
+    from biped_mj.experiments.success import REASONS
+
+    seconds = 0.1
+    res = run_grid(CONFIGS[:2], factory, seconds=seconds, chunk=1, nthread=1, progress=False)
+    assert [(r["u0"], r["ramp_deg"]) for r in res.rows] == [(c.u0, c.ramp_deg) for c in CONFIGS[:2]]
+    for r in res.rows:  # a verdict of the success test, consistent with itself
+        assert r["reason"] in REASONS
+        assert r["success"] == int(r["reason"] == "ok")
+        if r["success"]:
+            assert np.isnan(r["t_fail"]) and r["mean_speed"] >= 0.6
+        else:
+            assert 0.0 < r["t_fail"] <= seconds + 1e-9
+        assert np.isfinite(r["min_height"]) and 0.0 < r["min_height"] < 1.5
+    assert res.sim_steps > 0
+    # the closed loop really drove the robot: the controller gives finite, non-zero torques
+    u = factory(CONFIGS[:2])(_obs(CONFIGS[:2]))
+    assert u.shape == (2, 6) and np.isfinite(u).all() and np.abs(u).max() > 0
+    desc = json.loads(json.dumps(factory.description))
+    assert desc["controller"] == pipeline and desc["checkpoint"]["scenario"] == "position"
+    if rep is None:
+        assert desc["pid"]["rate_hz"] == 500.0 and "replacement" not in desc
+    else:
+        assert desc["replacement"]["scenario"] == "pid" and "pid" not in desc
 
 
 # ----------------------------------------------------------------------------- eval

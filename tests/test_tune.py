@@ -24,12 +24,37 @@ def test_tiny_search_and_resume(tmp_path):
 
 
 def test_wide_preset_is_shipped_and_differs_from_taga():
+    """The shipped preset loads, and its provenance describes the search that made it."""
+    import datetime
+    import math
+    from importlib.resources import files
+
     from biped_mj.control.cpg import PRESET_DIR, preset
 
-    if not (PRESET_DIR / "wide.json").exists():
-        import pytest
-
-        pytest.skip("no wide preset yet")
+    path = PRESET_DIR / "wide.json"
+    assert path.is_file()  # shipped in the package (pyproject package-data)
+    assert (files("biped_mj.control") / "presets" / "wide.json").is_file()
     wide = preset("wide")
-    assert wide != CPGParams()
-    assert "provenance" in json.loads((PRESET_DIR / "wide.json").read_text())
+    assert wide == CPGParams.load(path) != CPGParams()
+    doc = json.loads(path.read_text())
+    assert set(doc) == {"cpg", "provenance"}
+    prov = doc["provenance"]
+    settings, history, start = prov["settings"], prov["history"], prov["start"]
+    # only the searched parameters moved, from Taga's values, within the log-space bound
+    taga, tuned = CPGParams().to_dict(), wide.to_dict()
+    moved = {k for k in tuned if tuned[k] != taga[k]}
+    assert moved and moved <= set(settings["free"]) == set(start)
+    assert all(start[k] == taga[k] for k in start)
+    for k in settings["free"]:
+        assert abs(math.log(tuned[k] / start[k])) <= settings["bound"] + 1e-9, k
+    # the history: the start point and one entry per generation; the score is its best
+    assert [h["generation"] for h in history] == list(range(settings["generations"] + 1))
+    assert prov["score"] == max(h["best"] for h in history)
+    upper = 1.0 + settings["survival_weight"]  # success rate + w x survival fraction
+    for h in history:
+        assert 0.0 <= h["rate"] <= 1.0 and 0.0 <= h["best"] <= upper
+        assert h["best"] >= h["rate"]  # the survival term is >= 0
+    assert history[0]["best"] < prov["score"]  # the search improved on Taga's parameters
+    assert "CMA-ES" in prov["method"] and prov["package_version"]
+    created = datetime.datetime.fromisoformat(prov["created"])
+    assert created.tzinfo is not None

@@ -4,15 +4,28 @@ One module per command group registers its sub-commands (:mod:`biped_mj.cli.regi
 library below never imports this package. Errors: :class:`~biped_mj.errors.BipedError` (bad
 input, raised by the library or by the argument helpers) and the file errors of a path the
 user named are reported in one line with exit status 2; anything else is a bug and keeps its
-traceback (exit status 1).
+traceback (exit status 1). Every output path is checked (a directory, a parent that is not a
+writable directory) before any simulation starts.
+
+Outputs: every command REPLACES its output files, atomically and only once it has succeeded
+(a temporary file beside the target, renamed over it): an existing file is never an error,
+and a failed, interrupted (Ctrl-C, exit status 130) or terminated (SIGTERM, exit status 143)
+command leaves the old file, or none, never a half-written one. Resumable jobs keep their
+finished pieces beside the output (``grid``/``eval``: ``<out>.parts/``; ``tune-cpg``:
+``<out>.state.pkl``; ``datasets build``: ``<out>/.build/``; ``train``: the run directory's
+checkpoints) and refuse pieces made with other settings: ``--no-resume`` ignores them, and
+``datasets build --force`` only discards a partial build made with other settings.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
+import threading
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -32,6 +45,28 @@ COMMAND_MODULES = (
     "biped_mj.cli.results",
     "biped_mj.cli.demo",
 )
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread while a command runs, so that every cleanup (the
+    temporary file of an atomic write, a video's ffmpeg) runs as for Ctrl-C."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    """Turn SIGTERM into :class:`Terminated` while the block runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -55,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     _, fn = COMMANDS[args.command]
     try:
-        return int(fn(args) or 0)
+        with _sigterm_raises():
+            return int(fn(args) or 0)
     except (BipedError, FileExistsError, FileNotFoundError, IsADirectoryError,
             NotADirectoryError, PermissionError) as e:  # fmt: skip
         print(f"biped-mj {args.command}: error: {_one_line(e)}", file=sys.stderr)
@@ -63,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return 143
 
 
 def _one_line(e: BaseException) -> str:

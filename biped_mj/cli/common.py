@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from biped_mj.errors import UsageError
+from biped_mj.errors import BipedError, UsageError
 
 
 def finite_float(text: str) -> float:
@@ -95,7 +95,7 @@ def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "t
 
 def add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a model or CPG parameter by its name on the model page")
+                   help="override a model or CPG parameter by its name on the docs/model.md")
     p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                    help="pick a Decision's alternative, e.g. knee=printed")
     p.add_argument("--cpg-preset", default="taga", help="CPG parameter set (taga, wide, ...)")
@@ -223,7 +223,11 @@ def pid_from_args(args, pipeline: str | None = None,
     pid = dict(DEFAULT_PID)
     source = "the library default (the paper's gains)"
     if args.pid_json:
-        pid.update(pid_settings_from_doc(read_json(args.pid_json, "--pid-json")))
+        doc = read_json(args.pid_json, "--pid-json")  # names the file itself
+        try:
+            pid.update(pid_settings_from_doc(doc))
+        except BipedError as e:  # the settings are bad: name the file
+            raise UsageError(f"--pid-json {args.pid_json}: {e}") from None
         source = f"--pid-json {args.pid_json}"
     elif getattr(args, "checkpoint", None) and Path(args.checkpoint).exists():
         from biped_mj.control.pipelines import recorded_pid

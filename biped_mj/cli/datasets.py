@@ -12,7 +12,7 @@ from biped_mj.cli.registry import register
 from biped_mj.control.pid import DEFAULT_PID, parse_gains
 from biped_mj.errors import UsageError
 from biped_mj.experiments.datasets import build
-from biped_mj.files import command_line
+from biped_mj.files import check_writable_dir, command_line
 
 
 def _args(p: argparse.ArgumentParser) -> None:
@@ -47,9 +47,11 @@ def cmd_datasets(args) -> int:
     from biped_mj.experiments.grid import grid_configs
     from biped_mj.physics.config import read_configs_csv
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file; the data sets go into a directory")
+    out = check_writable_dir(args.out, "--out")  # the data sets go into a directory
+    if args.grid_results:
+        check_writable_dir(args.grid_results, "--grid-results")
+    if args.chunk < 1:
+        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         raise UsageError(f"--seconds must be > 0, got {args.seconds}")
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from biped_mj.cli.common import (
     add_config_args,
@@ -21,6 +20,7 @@ from biped_mj.cli.common import (
 from biped_mj.cli.registry import register
 from biped_mj.experiments.demo import walking_metrics
 from biped_mj.experiments.rollout import RolloutSpec, record_video
+from biped_mj.files import check_writable, check_writable_dir
 from biped_mj.viz.rerun_log import save_rrd
 
 
@@ -34,15 +34,16 @@ def _args(p: argparse.ArgumentParser) -> None:
     add_model_args(p)
 
 
-
 @register("demo", _args)
 def cmd_demo(args) -> int:
     """The main job: the CPG walking on the default task, with metrics, MP4 and Rerun log."""
+    out = check_writable_dir(args.out, "--out")  # before any simulation
+    for name in ("walk.mp4", "walk.rrd"):
+        check_writable(out / name, "--out")
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = run_config(args)
     spec = RolloutSpec(engine="mujoco", controller="cpg", config=cfg, seconds=args.seconds,
                        body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}))  # fmt: skip
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(f"simulating {args.seconds:g} s of the CPG-driven biped (u0 = {cfg.u0:g}, ramp "
           f"{cfg.ramp_deg:g} deg, roughness {cfg.roughness:g} m) at 10 kHz...", flush=True)
@@ -67,5 +68,3 @@ def cmd_demo(args) -> int:
     print(f"wrote {out / 'walk.rrd'}  (open it: `.venv/bin/rerun {out / 'walk.rrd'}`; "
           f"logged in {time.time() - t0:.2f} s)")
     return 0
-
-

@@ -49,6 +49,7 @@ from biped_mj.experiments.evaluation import (
     score_line,
     select_checkpoint,
 )
+from biped_mj.files import check_writable, check_writable_dir
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
@@ -114,6 +115,11 @@ def _check_common(args) -> None:
         raise UsageError(f"--map must end in .png, got {args.map!r}")
     if args.plot and Path(args.plot).suffix != ".png":
         raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    for flag in ("map", "plot"):  # the outputs, before any work
+        if getattr(args, flag):
+            check_writable(getattr(args, flag), f"--{flag}")
+    if args.eval_dir:
+        check_writable_dir(args.eval_dir, "--eval-dir")
     for name in ("checkpoint", "replacement"):
         v = getattr(args, name)
         if v and not Path(v).exists():
@@ -159,6 +165,7 @@ def _cmd_select(args, pid, body, opts) -> int:
     if table.suffix != ".csv":
         raise UsageError(f"with --select, --out is the selection table and must end in .csv, "
                          f"got {table}")  # fmt: skip
+    check_writable(table, "--out" if args.out else "selection table")
     other = None
     if args.pipeline == "nn+nn":
         other = args.replacement if which == "checkpoint" else args.checkpoint
@@ -193,11 +200,12 @@ def cmd_eval(args) -> int:
     out = Path(args.out)
     if out.suffix not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
+    check_writable(out, "--out")
+    sweep = sweep_settings(args)
+    label, cfgs = config_set(args.grid or args.configs, fixed_settings(args))
     net = LoadedNet.load(args.checkpoint)
     rep = LoadedNet.load(args.replacement) if args.replacement else None
     factory = make_factory(args.pipeline, net, rep, pid, body)
-    label, cfgs = config_set(args.grid or args.configs, fixed_settings(args))
-    sweep = sweep_settings(args)
     job = job_description(args.pipeline, factory, label, cfgs, sweep, body, opts)
     _note_options(net, opts)
     print(f"{args.pipeline}: {net.path} (epoch {net.epoch})"

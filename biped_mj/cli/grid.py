@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -80,6 +81,7 @@ def cmd_grid(args) -> int:
     t0 = time.time()
     res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
                    options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
+                   progress=sys.stderr.isatty(),
                    desc=f"{args.engine} {args.grid or 'configs'}")  # fmt: skip
     meta = {
         **provenance(),

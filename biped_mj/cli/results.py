@@ -18,8 +18,12 @@ def _args(p: argparse.ArgumentParser) -> None:
 
 def cmd_results(args) -> int:
     """Success of selected networks beside the CPG on the same configurations, and the paper."""
-    from biped_mj.files import atomic_write_text
+    from biped_mj.files import atomic_write_text, check_writable, check_writable_dir
 
+    if args.out:  # the outputs, before any work
+        check_writable(args.out, "--out")
+    if args.maps:
+        check_writable_dir(args.maps, "--maps")
     cache: dict = {}
     rows = []
     for run in args.runs:

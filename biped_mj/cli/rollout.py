@@ -18,6 +18,7 @@ from biped_mj.cli.common import (
 )
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
+from biped_mj.files import check_writable
 
 
 def _rollout_args(p: argparse.ArgumentParser) -> None:
@@ -32,25 +33,24 @@ def _rollout_args(p: argparse.ArgumentParser) -> None:
     add_model_args(p)
 
 
-
-
-
-
 @register("rollout", _rollout_args)
 def cmd_rollout(args) -> int:
     """Simulate one configuration with either engine and save the trajectory (.npz)."""
     from biped_mj.experiments.rollout import RolloutSpec, run, save_npz
 
-    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
-    cfg = run_config(args)
-    spec = RolloutSpec(engine=args.engine, config=cfg, seconds=args.seconds, every=args.every,
-                       body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}),
-                       integrator=args.integrator, **controller_fields(args))  # fmt: skip
     out = Path(args.out)
     if out.suffix != ".npz":
         raise UsageError(f"--out must end in .npz, got {args.out!r}")
     if args.plot and Path(args.plot).suffix != ".png":
         raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    check_writable(out, "--out")  # before any simulation
+    if args.plot:
+        check_writable(args.plot, "--plot")
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    cfg = run_config(args)
+    spec = RolloutSpec(engine=args.engine, config=cfg, seconds=args.seconds, every=args.every,
+                       body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}),
+                       integrator=args.integrator, **controller_fields(args))  # fmt: skip
     line = pipeline_line(spec)  # loads the networks (and checks them) before simulating
     if line:
         print(line, flush=True)
@@ -67,5 +67,3 @@ def cmd_rollout(args) -> int:
           f"mean speed {r['mean_speed']:.3f} m/s, min hip height {r['min_height']:.3f} m; "
           f"wrote {out} ({len(traj['t'])} frames)")  # fmt: skip
     return 0
-
-

@@ -35,7 +35,7 @@ from typing import Any
 
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
-from biped_mj.files import provenance
+from biped_mj.files import check_writable_dir, provenance
 from biped_mj.learning.names import ARCHITECTURE_NAMES, INITS, SCENARIOS
 
 ARCH_NAMES = ARCHITECTURE_NAMES
@@ -187,6 +187,7 @@ def cmd_train(args) -> int:
         raise UsageError(f"--device must be auto, cpu, cuda or cuda:N, got {args.device!r}")
     if args.threads < 0:
         raise UsageError(f"--threads must be >= 0, got {args.threads}")
+    out = check_writable_dir(args.out if args.out else default_out(args), "--out")
     ds = read_dataset(data_path)
     if ds.scenario != args.scenario:
         raise UsageError(f"{data_path} is the {ds.scenario!r} data set, not "
@@ -194,9 +195,6 @@ def cmd_train(args) -> int:
                          f"{args.scenario} file)")  # fmt: skip
     if ds.n_patterns("train") < 1:
         raise UsageError(f"{data_path}: the train split has no patterns")
-    out = Path(args.out) if args.out else default_out(args)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} exists and is not a directory")
     metadata = dataset_metadata(ds)
     metadata["arch"] = args.arch
     metadata["provenance"] = provenance()

@@ -11,6 +11,7 @@ from biped_mj.cli.common import build_model_params, positive_float
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
 from biped_mj.experiments.tune_cpg import TuneSettings, tune
+from biped_mj.files import check_writable
 
 
 def _args(p: argparse.ArgumentParser) -> None:
@@ -46,7 +47,11 @@ def cmd_tune(args) -> int:
     if out.suffix != ".json":
         raise UsageError(f"--out must end in .json, got {args.out!r}")
     if args.generations < 1 or args.popsize < 2:
-        raise UsageError("--generations must be >= 1 and --popsize >= 2")
+        raise UsageError(f"--generations must be >= 1 and --popsize >= 2, got "
+                         f"{args.generations} and {args.popsize}")  # fmt: skip
+    if args.threads < 0:
+        raise UsageError(f"--threads must be >= 0, got {args.threads}")
+    check_writable(out, "--out")  # and its resume state beside it, before any simulation
     body, opts, base = build_model_params(args.set, args.option, args.cpg_preset)
     settings = TuneSettings(
         u0=_floats(args.u0, "--u0"),

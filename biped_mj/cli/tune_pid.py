@@ -15,6 +15,7 @@ from biped_mj.cli.registry import register
 from biped_mj.control.pid import DEFAULT_PID
 from biped_mj.errors import UsageError
 from biped_mj.experiments.pid_data import pid_success
+from biped_mj.files import provenance
 
 
 def _tune_args(p: argparse.ArgumentParser) -> None:
@@ -33,10 +34,11 @@ def _tune_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_tune_pid(args) -> int:
     """Eq. 26: PID gains that walk the most training patterns when tracking their angles."""
-    from biped_mj.files import atomic_write_text
+    from biped_mj.files import atomic_write_text, check_writable
     from biped_mj.learning.dataset_files import read_dataset
     from biped_mj.physics.config import RunConfig
 
+    check_writable(args.out, "--out")  # before any simulation
     ds = read_dataset(args.data)
     if ds.scenario != "position":
         raise UsageError(f"--data must be the position data set, got scenario {ds.scenario!r}")
@@ -49,7 +51,7 @@ def cmd_tune_pid(args) -> int:
     body, opts, _ = build_model_params(args.set, args.option, args.cpg_preset)
     rates = [float(r) for r in args.rates.split(",")]
     modes = args.references.split(",")
-    report: dict[str, Any] = {"patterns": len(cfgs), "torque_limit": args.torque_limit,
+    report: dict[str, Any] = {"provenance": provenance(), "patterns": len(cfgs), "torque_limit": args.torque_limit,
                               "seconds": args.seconds, "paper_gains": {}}  # fmt: skip
     best_cfg, best = None, -1
     for rate in rates:

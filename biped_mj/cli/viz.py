@@ -19,6 +19,7 @@ from biped_mj.cli.common import (
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
 from biped_mj.experiments.rollout import RolloutSpec, record_video
+from biped_mj.files import check_writable
 from biped_mj.viz.video import check_size
 
 
@@ -37,6 +38,7 @@ def cmd_video(args) -> int:
     """Simulate a rollout and render it to an MP4 (side view tracking the hip, slope shown)."""
     if Path(args.out).suffix.lower() != ".mp4":
         raise UsageError(f"--out must end in .mp4, got {args.out!r}")
+    check_writable(args.out, "--out")  # before any simulation
     check_size(args.width, args.height)
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = run_config(args)
@@ -72,6 +74,8 @@ def cmd_rerun(args) -> int:
         raise UsageError("give -o FILE.rrd and/or --spawn")
     if args.out and Path(args.out).suffix != ".rrd":
         raise UsageError(f"-o must end in .rrd, got {args.out!r}")
+    if args.out:
+        check_writable(args.out, "-o")
     traj = load_traj(args.traj)
     if args.out:
         t0 = time.time()

@@ -1,6 +1,6 @@
 """Taga's central pattern generator: 12 Matsuoka neurons, their feedback and the joint torques.
 
-Equations (model page, "The CPG"), for neurons i = 1..12::
+Equations (docs/model.md, "The CPG"), for neurons i = 1..12::
 
     tau_i  u_i' = -u_i + sum_j w_ij y_j - beta v_i + u0 + Feed_i
     tau'_i v_i' = -v_i + y_i,        y_i = max(0, u_i)
@@ -37,7 +37,7 @@ from biped_mj.physics.params import HALF_PI, Options
 
 @dataclass(frozen=True)
 class CPGParams:
-    """Every parameter of the CPG (model page defaults: Taga's own values).
+    """Every parameter of the CPG (docs/model.md defaults: Taga's own values).
 
     Time constants in s, torque multipliers in N m per unit neuron output, feedback gains a1..a8
     in 1/rad (a8 in s/rad), ``u0`` the speed excitation (dimensionless tonic input).

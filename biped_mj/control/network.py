@@ -54,8 +54,11 @@ class NetworkController:
 
     Build it from a checkpoint path, ``NetworkController("run/ckpt_epoch000100.pt")`` (or
     :meth:`from_checkpoint`), or from a network and its metadata,
-    ``NetworkController(net, metadata)``. ``metadata`` may hold ``"scaling_in"`` and
-    ``"scaling_out"`` (see the module docstring); a missing one means no scaling.
+    ``NetworkController(net, metadata)``. ``metadata`` must hold ``"scaling_in"`` and
+    ``"scaling_out"`` (see the module docstring): a network trained by biped-mj works in scaled
+    units, so a missing scaling is a :class:`~biped_mj.errors.BipedError` naming the checkpoint,
+    unless ``unscaled=True`` says the network takes and gives physical units (then a missing
+    scaling means none on that side).
 
     Use::
 
@@ -72,6 +75,8 @@ class NetworkController:
         net: SequenceNet | str | os.PathLike[str],
         metadata: dict[str, Any] | None = None,
         device: str | torch.device = "cpu",
+        *,
+        unscaled: bool = False,
     ) -> None:
         if isinstance(net, str | os.PathLike):
             ckpt = load_checkpoint(net)
@@ -89,6 +94,13 @@ class NetworkController:
         self.metadata: dict[str, Any] = dict(metadata or {})
         self.n_in, self.n_out = self.net_config.n_in, self.net_config.n_out
         s_in, s_out = self.metadata.get("scaling_in"), self.metadata.get("scaling_out")
+        absent = [k for k, v in (("scaling_in", s_in), ("scaling_out", s_out)) if v is None]
+        if absent and not unscaled:
+            where = f"checkpoint {self.checkpoint_path}" if self.checkpoint_path else (
+                "the network's metadata")  # fmt: skip
+            raise BipedError(f"{where} has no {' or '.join(absent)}: the network would run on "
+                             "unscaled inputs and outputs (pass unscaled=True if it works in "
+                             "physical units)")  # fmt: skip
         self.scaling_in: MinMaxScaling | None = (
             None if s_in is None else _scaling(s_in, self.n_in, "input")
         )

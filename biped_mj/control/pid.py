@@ -11,7 +11,7 @@ right shank, left shank; absolute angles, rad, from +x clockwise, see :mod:`bipe
 
 and maps the four PID values to the six torques Tr1..Tr6 (N m) of the model, in the order of
 :data:`biped_mj.physics.params.TORQUE_NAMES`: Tr1/Tr2 hip torques (right/left), Tr3/Tr4 knee torques,
-Tr5/Tr6 ankle torques. In the model's equations of motion (``shared/docs/taga_model.md``) the
+Tr5/Tr6 ankle torques. In the model's equations of motion (``docs/model.md``) the
 net torque each segment receives from the actuators is
 
     right thigh  (theta1):  Tr1 + Tr3        right shank (theta3):  -Tr3 - Tr5
@@ -500,8 +500,13 @@ def pid_settings_from_doc(doc: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(doc, dict):
         raise BipedError(f"PID settings must be a JSON object, got {type(doc).__name__}")
     if "tuned" in doc:  # a `biped-mj tune-pid` report
-        s = {k: doc["tuned"][k] for k in ("kp", "ki", "kd")}
-        s.update(doc.get("chosen", {}))
+        tuned, chosen = doc["tuned"], doc.get("chosen", {})
+        missing = [k for k in ("kp", "ki", "kd") if not isinstance(tuned, dict) or k not in tuned]
+        if missing or not isinstance(chosen, dict):
+            raise BipedError(f"a tune-pid report needs 'tuned' gains kp, ki, kd and a 'chosen' "
+                             f"object; missing {missing or ['chosen']}")  # fmt: skip
+        s = {k: tuned[k] for k in ("kp", "ki", "kd")}
+        s.update(chosen)
         if doc.get("torque_limit") is not None:
             s["torque_limit"] = doc["torque_limit"]
         return resolve_pid_settings(s)

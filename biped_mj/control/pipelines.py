@@ -145,7 +145,12 @@ class LoadedNet:
 
         p = resolve_checkpoint(path)
         net, ckpt = load_model(p)
-        out = cls.from_net(net, ckpt.get("metadata") or {}, path=p, epoch=ckpt.get("epoch", 0))
+        md = ckpt.get("metadata") or {}
+        absent = [k for k in ("scaling_in", "scaling_out") if not md.get(k)]
+        if absent:  # refused here, before any simulation (the controller would refuse too)
+            raise BipedError(f"checkpoint {p} has no {' or '.join(absent)} in its metadata: "
+                             "not a network trained by `biped-mj train`")  # fmt: skip
+        out = cls.from_net(net, md, path=p, epoch=ckpt.get("epoch", 0))
         last = (ckpt.get("history") or [{}])[-1]
         out.info = {"created": ckpt.get("created"), "loss": ckpt.get("loss"),
                     "val_loss": last.get("val_loss")}  # fmt: skip
@@ -174,7 +179,11 @@ class LoadedNet:
         """A fresh :class:`~biped_mj.control.network.NetworkController` (zero state, n rows)."""
         from biped_mj.control.network import NetworkController
 
-        ctrl = NetworkController(self.net, self.metadata)
+        try:
+            ctrl = NetworkController(self.net, self.metadata)
+        except BipedError as e:
+            where = self.path if self.path != Path() else "(in memory)"
+            raise BipedError(f"checkpoint {where}: {e}") from None
         ctrl.reset(n)
         return ctrl
 
@@ -435,7 +444,8 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
             checkpoint file, a run directory (:func:`resolve_checkpoint`) or a
             :class:`LoadedNet`.
         replacement: the PID-replacement network (``nn+nn`` only).
-        pid: PID settings for ``nn+pid`` (default :data:`biped_mj.control.pid.DEFAULT_PID`).
+        pid: PID settings for ``nn+pid``; default: those of the position network's selection
+            record (:func:`recorded_pid`), else :data:`biped_mj.control.pid.DEFAULT_PID`.
         body: body for the PID's inertias (``nn+pid``).
 
     The networks are loaded once, here; the factory carries a JSON-able ``description``
@@ -456,6 +466,9 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
     elif pipeline == "nn+pid":
         if replacement is not None:
             raise BipedError("the nn+pid pipeline takes no replacement network (nn+nn does)")
+        if pid is None and (rec := recorded_pid(net.path)) is not None:
+            pid = rec[1]  # the PID this network was selected with
+            desc["pid_source"] = str(rec[0])
         settings = resolve_pid_settings(pid)
         net.require("the position network", POSITION_INPUTS, ANGLES)
         desc["pid"] = settings

@@ -95,9 +95,9 @@ def build_split(name, configs, cpg_params, body, options, seconds, work: Path, c
     for ci, cfgs in enumerate(_chunks(configs, chunk)):
         part = work / f"{name}_{ci:04d}.npz"
         if part.exists():
-            with np.load(part) as z:
-                recs.append(z["rec"])
-                tables.append(json.loads(str(z["table"])))
+            rec, table = _read_part(part, len(cfgs))
+            recs.append(rec)
+            tables.append(table)
             bar.update(len(cfgs) * int(round(seconds / DT)))
             continue
         done = [0]
@@ -120,6 +120,27 @@ def build_split(name, configs, cpg_params, body, options, seconds, work: Path, c
     rec = np.concatenate(recs) if recs else np.zeros((0, SAMPLES, 36), np.float32)
     walked = [r for r in table if r["success"]]
     return {"rec": rec, "table": table, "walked": walked}
+
+
+def _read_part(part: Path, n: int) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """The recording and verdicts of a finished chunk of ``n`` configurations; a file that is
+    not one is a BipedError naming it."""
+    import zipfile
+    import zlib
+
+    try:
+        with np.load(part, allow_pickle=False) as z:
+            rec, table = z["rec"], json.loads(str(z["table"]))
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, KeyError,
+            AttributeError, TypeError) as e:  # fmt: skip
+        reason = " ".join(str(e).split()) or type(e).__name__
+        raise BipedError(f"partial build {part} is unreadable ({reason}); delete it or pass "
+                         "--force to discard the partial build") from None  # fmt: skip
+    ok = isinstance(table, list) and len(table) == n and all(isinstance(r, dict) for r in table)
+    if not ok or len(rec) != sum(bool(r.get("success")) for r in table):
+        raise BipedError(f"partial build {part} does not hold {n} configurations; delete it or "
+                         "pass --force to discard the partial build")  # fmt: skip
+    return rec, table
 
 
 def _pattern_columns(walked: list[dict]) -> dict[str, np.ndarray]:
@@ -258,12 +279,12 @@ def _grid_desc(cfgs: list) -> dict[str, Any]:
 
 
 def _check_manifest(work: Path, manifest: dict) -> None:
-    from biped_mj.files import atomic_write_text, plain
+    from biped_mj.files import atomic_write_text, plain, read_json
 
     manifest = plain(manifest, default=str)
     path = work / "manifest.json"
     if path.exists():
-        if json.loads(path.read_text()) != manifest:
+        if read_json(path, "partial build manifest") != manifest:
             raise BipedError(f"{work} holds a build with other settings; delete it, or pass "
                              "--force to discard it")  # fmt: skip
     else:

@@ -57,7 +57,15 @@ from typing import Any
 
 from biped_mj.control.pipelines import PIPELINES
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_path, atomic_write_bytes, atomic_write_text, plain, provenance
+from biped_mj.files import (
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_writable,
+    check_writable_dir,
+    plain,
+    provenance,
+)
 
 PIPELINE_NAMES = PIPELINES
 GRID_NAMES = ("train", "val", "test")
@@ -356,6 +364,11 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         raise BipedError(f"the selection table must end in .csv, got {table}")
     plot = Path(spec.plot) if spec.plot else table.with_suffix(".png")
     eval_dir = Path(spec.eval_dir) if spec.eval_dir else run_dir / "eval"
+    for path, what in ((table, "selection table"), (plot, "selection plot"),
+                       (run_dir / "selected.pt", "selected checkpoint"),
+                       (run_dir / "selected.json", "selection record")):  # fmt: skip
+        check_writable(path, what)  # every output, before any simulation
+    check_writable_dir(eval_dir, "evaluation folder")
     body, opts, pid, fixed = spec.body, spec.options, spec.pid, spec.fixed
     other = None
     if spec.pipeline == "nn+nn":

@@ -31,7 +31,7 @@ import numpy as np
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import simulate
 from biped_mj.experiments.success import SuccessCriteria
-from biped_mj.files import atomic_path, atomic_write_text, plain
+from biped_mj.files import atomic_path, atomic_write_text, plain, read_json
 from biped_mj.physics.config import CONFIG_COLUMNS, RunConfig, make_engine
 from biped_mj.physics.params import DT, BodyParams, Options
 
@@ -164,6 +164,8 @@ def run_grid(
         raise BipedError("no configurations to run")
     if chunk < 1:
         raise BipedError(f"chunk must be >= 1, got {chunk}")
+    if int(nthread) != nthread or nthread < 0:
+        raise BipedError(f"threads must be an integer >= 0, got {nthread!r}")
     from tqdm import tqdm
 
     nsteps = int(round(seconds / dt))
@@ -183,7 +185,7 @@ def run_grid(
     for ci, cfgs in enumerate(chunks):
         part = parts / f"chunk_{ci:04d}.json" if parts else None
         if part and part.exists():
-            rows.extend(json.loads(part.read_text())["rows"])
+            rows.extend(_read_part(part, len(cfgs)))
             bar.update(len(cfgs) * nsteps)
             continue
         kwargs = {"integrator": integrator, "nthread": nthread} if engine == "mujoco" else {}
@@ -211,6 +213,21 @@ def run_grid(
     return GridResult(configs, rows, time.time() - t0, sim_steps)
 
 
+def _read_part(part: Path, n: int) -> list[dict[str, Any]]:
+    """The rows of a finished chunk; a file that is not one (n rows) is a BipedError naming it."""
+    hint = f"delete it (or the folder {part.parent}) or pass --no-resume"
+    try:
+        doc = read_json(part, "partial result")
+    except BipedError as e:
+        raise BipedError(f"{e}; {hint}") from None
+    rows = doc.get("rows") if isinstance(doc, dict) else None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise BipedError(f"partial result {part} holds no result rows; {hint}")
+    if len(rows) != n:
+        raise BipedError(f"partial result {part} has {len(rows)} rows for a chunk of {n}; {hint}")
+    return rows
+
+
 def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory, model) -> None:
     """Refuse to resume from parts made by a different job (configs, model, controller...)."""
     import hashlib
@@ -229,7 +246,7 @@ def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory,
     desc = json.loads(json.dumps(desc, default=str))
     manifest = parts / "manifest.json"
     if manifest.exists():
-        old = json.loads(manifest.read_text())
+        old = read_json(manifest, "resume manifest")
         if old != desc:
             raise BipedError(
                 f"{parts} holds partial results of a different job ({old}); delete it or use "

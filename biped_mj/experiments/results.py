@@ -17,9 +17,9 @@ same configurations, the ratio, and the paper's cell and ratio where the paper h
 
 from __future__ import annotations
 
-import json
 import math
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -96,14 +96,14 @@ def compare(rows: list[dict[str, Any]], cpg_rows: list[dict[str, Any]],
             label: str = "") -> Comparison:  # fmt: skip
     """Match a pipeline's result rows with the CPG's rows of the same configurations.
 
-    Raises ValueError naming the first configuration the CPG results lack.
+    Raises BipedError naming the first configuration the CPG results lack.
     """
     cpg = {_key(r): bool(r["success"]) for r in cpg_rows}
     both = only_net = only_cpg = walks = cw = 0
     for r in rows:
         k = _key(r)
         if k not in cpg:
-            raise ValueError(f"{label or 'results'}: the CPG results have no configuration "
+            raise BipedError(f"{label or 'results'}: the CPG results have no configuration "
                              f"u0={r['u0']:g}, ramp_deg={r['ramp_deg']:g} "
                              f"(roughness {r.get('roughness', 0):g}); give the CPG grid that "
                              "contains it")  # fmt: skip
@@ -156,21 +156,44 @@ def comparison_map(rows, cpg_rows, path: str | Path, title: str = "") -> None:
     plt.close(fig)
 
 
-def _run_info(run: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(selected.json, the selected checkpoint's training config) of a run directory."""
+def _note(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
+def _run_info(run: Path, log=_note) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(selected.json, the selected checkpoint's training config) of a run directory.
+
+    A missing ``selected.pt`` only costs the training settings (L2, M: the paper column) and
+    is noted through ``log``; an unreadable one is a BipedError naming it.
+    """
+    from biped_mj.files import read_json
+
+    if not run.is_dir():
+        raise BipedError(f"run directory {run} does not exist" if not run.exists()
+                         else f"{run} is not a run directory")  # fmt: skip
     sel_path = run / "selected.json"
     if not sel_path.exists():
         raise BipedError(f"{run}: no selected.json (run `biped-mj eval --select` first)")
-    sel = json.loads(sel_path.read_text())
-    cfg: dict[str, Any] = {}
-    try:
-        import torch
+    sel = read_json(sel_path, "selection record")
+    if not isinstance(sel, dict) or not isinstance(sel.get("epoch"), int | float):
+        raise BipedError(f"selection record {sel_path} has no epoch (not written by "
+                         "`biped-mj eval --select`?)")  # fmt: skip
+    ck_path = run / "selected.pt"
+    if not ck_path.is_file():
+        log(f"note: {ck_path} is missing: no training settings (L2, M), so no paper column")
+        return sel, {}
+    import torch
 
-        ck = torch.load(run / "selected.pt", map_location="cpu", weights_only=False)
-        cfg = dict(ck.get("train_config") or {})
-        cfg["arch"] = (ck.get("metadata") or {}).get("arch")
-    except (FileNotFoundError, RuntimeError, KeyError):
-        pass
+    try:
+        ck = torch.load(ck_path, map_location="cpu", weights_only=True)
+    except Exception as e:  # any unpickling failure: the file is not a checkpoint
+        first = " ".join(str(e).split())[:200]
+        raise BipedError(f"{ck_path} is not a readable checkpoint ({type(e).__name__}: "
+                         f"{first})") from None  # fmt: skip
+    if not isinstance(ck, dict):
+        raise BipedError(f"{ck_path} is not a biped-mj checkpoint (not a dict)")
+    cfg = dict(ck.get("train_config") or {})
+    cfg["arch"] = (ck.get("metadata") or {}).get("arch")
     return sel, cfg
 
 
@@ -203,13 +226,14 @@ def paper_cell(pipeline: str, l2: float | None, m: int | None) -> tuple | None:
 
 
 def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None = None,
-                  cache: dict | None = None) -> list[dict[str, Any]]:  # fmt: skip
-    """One row per evaluated split of a run's selected checkpoint, compared with the CPG."""
+                  cache: dict | None = None, log=_note) -> list[dict[str, Any]]:  # fmt: skip
+    """One row per evaluated split of a run's selected checkpoint, compared with the CPG
+    (``log``: notes such as a missing optional file, on stderr by default)."""
     from biped_mj.experiments.grid import read_results
 
     run, cpg_dir = Path(run), Path(cpg_dir)
     cache = {} if cache is None else cache
-    sel, cfg = _run_info(run)
+    sel, cfg = _run_info(run, log)
     epoch = int(sel["epoch"])
     eval_dir = Path(sel.get("eval_dir") or run / "eval")
     pipeline = sel.get("pipeline", "?")

@@ -29,7 +29,7 @@ from biped_mj.control.cpg import CPG, CPGParams
 from biped_mj.control.pipelines import PIPELINES
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import ConstantController, SimResult, ZeroController, simulate
-from biped_mj.files import atomic_write_bytes, plain
+from biped_mj.files import atomic_write_bytes, plain, provenance
 from biped_mj.physics.config import RunConfig, make_engine
 from biped_mj.physics.geometry import q_to_x
 from biped_mj.physics.params import DT, BodyParams, Options
@@ -138,6 +138,7 @@ class RolloutSpec:
                          if self.controller in PIPELINES else None),  # fmt: skip
             "package": "biped-mj",
             "version": __version__,
+            "provenance": provenance(),
         }
 
 

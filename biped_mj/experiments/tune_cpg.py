@@ -21,7 +21,6 @@ import math
 import pickle
 import time
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +28,7 @@ import numpy as np
 
 from biped_mj import __version__
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_write_bytes
+from biped_mj.files import atomic_write_bytes, check_writable, provenance
 from biped_mj.physics.config import RunConfig
 
 #: parameters searched by default (the rest of the CPG stays at its preset's values)
@@ -145,10 +144,21 @@ def tune(
     """Run (or resume) the search; writes ``out`` (preset JSON) and ``out``.state.pkl."""
     import cma
 
+    if int(nthread) != nthread or nthread < 0:
+        raise BipedError(f"threads must be an integer >= 0, got {nthread!r}")
+    out = check_writable(out, "preset output")
     state_path = out.with_name(out.name + ".state.pkl")
     start = {k: getattr(base, k) for k in settings.free}
     if resume and state_path.exists():
-        state: TuneState = pickle.loads(state_path.read_bytes())
+        try:
+            state: TuneState = pickle.loads(state_path.read_bytes())
+        except Exception as e:  # any unpickling failure: not a state this search wrote
+            raise BipedError(f"{state_path} is not a tune-cpg resume state ({type(e).__name__}: "
+                             f"{' '.join(str(e).split())[:200]}); delete it or pass "
+                             "--no-resume") from None  # fmt: skip
+        if not isinstance(state, TuneState):
+            raise BipedError(f"{state_path} is not a tune-cpg resume state; delete it or pass "
+                             "--no-resume")  # fmt: skip
         import dataclasses
 
         if dataclasses.replace(state.settings, generations=settings.generations) != settings:
@@ -187,7 +197,8 @@ def tune(
             f"(success {100 * rates[i]:.1f} %), mean {scores.mean():.4f}, overall best "
             f"{state.best_score:.4f}, {time.time() - t0:.0f} s")  # fmt: skip
     best = candidate_params(base, settings, start, np.array(state.best_x))
-    provenance = {
+    record = {
+        **provenance(),
         "method": f"CMA-ES (cma {cma.__version__}) in log space around the start values",
         "objective": f"success rate + {settings.survival_weight:.2f} x mean survival fraction "
         "on the sub-grid",
@@ -196,8 +207,7 @@ def tune(
         "start": start,
         "score": state.best_score,
         "history": state.history,
-        "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "package_version": __version__,
     }
-    best.save(out, provenance)
+    best.save(out, record)
     return state

@@ -217,7 +217,8 @@ def write_dataset(
             (numpy arrays, tuples and objects with ``to_attrs()``/``to_dict()`` allowed),
             e.g. ``cpg_params``, ``grid``, ``filter`` (:meth:`FilterDesign.to_attrs`).
         command: the command line that made the file.
-        overwrite: replace an existing file (the CLI's ``--force``).
+        overwrite: replace an existing file (``biped-mj datasets build`` always does, once the
+            build has succeeded: every command replaces its outputs).
         require_train_fit: check that the train split's per-channel min/max equal the
             scalings' (i.e. they were fitted on train, as the paper prescribes).
 
@@ -228,8 +229,7 @@ def write_dataset(
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(
-            f"{path} already exists; pass overwrite=True (--force on the command line) to "
-            "replace it"
+            f"{path} already exists; pass overwrite=True to replace it"
         )
     if scenario not in SCENARIOS:
         raise BipedError(f"scenario {scenario!r} is not one of {SCENARIOS}")
@@ -386,10 +386,15 @@ def read_dataset(path: str | os.PathLike[str]) -> Dataset:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such data set file")
+    if path.is_dir():
+        raise BipedError(f"{path} is a directory, not a data set file (.h5)")
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise BipedError(f"{path}: not an HDF5 file ({e})") from None
+        reason = " ".join(str(e).split())
+        if "signature not found" in reason:
+            reason = "no HDF5 signature"
+        raise BipedError(f"{path}: not an HDF5 data set file ({reason[:200]})") from None
     with f:
         fmt = f.attrs.get("format")
         if fmt is None:

@@ -57,30 +57,65 @@ CONFIG_COLUMNS = tuple(f.name for f in fields(RunConfig))
 
 
 def read_configs_csv(path: str | Path) -> list[RunConfig]:
-    """Configurations from a CSV with columns u0, ramp_deg and optionally the other fields."""
+    """Configurations from a CSV with columns u0, ramp_deg and optionally the other fields.
+
+    Every row must have exactly one field per header column; u0 and ramp_deg must be given
+    in every row (a blank optional field means its default). Anything else is a
+    :class:`~biped_mj.errors.BipedError` naming the file and the line.
+    """
     path = Path(path)
     if not path.exists():
         raise BipedError(f"configuration file {path} does not exist")
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        cols = reader.fieldnames or []
-        missing = {"u0", "ramp_deg"} - set(cols)
-        if missing:
-            raise BipedError(f"{path}: missing column(s) {sorted(missing)} (have {cols})")
-        unknown = [c for c in cols if c not in CONFIG_COLUMNS]
-        if unknown:
-            raise BipedError(f"{path}: unknown column(s) {unknown} (known: {list(CONFIG_COLUMNS)})")
-        out = []
-        for line, row in enumerate(reader, start=2):
-            try:
+    if path.is_dir():
+        raise BipedError(f"configuration file {path} is a directory, not a CSV file")
+    out = []
+    try:
+        with open(path, newline="") as f:
+            reader = csv.reader(f)
+            cols = [c.strip() for c in next(reader, [])]
+            if not any(cols):
+                raise BipedError(f"{path}: empty file (need a header with columns u0, ramp_deg)")
+            missing = {"u0", "ramp_deg"} - set(cols)
+            if missing:
+                raise BipedError(f"{path}: missing column(s) {sorted(missing)} (have {cols})")
+            unknown = [c for c in cols if c not in CONFIG_COLUMNS]
+            if unknown:
+                raise BipedError(f"{path}: unknown column(s) {unknown} "
+                                 f"(known: {list(CONFIG_COLUMNS)})")  # fmt: skip
+            dup = sorted({c for c in cols if cols.count(c) > 1})
+            if dup:
+                raise BipedError(f"{path}: column(s) {dup} given twice")
+            for row in reader:
+                line = reader.line_num
+                if not row or all(not v.strip() for v in row):
+                    continue  # a blank line
+                if len(row) != len(cols):
+                    raise BipedError(
+                        f"{path}, line {line}: {len(row)} field(s) {row} for the "
+                        f"{len(cols)} columns {cols}"
+                    )
                 vals: dict[str, Any] = {}
-                for k, v in row.items():
-                    if v is None or v == "":
+                for k, v in zip(cols, row, strict=True):
+                    v = v.strip()
+                    if not v:
+                        if k in ("u0", "ramp_deg"):
+                            raise BipedError(f"{path}, line {line}: {k} is blank")
                         continue
-                    vals[k] = int(v) if k == "terrain_seed" else float(v)
-                out.append(RunConfig(**vals))
-            except ValueError as e:
-                raise BipedError(f"{path}, line {line}: {e}") from e
+                    try:
+                        vals[k] = int(v) if k == "terrain_seed" else float(v)
+                    except ValueError:
+                        what = "an integer" if k == "terrain_seed" else "a number"
+                        raise BipedError(
+                            f"{path}, line {line}: {k} is not {what}: {v!r}"
+                        ) from None
+                try:
+                    out.append(RunConfig(**vals))
+                except BipedError as e:
+                    raise BipedError(f"{path}, line {line}: {e}") from None
+    except UnicodeDecodeError:
+        raise BipedError(f"configuration file {path} is not a text (CSV) file") from None
+    except csv.Error as e:
+        raise BipedError(f"configuration file {path} is not a valid CSV file ({e})") from None
     if not out:
         raise BipedError(f"{path}: no configurations")
     return out

@@ -107,9 +107,7 @@ def q_to_x(q: np.ndarray, qd: np.ndarray, body: BodyParams) -> tuple[np.ndarray,
     xd10 = v2 - 2 * h1 * c1 * w1 - h2 * c3 * w3
     xd12 = v1 - 2 * h1 * s2 * w2 - h2 * s4 * w4
     xd13 = v2 - 2 * h1 * c2 * w2 - h2 * c4 * w4
-    xd = np.stack(
-        [v1, v2, xd3, xd4, w1, xd6, xd7, w2, xd9, xd10, w3, xd12, xd13, w4], axis=-1
-    )
+    xd = np.stack([v1, v2, xd3, xd4, w1, xd6, xd7, w2, xd9, xd10, w3, xd12, xd13, w4], axis=-1)
     return x, xd
 
 
@@ -122,9 +120,7 @@ def x_to_q(x: np.ndarray, xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------------- feet
 
 
-def feet_from_q(
-    q: np.ndarray, qd: np.ndarray, body: BodyParams
-) -> tuple[np.ndarray, np.ndarray]:
+def feet_from_q(q: np.ndarray, qd: np.ndarray, body: BodyParams) -> tuple[np.ndarray, np.ndarray]:
     """Foot positions and velocities, each (..., 2, 2) = [right, left] x [x, y], from q, qd.
 
     ``p = hip + l1 (cos th_thigh, -sin th_thigh) + l2 (cos th_shank, -sin th_shank)``.
@@ -169,9 +165,7 @@ def feet_from_q_scalar(
     )
 
 
-def feet_from_x(
-    x: np.ndarray, xd: np.ndarray, body: BodyParams
-) -> tuple[np.ndarray, np.ndarray]:
+def feet_from_x(x: np.ndarray, xd: np.ndarray, body: BodyParams) -> tuple[np.ndarray, np.ndarray]:
     """Foot positions and velocities, each (..., 2, 2) = [right, left] x [x, y], from x, xd.
 
     The foot is half a shank beyond the shank centre: ``p = (x9, x10) + l2/2 (cos x11, -sin x11)``

@@ -1,4 +1,4 @@
-"""The ground: a spring-damper at each point foot with a touchdown anchor (model page, "Ground").
+"""The ground: a spring-damper at each point foot with a touchdown anchor (docs/model.md, "Ground").
 
 While a foot is below the terrain (``y < yg(x)``)::
 

@@ -1,6 +1,6 @@
 """The MuJoCo model of the biped: load ``models/scene.xml`` and write the parameters into it.
 
-``models/taga_biped.xml`` holds the page's default values; :func:`build_model` rewrites masses,
+``models/taga_biped.xml`` holds the model document's default values; :func:`build_model` rewrites masses,
 inertias, lengths, passive gains and ground gains from a :class:`BodyParams` through
 ``mujoco.MjSpec``, so a ``--set l2=0.55`` or a mass scale gives a consistent model. Rough
 terrain is added as a heightfield that shows the same piecewise-constant yg(x) the contact code
@@ -156,5 +156,23 @@ def build_model(
     dt: float = DT,
     scene: bool = True,
 ) -> mujoco.MjModel:
-    """Compile the model; see :func:`build_spec`."""
-    return build_spec(body, options, terrain, integrator, dt, scene).compile()
+    """Compile the model; see :func:`build_spec`.
+
+    A model that MuJoCo refuses to compile with parameters the user changed (e.g. a zero mass)
+    is a :class:`~biped_mj.errors.BipedError` naming them; with the default parameters it is a
+    bug and keeps MuJoCo's ValueError.
+    """
+    spec = build_spec(body, options, terrain, integrator, dt, scene)
+    try:
+        return spec.compile()
+    except ValueError as e:
+        import dataclasses
+
+        base = BodyParams()
+        changed = {f.name: getattr(body, f.name) for f in dataclasses.fields(BodyParams)
+                   if body is not None and getattr(body, f.name) != getattr(base, f.name)}
+        if not changed:
+            raise
+        text = ", ".join(f"{k}={v!r}" for k, v in changed.items())
+        raise BipedError(f"the MuJoCo model does not compile with {text}: "
+                         f"{' '.join(str(e).split())}") from e

@@ -1,10 +1,10 @@
 """Batched MuJoCo engine: many configurations stepped in lockstep by ``mujoco.batch.Batch``.
 
-MuJoCo integrates the generalized coordinates q = [x1, x2, theta1, theta3 - theta1, theta2,
-theta4 - theta2] (slides and hinges). Everything the page defines beyond rigid-body dynamics is
-an actuator whose force MuJoCo evaluates at every integrator stage, with a ctrl written here once
-per physics step (``mjcb_control`` is process-global and a Batch refuses Python callbacks, so the
-step loop is ours):
+MuJoCo integrates qpos = [x1, x2, theta1, theta3 - theta1, theta2, theta4 - theta2] (slides and
+hinges; the maps to and from the paper's q are :mod:`biped_mj.physics.geometry`'s). Everything
+the page defines beyond rigid-body dynamics is an actuator whose force MuJoCo evaluates at every
+integrator stage, with a ctrl written here once per physics step (``mjcb_control`` is
+process-global and a Batch refuses Python callbacks, so the step loop is ours):
 
 * ground: per foot a site actuator relative to a mocap *anchor* site, force
   ``gate * (-kg (p - p0) - bg v)`` along x and ``gate * (-kg (y - y0))`` plus the one-sided damper
@@ -229,7 +229,7 @@ class MujocoEngine:
         return bad
 
     def step_cpg(self, cpg, obs: Observation | None = None) -> np.ndarray:
-        """One physics step driven by a :class:`biped_mj.control.cpg.CPG`; returns the torques applied."""
+        """One physics step driven by a :class:`biped_mj.control.cpg.CPG`; returns its torques."""
         obs = obs or self.observe()
         theta, fgy = obs.theta, obs.fg_vertical
         if self.predict:  # feedback at the step's predicted midpoint (see step())

@@ -1,10 +1,10 @@
 """Physical parameters, modelling decisions and the initial state of the Taga biped.
 
-Everything here follows ``shared/docs/taga_model.md`` (the complete model page). Units are
+Everything here follows ``docs/model.md`` (the complete model). Units are
 SI: kg, m, s, N, N m, rad. Angles are measured from the +x axis turning clockwise in the
 walking plane (x forward, y up), so a segment hanging straight down has angle pi/2.
 
-The page's **Decisions** are the fields of :class:`Options`, each defaulting to the page's
+The model document's **Decisions** are the fields of :class:`Options`, each defaulting to the model document's
 choice; the alternative reading of the seed is kept so that it can be switched and compared.
 """
 
@@ -45,6 +45,21 @@ class BodyParams:
     kg: float = 10000.0  #: ground stiffness (N/m)
     bg: float = 1000.0  #: ground damping (N s / m)
 
+    def __post_init__(self) -> None:
+        # a physically impossible robot must be refused, not simulated into NaNs
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, int | float) and math.isfinite(v)):
+                raise BipedError(f"model parameter {f.name} must be a finite number, got {v!r}")
+        for name in ("M", "m1", "m2", "l1", "l2"):
+            if getattr(self, name) <= 0:
+                raise BipedError(f"model parameter {name} must be > 0 (a mass in kg or a length "
+                                 f"in m), got {getattr(self, name)!r}")  # fmt: skip
+        for name in ("g", "b1", "b2", "bk", "kk", "kg", "bg"):
+            if getattr(self, name) < 0:
+                raise BipedError(f"model parameter {name} must be >= 0 (gravity, damping or "
+                                 f"stiffness), got {getattr(self, name)!r}")  # fmt: skip
+
     @property
     def I1(self) -> float:  # noqa: N802 (the paper's name)
         """Thigh moment of inertia about its centre, m1 l1^2 / 12 (kg m^2)."""
@@ -70,7 +85,7 @@ class BodyParams:
 
 @dataclass(frozen=True)
 class Options:
-    """The model page's Decisions, each a named option with the page's choice as default.
+    """The model's Decisions (docs/model.md), each a named option, its default the document's.
 
     * ``ground_moment``: the ground force's moment on the shank (Fg1, Fg2 terms of the shank
       equation). ``True`` is physics; ``False`` reproduces a public C++ reimplementation's bug.
@@ -79,7 +94,7 @@ class Options:
       and ``bk f(...)``: a constant 10 kN m torque switching at the limit (ill-posed).
     * ``ankle_gate``: ankle torque gate. ``"step"`` is h(Fg2) (ankle acts in stance only);
       ``"force"`` is the seed's eq. 8, max(0, Fg2), which scales the torque by the force.
-    * ``feedback``: ``"symmetric"`` is the page's mirror-symmetric feedback with
+    * ``feedback``: ``"symmetric"`` is the model document's mirror-symmetric feedback with
       Feed2 = -Feed1 in full; ``"cpp"`` keeps ``+a4 h()`` in Feed2 (and Feed4) as the public
       C++ reimplementation does.
     * ``stabilization``: Baumgarte gain alpha = beta (1/s) for the reference's joint
@@ -154,7 +169,8 @@ def body_field_names() -> tuple[str, ...]:
 
 
 def apply_body_overrides(body: BodyParams, values: dict[str, float]) -> BodyParams:
-    """Return ``body`` with the named fields replaced; an unknown name raises ValueError."""
+    """Return ``body`` with the named fields replaced; an unknown name or an impossible value
+    (a mass or length <= 0, a negative gain) raises :class:`~biped_mj.errors.BipedError`."""
     names = body_field_names()
     for k, v in values.items():
         if k not in names:

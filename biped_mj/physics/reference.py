@@ -1,4 +1,4 @@
-"""NumPy reference of the Taga biped in maximal coordinates x1..x14 (model page, verbatim).
+"""NumPy reference of the Taga biped in maximal coordinates x1..x14 (docs/model.md, verbatim).
 
 Newton-Euler equations of the hip point mass and the four segments with the 8 constraint
 forces F1..F8 as unknowns: the accelerations are linear in F, ``x'' = P(x) F + Q(x, x', T, Fg)``,
@@ -45,7 +45,7 @@ class ReferenceEngine:
     Args:
         n: number of simulations.
         body: physical parameters (shared by all simulations, but see ``mass_scale``).
-        options: the model page's Decisions.
+        options: docs/model.md's Decisions.
         ramp_deg: (n,) or scalar ramp angle, positive uphill (degrees).
         terrains: n Terrain objects (or one for all); None = flat.
         mass_scale: (n,) or scalar factor on every mass and inertia.
@@ -260,9 +260,9 @@ class ReferenceEngine:
 
         Args:
             torque: (k, 6) Tr1..Tr6 held over the step (N m); None = zero.
-            cpg: a :class:`biped_mj.control.cpg.CPG` integrated *with* the robot: its neurons are part
-                of the RK4 state and its torques, feedback and gates are evaluated at every
-                stage (the model page's formulation). Mutually exclusive with ``torque``.
+            cpg: a :class:`biped_mj.control.cpg.CPG` integrated *with* the robot: its neurons are
+                part of the RK4 state and its torques, feedback and gates are evaluated at every
+                stage (docs/model.md's formulation). Mutually exclusive with ``torque``.
         """
         dt = self.dt
         x0, v0 = self.x, self.xd

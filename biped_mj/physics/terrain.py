@@ -25,6 +25,7 @@ CELL = 0.1  #: cell width (m)
 X_START = -5.0  #: left edge of the first rough cell (m)
 N_CELLS = 600  #: number of cells: the rough span is [-5 m, 55 m)
 DEFAULT_SEED = 0  #: the fixed terrain seed used for every roughness multiplier
+MAX_ROUGHNESS = 0.5  #: largest roughness multiplier accepted (m)
 #: The paper's roughness multipliers (Tables 6 and 8).
 PAPER_ROUGHNESS = (0.0, 0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04)
 
@@ -45,8 +46,10 @@ class Terrain:
     seed: int = DEFAULT_SEED
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.roughness) and 0.0 <= self.roughness <= 0.5):
-            raise BipedError(f"roughness must be in [0, 0.5] m, got {self.roughness!r}")
+        if not (math.isfinite(self.roughness) and 0.0 <= self.roughness <= MAX_ROUGHNESS):
+            raise BipedError(
+                f"roughness must be in [0, {MAX_ROUGHNESS}] m, got {self.roughness!r}"
+            )
         if int(self.seed) != self.seed or self.seed < 0:
             raise BipedError(f"terrain seed must be a non-negative integer, got {self.seed!r}")
 

@@ -236,9 +236,11 @@ class Kernel:
             else:
                 below_r, below_l = pry < yg(prx), ply < yg(plx)
             if check and (k0 + i) % every == 0:
-                code = self.fall_check(x1, x2, prx, pry, plx, ply, below_r or below_l,
-                                       max(abs(v1), abs(v2), abs(w1), abs(w2), abs(w3),
-                                           abs(w4)))  # fmt: skip
+                # max |qd| with NaN kept (Python's max drops a NaN that is not first)
+                vmax = max(abs(v1), abs(v2), abs(w1), abs(w2), abs(w3), abs(w4))
+                if any(v != v for v in qd):
+                    vmax = math.nan
+                code = self.fall_check(x1, x2, prx, pry, plx, ply, below_r or below_l, vmax)
                 if code:
                     ud[FALL_CODE] = code
                     ud[FALL_TIME] = d.time
@@ -292,9 +294,12 @@ class Kernel:
         c = self.criteria
         hg = self.terrain_height(x1)
         gr, gl = self.terrain_height(prx), self.terrain_height(plx)
-        big = max(abs(x1), abs(x2), abs(prx), abs(pry), abs(plx), abs(ply), vmax)
-        if not math.isfinite(big + hg + gr + gl):
+        isfinite = math.isfinite
+        if not (isfinite(x1) and isfinite(x2) and isfinite(prx) and isfinite(pry)
+                and isfinite(plx) and isfinite(ply) and isfinite(vmax)
+                and isfinite(hg + gr + gl)):  # fmt: skip
             return _CODE["nonfinite"]
+        big = max(abs(x1), abs(x2), abs(prx), abs(pry), abs(plx), abs(ply), vmax)
         if big > c.max_abs_state:
             return _CODE["unstable"]
         if x2 - hg < c.min_hip_height:

@@ -11,8 +11,8 @@ The physics runs at the paper's 10 kHz (``_PHYSICS_TIMESTEP`` = 1e-4 s, RK4); an
 over one control step of ``_CONTROL_TIMESTEP`` = 0.01 s (100 Hz, the paper's controller rate),
 i.e. 100 physics steps. The ground (spring-damper with a touchdown anchor), the hip damping and
 the knee stopper are gated actuators whose gates and anchors must be refreshed before EVERY
-physics step (see :mod:`biped_mj.physics.mujoco_engine`). ``dm_control.mujoco.Physics.step(n)`` calls
-``mj_step`` n times with no hook, so :meth:`Physics.step` is overridden: it runs the suite's
+physics step (see :mod:`biped_mj.physics.mujoco_engine`). ``dm_control.mujoco.Physics.step(n)``
+calls ``mj_step`` n times with no hook, so :meth:`Physics.step` is overridden: it runs the suite's
 kernel (:class:`biped_mj.suite.kernel.Kernel`), which loops over single ``mj_step`` calls and,
 before each, does exactly what :meth:`MujocoEngine.step` does for one simulation (anchors of the
 feet above the terrain move to the feet; hip-damping factor, knee-stop gate, ground gates and the
@@ -64,9 +64,9 @@ Viewer (needs a display)::
     env = suite.load("taga_biped", "walk", task_kwargs={"cpg": True, "u0": 4.0})
     viewer.launch(env, policy=suite.cpg_policy(env))
 
-Frames: the robot (slope) frame of :mod:`biped_mj.physics.params`; MuJoCo's x-z plane, z = the paper's
-y. Ramps tilt gravity, ``opt.gravity = (-g sin r, 0, -g cos r)``; the camera ``slope`` is turned
-by the ramp angle so that it shows the world view (a sloped floor, vertical gravity).
+Frames: the robot (slope) frame of :mod:`biped_mj.physics.params`; MuJoCo's x-z plane, z = the
+paper's y. Ramps tilt gravity, ``opt.gravity = (-g sin r, 0, -g cos r)``; the camera ``slope`` is
+turned by the ramp angle so that it shows the world view (a sloped floor, vertical gravity).
 """
 
 from __future__ import annotations
@@ -89,11 +89,12 @@ from biped_mj.control import cpg as _cpg
 from biped_mj.errors import BipedError
 from biped_mj.experiments.success import DEFAULT_CRITERIA, REASONS, SuccessCriteria
 from biped_mj.physics import ground as _ground
+from biped_mj.physics.config import MAX_RAMP_DEG
 from biped_mj.physics.geometry import feet_from_q, q_to_qpos, q_to_x, qpos_to_q
 from biped_mj.physics.model import ACT, build_spec, heightfield_data, scale_masses
 from biped_mj.physics.params import DT, TORQUE_NAMES, BodyParams, Options, initial_q
 from biped_mj.physics.reference import gravity_components
-from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
+from biped_mj.physics.terrain import DEFAULT_SEED, MAX_ROUGHNESS, Terrain
 from biped_mj.suite import kernel as _kernel
 
 _DEFAULT_TIME_LIMIT = 10.0  # s: the paper's runs
@@ -103,9 +104,9 @@ _PHYSICS_TIMESTEP = DT  # s: 1e-4, the paper's 10 kHz
 #: u0 >= ~7 (600-920 N m at u0 8-12): pass torque_limit=inf to reproduce the engines' CPG there.
 _DEFAULT_TORQUE_LIMIT = 500.0
 _DEFAULT_RAMP_DEG = 5.0  # degrees, positive uphill (the paper's grid spans -7..7)
-_MAX_RAMP_DEG = 30.0
+_MAX_RAMP_DEG = MAX_RAMP_DEG  # degrees (biped_mj.physics.config's bound)
 _DEFAULT_ROUGHNESS = 0.01  # m, one of the paper's multipliers
-_MAX_ROUGHNESS = 0.5  # m (biped_mj.physics.terrain's bound)
+_MAX_ROUGHNESS = MAX_ROUGHNESS  # m (biped_mj.physics.terrain's bound)
 _WALK_SPEED = 0.6  # m/s: the paper's minimum mean speed; the move reward is 1 above it
 
 #: Name of the MJCF custom text element that carries the model's BipedConfig (JSON).
@@ -340,7 +341,8 @@ def check_model(model, config: BipedConfig) -> None:
         if not np.allclose(got, expected, rtol=_MODEL_RTOL, atol=1e-12):
             raise BipedError(
                 f"the model does not match its taga_biped configuration: {what} is "
-                f"{np.asarray(got).tolist()}, the configuration gives {np.asarray(expected).tolist()}"
+                f"{np.asarray(got).tolist()}, the configuration gives "
+                f"{np.asarray(expected).tolist()}"
             )
     if config.terrain.flat:
         if m.nhfield:
@@ -352,12 +354,12 @@ def check_model(model, config: BipedConfig) -> None:
                 f"{m.nhfield} heightfields"
             )
         data, _, span = heightfield_data(config.terrain)
-        got = np.asarray(m.hfield_data[: data.size])
-        if (m.hfield_data.size != data.size or not np.isclose(m.hfield_size[0, 2], span, rtol=_MODEL_RTOL)
-                or not np.allclose(got, data.ravel(), rtol=0, atol=_MODEL_RTOL)):  # fmt: skip
+        same = (m.hfield_data.size == data.size
+                and np.isclose(m.hfield_size[0, 2], span, rtol=_MODEL_RTOL)
+                and np.allclose(m.hfield_data, data.ravel(), rtol=0, atol=_MODEL_RTOL))  # fmt: skip
+        if not same:
             raise BipedError(
-                f"the model's heightfield is not the terrain of its configuration "
-                f"{config.terrain}"
+                f"the model's heightfield is not the terrain of its configuration {config.terrain}"
             )
 
 
@@ -498,7 +500,8 @@ class Physics(mujoco.Physics):
         return np.array(self.data.ctrl[ACT["torque"]])
 
     def fall_reason(self) -> str | None:
-        """The first fall criterion that tripped this episode (a biped_mj.experiments.success reason)."""
+        """The first fall criterion that tripped this episode (a reason of
+        biped_mj.experiments.success), or None."""
         code = int(self.data.userdata[_kernel.FALL_CODE])
         return REASONS[code] if code else None
 
@@ -586,8 +589,8 @@ def rough(roughness=_DEFAULT_ROUGHNESS, terrain_seed=DEFAULT_SEED, ramp_deg=0.0,
           init_noise=0.0, time_limit=_DEFAULT_TIME_LIMIT, random=None,
           environment_kwargs=None):  # fmt: skip
     """Returns the Rough task: cells 0.1 m wide of height ``roughness`` x N(0, 1) from the
-    fixed numbers of ``terrain_seed`` (biped_mj.physics.terrain; a heightfield shows them), optionally
-    on a ramp. Other arguments as :func:`walk`."""
+    fixed numbers of ``terrain_seed`` (biped_mj.physics.terrain; a heightfield shows them),
+    optionally on a ramp. Other arguments as :func:`walk`."""
     config = _make_config(ramp_deg, roughness, terrain_seed, u0, mass_scale, torque_limit, cpg,
                           cpg_params)  # fmt: skip
     return _environment(config, time_limit, random, init_noise, environment_kwargs)

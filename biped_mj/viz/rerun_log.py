@@ -171,10 +171,37 @@ def validate_traj(traj: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_traj(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read and validate a rollout ``.npz``; see :func:`validate_traj` for the result."""
-    with np.load(path, allow_pickle=False) as z:
-        raw = {k: z[k] for k in z.files}
-    return validate_traj(raw)
+    """Read and validate a rollout ``.npz``; see :func:`validate_traj` for the result.
+
+    A file that is not an ``.npz`` of named arrays (text, a truncated archive, pickled
+    objects, a plain ``.npy``) or that lacks the arrays of a rollout is a
+    :class:`~biped_mj.errors.BipedError` naming it; a missing file is FileNotFoundError.
+    """
+    import zipfile
+    import zlib
+
+    path = Path(path)
+    if path.is_dir():
+        raise BipedError(f"{path} is a directory, not a biped-mj trajectory (.npz)")
+    what = "not a biped-mj trajectory (.npz written by `biped-mj rollout`)"
+    try:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise BipedError(f"{path} is {what}: a single array, not named arrays")
+        with z:
+            raw = {k: z[k] for k in z.files}
+    except (FileNotFoundError, BipedError):
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, KeyError) as e:
+        # np.load reads nothing but the file: any failure means the file is not one
+        reason = " ".join(str(e).split()) or type(e).__name__
+        if "pickled" in reason:
+            reason = "it holds no numpy arrays (text, or pickled objects)"
+        raise BipedError(f"{path} is {what}: {reason}") from None
+    try:
+        return validate_traj(raw)
+    except BipedError as e:
+        raise BipedError(f"{path} is {what}: {e}") from None
 
 
 # --------------------------------------------------------------------------------------

@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_path
+from biped_mj.files import atomic_path, check_writable
 from biped_mj.physics.params import DT, BodyParams, Options
 from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
 
@@ -110,10 +110,11 @@ def _meta(traj: dict) -> dict[str, Any]:
 
 
 def check_out(out_path: str | Path) -> Path:
+    """The video output path, checked: ``.mp4`` and writable (before any work)."""
     out = Path(out_path)
     if out.suffix.lower() != ".mp4":
         raise BipedError(f"video output must end in .mp4, got {str(out_path)!r}")
-    return out
+    return check_writable(out, "video output")
 
 
 def check_size(width: int, height: int) -> None:

@@ -1,0 +1,186 @@
+"""biped_mj.physics.geometry, the one home of the kinematics, and the scalar forms of the
+terrain and ground laws that the suite's kernel uses (each against its array form).
+
+No time stepping: the file runs in well under a second.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from biped_mj.physics import geometry, ground
+from biped_mj.physics.geometry import (
+    QPOS_TO_Q,
+    feet_from_q,
+    feet_from_q_scalar,
+    feet_from_x,
+    q_to_qpos,
+    q_to_x,
+    qpos_to_q,
+    qpos_to_q_scalar,
+    x_to_q,
+)
+from biped_mj.physics.model import build_model
+from biped_mj.physics.params import ANGLE_IDX, BodyParams, initial_q
+from biped_mj.physics.terrain import (
+    CELL,
+    N_CELLS,
+    X_START,
+    Terrain,
+    height,
+    height_scalar,
+    terrain_table,
+)
+
+
+def random_state(rng: np.random.Generator, shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    """Random (q, qd) of the given leading shape, paper coordinates (absolute angles)."""
+    q = np.concatenate([rng.uniform(-1, 1, shape + (1,)), rng.uniform(0.5, 1.5, shape + (1,)),
+                        rng.uniform(0.8, 2.4, shape + (4,))], axis=-1)  # fmt: skip
+    return q, rng.normal(0.0, 2.0, shape + (6,))
+
+
+# ----------------------------------------------------------------------------- q <-> qpos
+
+
+def test_qpos_map_is_the_models_joint_layout():
+    """qpos = [x1, x2, theta1, theta3 - theta1, theta2, theta4 - theta2], exactly."""
+    rng = np.random.default_rng(0)
+    q, _ = random_state(rng, (50,))
+    qpos = q_to_qpos(q)
+    want = np.column_stack([q[:, 0], q[:, 1], q[:, 2], q[:, 4] - q[:, 2], q[:, 3],
+                            q[:, 5] - q[:, 3]])  # fmt: skip
+    np.testing.assert_array_equal(qpos, want)
+    # and MuJoCo agrees: the thigh hinges are absolute, the knees relative
+    m = build_model(scene=False)
+    names = [m.joint(i).name for i in range(m.njnt)]
+    assert names == ["hip_x", "hip_y", "r_hip", "r_knee", "l_hip", "l_knee"]
+
+
+@pytest.mark.parametrize("shape", [(), (7,), (3, 4)])
+def test_qpos_maps_are_inverse_and_shape_generic(shape):
+    rng = np.random.default_rng(1)
+    q, qd = random_state(rng, shape)
+    for v in (q, qd):
+        back = qpos_to_q(q_to_qpos(v))
+        assert back.shape == v.shape
+        np.testing.assert_allclose(back, v, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(q_to_qpos(qpos_to_q(v)), v, rtol=0, atol=1e-15)
+    # the matrix form is the map: q = qpos @ QPOS_TO_Q
+    np.testing.assert_array_equal(qpos_to_q(q), q @ QPOS_TO_Q)
+    assert not QPOS_TO_Q.flags.writeable
+
+
+def test_scalar_qpos_map_equals_array_map():
+    rng = np.random.default_rng(2)
+    qpos = rng.normal(0.0, 1.0, (20, 6))
+    for row in qpos:
+        assert qpos_to_q_scalar(row.tolist()) == tuple(qpos_to_q(row).tolist())
+
+
+def test_feet_of_the_mujoco_model_match_feet_from_q():
+    """The foot sites of the compiled model are where feet_from_q puts them (and their speed)."""
+    m = build_model(scene=False)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    q, qd = random_state(rng, (5,))
+    body = BodyParams()
+    for qi, qdi in zip(q, qd, strict=True):
+        d.qpos[:], d.qvel[:] = q_to_qpos(qi), q_to_qpos(qdi)
+        mujoco.mj_forward(m, d)
+        p, v = feet_from_q(qi, qdi, body)
+        for f, side in enumerate(("r", "l")):
+            site = m.site(f"{side}_foot").id
+            np.testing.assert_allclose(d.site_xpos[site][[0, 2]], p[f], rtol=0, atol=1e-12)
+            vel = np.zeros(6)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
+            np.testing.assert_allclose(vel[[3, 5]], v[f], rtol=0, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- q <-> x, feet
+
+
+@pytest.mark.parametrize("shape", [(), (9,), (2, 3)])
+def test_feet_from_q_and_from_x_agree(shape):
+    rng = np.random.default_rng(4)
+    q, qd = random_state(rng, shape)
+    body = BodyParams(l1=0.45, l2=0.55)
+    x, xd = q_to_x(q, qd, body)
+    assert x.shape == xd.shape == shape + (14,)
+    pq, vq = feet_from_q(q, qd, body)
+    px, vx = feet_from_x(x, xd, body)
+    assert pq.shape == vq.shape == px.shape == shape + (2, 2)
+    np.testing.assert_allclose(px, pq, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(vx, vq, rtol=0, atol=1e-13)
+
+
+def test_x_to_q_picks_the_generalized_coordinates():
+    rng = np.random.default_rng(5)
+    q, qd = random_state(rng, (6,))
+    x, xd = q_to_x(q, qd, BodyParams())
+    q2, qd2 = x_to_q(x, xd)
+    np.testing.assert_array_equal(q2, q)
+    np.testing.assert_array_equal(qd2, qd)
+    assert tuple(geometry.Q_IN_X[2:]) == ANGLE_IDX
+
+
+def test_q_to_x_at_the_initial_state():
+    """Segment centres half a segment down each limb; the rates of a still robot are 0."""
+    body = BodyParams()
+    q = initial_q()
+    x, xd = q_to_x(q, np.zeros(6), body)
+    t1, t3 = q[2], q[4]
+    np.testing.assert_allclose(x[2:4], [body.l1 / 2 * math.cos(t1), 1.09 - body.l1 / 2 *
+                                        math.sin(t1)], atol=1e-15)  # fmt: skip
+    knee = np.array([body.l1 * math.cos(t1), 1.09 - body.l1 * math.sin(t1)])
+    np.testing.assert_allclose(x[8:10], knee + body.l2 / 2 * np.array([math.cos(t3),
+                                                                       -math.sin(t3)]),
+                               atol=1e-15)  # fmt: skip
+    np.testing.assert_array_equal(xd, 0.0)
+
+
+def test_scalar_feet_equal_array_feet():
+    rng = np.random.default_rng(6)
+    q, qd = random_state(rng, (50,))
+    body = BodyParams()
+    p, v = feet_from_q(q, qd, body)
+    for i in range(50):
+        got = feet_from_q_scalar(q[i].tolist(), qd[i].tolist(), body.l1, body.l2)
+        want = [*p[i, 0], *p[i, 1], *v[i, 0], *v[i, 1]]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)  # math vs numpy cos
+
+
+# ----------------------------------------------------------------------------- scalar laws
+
+
+def test_scalar_terrain_height_equals_height():
+    terrain = Terrain(0.03, 7)
+    row = terrain_table([terrain])[0]
+    rng = np.random.default_rng(7)
+    xs = np.concatenate([
+        rng.uniform(X_START - 2, X_START + CELL * N_CELLS + 2, 500),
+        X_START + CELL * np.arange(-1, N_CELLS + 2),  # every cell edge
+        [np.nan, np.inf, -np.inf, 1e300, -1e300],
+    ])  # fmt: skip
+    want = height(row[None], xs[None])[0]
+    got = [height_scalar(row.tolist(), float(x)) for x in xs]
+    np.testing.assert_array_equal(got, want)
+
+
+def test_scalar_vertical_ground_force_equals_forces():
+    rng = np.random.default_rng(8)
+    kg, bg = 10000.0, 1000.0
+    feet = rng.normal(0.0, 0.01, (40, 2, 2))
+    vel = rng.normal(0.0, 0.5, (40, 2, 2))
+    anchor = rng.normal(0.0, 0.01, (40, 2, 2))
+    below = rng.random((40, 2)) < 0.7
+    f = ground.forces(feet, vel, anchor, below, kg, bg)
+    for i in range(40):
+        for j in range(2):
+            got = ground.vertical_force_scalar(feet[i, j, 1], vel[i, j, 1], anchor[i, j, 1],
+                                               bool(below[i, j]), kg, bg)  # fmt: skip
+            assert got == f[i, j, 1]
