@@ -4,7 +4,8 @@
         [--torque checkpoints/torque.pt] [--position checkpoints/position.pt]
         [--replacement checkpoints/pid_replacement.pt]
 
-Runs :func:`biped_mj.experiments.grid.run_grid` on the same N configurations of the training grid (evenly
+Runs :func:`biped_mj.experiments.grid.run_grid` on the same N configurations of the training grid
+(evenly
 spaced over its u0-major points) with the CPG and with each network pipeline whose checkpoint
 exists (torque network; position network + PID; position network + PID-replacement network),
 in this order, in one process, and prints for each: wall time, simulated physics steps,

@@ -9,7 +9,8 @@ Measures, on the same machine and thread count:
     ``batch.step(nstep=K)`` with no controller (sim-steps/s), the same batch stepped one
     ``batch.step()`` call per step (what the engine does), and single-thread ``mujoco.mj_step``
     (us/step, in C with ``nstep`` and from a Python loop);
-(b) the CPG grid sweep: :func:`biped_mj.experiments.grid.run_grid` on N configurations of the training grid
+(b) the CPG grid sweep: :func:`biped_mj.experiments.grid.run_grid` on N configurations of the
+training grid
     (evenly spaced over its 1240 u0-major points, so every u0 and every ramp of the 40 x 31 grid
     is represented), ``--seconds`` long. Its rate counts only the steps actually simulated
     (``GridResult.sim_steps``, which early exit shrinks) over the wall time (engine

@@ -186,6 +186,9 @@ def test_output_folder_without_write_permission(w, capsys, monkeypatch):
 def test_model_and_data_set_errors_are_one_line(w, capsys):
     line = refused(["rollout", "--set", "M=0", *TINY, "-o", "x.npz"], w, capsys)
     assert re.search(r"\bM\b", line) and "0" in line
+    line = refused(["grid", "--configs", "cfg.csv", "--set", "M=0", *TINY, "--out", "o.csv"],
+                   w, capsys)  # no o.csv, and no o.csv.parts/ either  # fmt: skip
+    assert re.search(r"\bM\b", line)
     refused(["datasets", "info", str(w)], w, capsys, str(w), "directory")
     refused(["datasets", "info", "cfg.csv"], w, capsys, "cfg.csv", "not an HDF5")
 
@@ -358,3 +361,25 @@ def test_outputs_are_replaced_once_the_command_succeeded(w, capsys):
     # a failed command leaves the old file as it was
     refused(["rollout", *TINY, "--set", "M=0", "-o", "x.npz"], w, capsys)
     assert sorted(p.name for p in w.iterdir() if p.name.startswith(".")) == []
+
+
+def test_datasets_build_force_discards_only_a_build_of_other_settings(w, capsys):
+    base = ["datasets", "build", "--out", "dd", "--no-pid"]
+    base += [a for s in ("train", "val", "test") for a in (f"--configs-{s}", "cfg.csv")]
+    line = refused_keeping(base + ["--seconds", "0.01"], capsys)  # nothing walks in 0.01 s
+    assert "walks on none" in line and "dd/.build" in line
+    chunk = w / "dd" / ".build" / "train_0000.npz"
+    stamp = chunk.stat().st_mtime_ns
+    refused_keeping(base + ["--seconds", "0.01", "--force"], capsys)  # same settings: resumed
+    assert chunk.stat().st_mtime_ns == stamp
+    refused(base + ["--seconds", "0.02"], w, capsys, "dd/.build", "other settings", "--force")
+    refused_keeping(base + ["--seconds", "0.02", "--force"], capsys)  # other settings: discarded
+    assert json.loads((w / "dd" / ".build" / "manifest.json").read_text())["seconds"] == 0.02
+    assert sorted(p.name for p in (w / "dd").iterdir()) == [".build"]  # no data set file
+
+
+def refused_keeping(argv: list[str], capsys) -> str:
+    """Exit 2 with one line, where the command may keep resumable pieces."""
+    rc, err = run(argv, capsys)
+    assert rc == 2, (rc, err)
+    return one_line(err)

@@ -106,7 +106,7 @@ def test_refuses_to_overwrite(tmp_path):
     path = tmp_path / "d.h5"
     _write(path)
     before = path.read_bytes()
-    with pytest.raises(FileExistsError, match="--force"):
+    with pytest.raises(FileExistsError, match="overwrite=True"):
         _write(path)
     assert path.read_bytes() == before
     _write(path, splits=_splits(seed=3), overwrite=True)

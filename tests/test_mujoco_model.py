@@ -226,7 +226,8 @@ def test_torque_actuator_signs(model, name):
 
 
 def test_passive_actuators_match_page(model):
-    """Hip damping, knee stop (spring) and knee damping give the model document's torques on theta."""
+    """Hip damping, knee stop (spring) and knee damping give the model document's torques on
+    theta."""
     b = BodyParams()
     rng = np.random.default_rng(3)
     q, qd = random_q(rng, 1)

@@ -12,10 +12,12 @@ import imageio_ffmpeg  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from biped_mj.experiments.rollout import RolloutSpec  # noqa: E402
-from biped_mj.physics.config import RunConfig  # noqa: E402
 from biped_mj.cli import viz as viz_cli  # noqa: E402
-from biped_mj.experiments.rollout import record_video  # noqa: E402
+from biped_mj.experiments.rollout import (
+    RolloutSpec,  # noqa: E402
+    record_video,  # noqa: E402
+)
+from biped_mj.physics.config import RunConfig  # noqa: E402
 from biped_mj.viz import video  # noqa: E402
 
 W, H, FPS, SECONDS = 160, 120, 30, 0.3

@@ -201,7 +201,8 @@ def add_pid_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--pid-rate", type=positive_float, default=None, help="PID rate (Hz)")
     g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
     g.add_argument("--pid-sign", choices=["stable", "paper", "stable_ankle"], default=None)
-    g.add_argument("--pid-torque-limit", type=torque_limit_arg, default=None, help="PID output clip (N m)")
+    g.add_argument("--pid-torque-limit", type=torque_limit_arg, default=None,
+                   help="PID output clip (N m)")
     g.add_argument("--pid-json", default=None,
                    help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report)")
 

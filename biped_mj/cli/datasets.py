@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 from biped_mj.cli.common import add_model_args, build_model_params
@@ -70,7 +71,7 @@ def cmd_datasets(args) -> int:
             pid.update(parse_gains(args.pid_gains))
     summary = build(out, grids, cpg, body, opts, seconds=args.seconds,
                     chunk=args.chunk, force=args.force, pid=pid,
-                    command=command_line(),
+                    command=command_line(), progress=sys.stderr.isatty(),
                     grid_results=Path(args.grid_results) if args.grid_results else None,
                     )  # fmt: skip
     print(json.dumps(summary))

@@ -32,7 +32,8 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--roughness", type=float, default=None, help="for every grid point (m)")
     p.add_argument("--mass-scale", type=positive_float, default=None)
     p.add_argument("--torque-limit", type=torque_limit_arg, default=None)
-    p.add_argument("--seconds", type=positive_float, default=10.0, help="shorter runs for quick looks")
+    p.add_argument("--seconds", type=positive_float, default=10.0,
+                   help="shorter runs for quick looks")
     p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
     p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
     p.add_argument("--out", "-o", required=True, help="results .csv or .h5")

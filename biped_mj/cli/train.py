@@ -125,7 +125,8 @@ def default_out(args) -> Path:
 
 
 def dataset_metadata(ds) -> dict[str, Any]:
-    """The checkpoint metadata of a :class:`biped_mj.learning.dataset_files.Dataset` (see module doc)."""
+    """The checkpoint metadata of a :class:`biped_mj.learning.dataset_files.Dataset` (see the
+    module doc)."""
     return {
         "scenario": ds.scenario,
         "input_names": list(ds.input_names),

@@ -51,8 +51,9 @@ def cmd_tune_pid(args) -> int:
     body, opts, _ = build_model_params(args.set, args.option, args.cpg_preset)
     rates = [float(r) for r in args.rates.split(",")]
     modes = args.references.split(",")
-    report: dict[str, Any] = {"provenance": provenance(), "patterns": len(cfgs), "torque_limit": args.torque_limit,
-                              "seconds": args.seconds, "paper_gains": {}}  # fmt: skip
+    report: dict[str, Any] = {"provenance": provenance(), "patterns": len(cfgs),
+                              "torque_limit": args.torque_limit, "seconds": args.seconds,
+                              "paper_gains": {}}  # fmt: skip
     best_cfg, best = None, -1
     for rate in rates:
         for mode in modes:

@@ -114,7 +114,8 @@ class NetworkController:
     def from_checkpoint(
         cls, path: str | os.PathLike[str], device: str | torch.device = "cpu"
     ) -> NetworkController:
-        """Controller of a checkpoint written by :func:`biped_mj.learning.training.save_checkpoint`."""
+        """Controller of a checkpoint written by
+        :func:`biped_mj.learning.training.save_checkpoint`."""
         return cls(path, None, device)
 
     @property

@@ -2,7 +2,8 @@
 
 The paper tracks reference limb angles theta^ref (from a neural network or from recorded CPG
 patterns, 100 Hz) with one PID law per limb angle, theta1..theta4 (right thigh, left thigh,
-right shank, left shank; absolute angles, rad, from +x clockwise, see :mod:`biped_mj.physics.params`):
+right shank, left shank; absolute angles, rad, from +x clockwise, see
+:mod:`biped_mj.physics.params`):
 
     e_i    = theta_i^ref - theta_i                       (rad)
     edot_i = thetadot_i^ref - thetadot_i                 (rad/s)
@@ -10,7 +11,8 @@ right shank, left shank; absolute angles, rad, from +x clockwise, see :mod:`bipe
     PID_i  = Kp e_i + Ki se_i + Kd edot_i                (rad/s^2: an angular acceleration)
 
 and maps the four PID values to the six torques Tr1..Tr6 (N m) of the model, in the order of
-:data:`biped_mj.physics.params.TORQUE_NAMES`: Tr1/Tr2 hip torques (right/left), Tr3/Tr4 knee torques,
+:data:`biped_mj.physics.params.TORQUE_NAMES`: Tr1/Tr2 hip torques (right/left), Tr3/Tr4 knee
+torques,
 Tr5/Tr6 ankle torques. In the model's equations of motion (``docs/model.md``) the
 net torque each segment receives from the actuators is
 
@@ -457,7 +459,8 @@ DEFAULT_PID = {"kp": 2000.0, "ki": 400.0, "kd": 150.0, "rate_hz": 100.0, "refere
 
 
 def parse_gains(text: str) -> dict[str, float]:
-    """``"KP,KI,KD"`` -> {"kp", "ki", "kd"}; a :class:`~biped_mj.errors.BipedError` names a bad value."""
+    """``"KP,KI,KD"`` -> {"kp", "ki", "kd"}; a :class:`~biped_mj.errors.BipedError` names a bad
+    value."""
     try:
         kp, ki, kd = (float(v) for v in text.split(","))
     except ValueError:
@@ -528,7 +531,8 @@ class TrackingPID:
         settings: like :data:`DEFAULT_PID` (missing keys default).
     """
 
-    def __init__(self, reference, n: int, body: BodyParams, settings: dict[str, Any] | None) -> None:
+    def __init__(self, reference, n: int, body: BodyParams,
+                 settings: dict[str, Any] | None) -> None:  # fmt: skip
         self.settings = resolve_pid_settings(settings)
         s = self.settings
         self.control_dt = 1.0 / float(s["rate_hz"])

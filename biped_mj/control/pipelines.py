@@ -5,7 +5,8 @@ Each class is a *discrete* controller for :func:`biped_mj.experiments.simulate.s
 step, and ``select(keep)`` to drop failed simulations together with their network state):
 
 * :class:`TorqueNN` (pipeline ``"torque"``): at every 0.01 s control step it builds the 32
-  inputs exactly as ``torque.h5`` defines them (:data:`biped_mj.experiments.datasets.TORQUE_INPUTS`):
+  inputs exactly as ``torque.h5`` defines them
+  (:data:`biped_mj.experiments.datasets.TORQUE_INPUTS`):
   Feed1..Feed12 from the observation with the CPG's feedback function
   (``CPG.feedback(obs.theta, obs.omega[:, 2:], obs.fg_vertical)``, with the CPG parameters and
   model options of the checkpoint's data set when it records them, else the defaults),
@@ -19,7 +20,8 @@ step, and ``select(keep)`` to drop failed simulations together with their networ
 
 **The reference between network samples** (``nn+pid``). Network sample ``k`` (its ``k+1``-th
 step, 0-based ``k``) is the reference at ``t = k * 0.01`` s, as in the data sets. The PID reads
-it with the semantics of :class:`biped_mj.control.pid.ReferenceTrack`, i.e. exactly how ``pid.h5`` was
+it with the semantics of :class:`biped_mj.control.pid.ReferenceTrack`, i.e. exactly how ``pid.h5``
+was
 generated from the recorded patterns:
 
 * ``reference="hold"``: ``theta_ref(t) = s_k`` on ``[k dt, (k+1) dt)`` and the derivative the

@@ -184,15 +184,10 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
 
     out.mkdir(parents=True, exist_ok=True)
     work = out / ".build"
-    if force and work.exists():  # a cache of other settings is discarded, not mixed in
-        import shutil
-
-        shutil.rmtree(work)
-    work.mkdir(exist_ok=True)
     manifest = {"grids": {k: [c.to_dict() for c in v] for k, v in grids.items()},
                 "cpg": cpg_params.to_dict(), "seconds": seconds, "chunk": chunk,
                 "body": body.__dict__, "options": options.__dict__}  # fmt: skip
-    _check_manifest(work, manifest)
+    _check_manifest(work, manifest, force)
     nsteps = int(round(seconds / DT))
     t0 = time.time()
     data = {}
@@ -207,6 +202,10 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
         if grid_results is not None:
             _write_grid_results(grid_results, split, cfgs, data[split]["table"], cpg_params,
                                 seconds, command)  # fmt: skip
+    if "train" in data and not data["train"]["walked"]:
+        raise BipedError(f"the CPG walks on none of the {len(grids['train'])} training "
+                         f"configurations in {seconds:g} s: no patterns to build the data sets "
+                         f"from (the finished chunks are kept in {work})")  # fmt: skip
     filt = design().to_attrs()
     common = {"cpg_params": cpg_params.to_dict(), "body": body.__dict__,
               "options": options.__dict__, "filter": filt, "seconds": seconds,
@@ -278,14 +277,27 @@ def _grid_desc(cfgs: list) -> dict[str, Any]:
     return {"n": len(cfgs), "u0": [u[0], u[-1], len(u)], "ramp_deg": [r[0], r[-1], len(r)]}
 
 
-def _check_manifest(work: Path, manifest: dict) -> None:
+def _check_manifest(work: Path, manifest: dict, force: bool = False) -> None:
+    """Resume a partial build of the same settings; one of other settings (or unreadable) is
+    refused, or discarded with ``force`` (a partial build of the same settings is kept)."""
+    import shutil
+
     from biped_mj.files import atomic_write_text, plain, read_json
 
     manifest = plain(manifest, default=str)
     path = work / "manifest.json"
-    if path.exists():
-        if read_json(path, "partial build manifest") != manifest:
-            raise BipedError(f"{work} holds a build with other settings; delete it, or pass "
-                             "--force to discard it")  # fmt: skip
-    else:
+    if work.exists():
+        try:
+            same = path.exists() and read_json(path, "partial build manifest") == manifest
+        except BipedError:
+            if not force:
+                raise
+            same = False
+        if not same and any(work.iterdir()):
+            if not force:
+                raise BipedError(f"{work} holds a partial build with other settings; delete it, "
+                                 "or pass --force to discard it")  # fmt: skip
+            shutil.rmtree(work)  # other settings: discarded, never mixed in
+    work.mkdir(exist_ok=True)
+    if not path.exists():
         atomic_write_text(path, json.dumps(manifest))

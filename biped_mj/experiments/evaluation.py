@@ -79,7 +79,8 @@ def approximation_mse(checkpoint, dataset_path=None, splits=None,
     """Per-split MSE of a network's open-loop sequence outputs on a data set (scaled units).
 
     Args:
-        checkpoint: checkpoint file, run directory or :class:`~biped_mj.control.pipelines.LoadedNet`.
+        checkpoint: checkpoint file, run directory or
+        :class:`~biped_mj.control.pipelines.LoadedNet`.
         dataset_path: the data set file; default the one recorded in the checkpoint.
         splits: the splits to score (default all of the file's).
         batch_size: patterns per forward pass.
@@ -384,7 +385,8 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         return make_factory("nn+nn", other, net, None, body)
 
     log(f"select among {len(ckpts)} checkpoints of {run_dir} ({spec.pipeline}) on "
-          f"{', '.join(f'{lb} ({len(c)})' for lb, c in sel_sets)}, {spec.sweep.seconds:g} s each")  # fmt: skip
+          f"{', '.join(f'{lb} ({len(c)})' for lb, c in sel_sets)}, "
+          f"{spec.sweep.seconds:g} s each")  # fmt: skip
     t_all = time.time()
     rows_out: list[dict[str, Any]] = []
     nets: dict[int, Any] = {}
@@ -398,7 +400,8 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         for label, cfgs in sel_sets + track_sets:
             res_path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
             job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, body, opts)
-            rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep, body, opts,
+            rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep, body,
+                                                opts,
                                                 f"epoch {epoch} {label}",
                                                 reuse=spec.sweep.resume)  # fmt: skip
             sc = score(rows)

@@ -171,12 +171,16 @@ def run_grid(
     nsteps = int(round(seconds / dt))
     chunks = [configs[i : i + chunk] for i in range(0, len(configs), chunk)]
     parts = Path(parts_dir) if parts_dir else None
-    if parts:
-        parts.mkdir(parents=True, exist_ok=True)
-        _check_parts_manifest(parts, configs, seconds, engine, chunk, controller_factory,
-                              {"body": body or BodyParams(), "options": options or Options(),
-                               "criteria": criteria or SuccessCriteria(), "dt": dt,
-                               "integrator": integrator})  # fmt: skip
+    finished: dict[int, list[dict[str, Any]]] = {}
+    if parts:  # refuse another job's or unreadable parts before writing anything
+        desc = _check_parts_manifest(parts, configs, seconds, engine, chunk, controller_factory,
+                                     {"body": body or BodyParams(), "options": options or Options(),
+                                      "criteria": criteria or SuccessCriteria(), "dt": dt,
+                                      "integrator": integrator})  # fmt: skip
+        for ci, cfgs in enumerate(chunks):
+            part = parts / f"chunk_{ci:04d}.json"
+            if part.exists():
+                finished[ci] = _read_part(part, len(cfgs))
     rows: list[dict[str, Any]] = []
     t0 = time.time()
     sim_steps = 0
@@ -184,8 +188,8 @@ def run_grid(
                disable=not progress, smoothing=0.05)  # fmt: skip
     for ci, cfgs in enumerate(chunks):
         part = parts / f"chunk_{ci:04d}.json" if parts else None
-        if part and part.exists():
-            rows.extend(_read_part(part, len(cfgs)))
+        if ci in finished:
+            rows.extend(finished[ci])
             bar.update(len(cfgs) * nsteps)
             continue
         kwargs = {"integrator": integrator, "nthread": nthread} if engine == "mujoco" else {}
@@ -207,7 +211,10 @@ def run_grid(
             row["success"] = int(bool(rec["success"]))
             chunk_rows.append(plain(row, nonfinite="keep"))
         rows.extend(chunk_rows)
-        if part:
+        if part:  # the folder and its manifest appear with the first finished chunk
+            if not (parts / "manifest.json").exists():
+                parts.mkdir(parents=True, exist_ok=True)
+                atomic_write_text(parts / "manifest.json", json.dumps(desc, indent=1))
             atomic_write_text(part, json.dumps({"rows": chunk_rows}))
     bar.close()
     return GridResult(configs, rows, time.time() - t0, sim_steps)
@@ -228,8 +235,10 @@ def _read_part(part: Path, n: int) -> list[dict[str, Any]]:
     return rows
 
 
-def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory, model) -> None:
-    """Refuse to resume from parts made by a different job (configs, model, controller...)."""
+def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory,
+                          model) -> dict[str, Any]:  # fmt: skip
+    """Refuse to resume from parts made by a different job (configs, model, controller...);
+    returns the job's manifest (for ``parts/manifest.json``)."""
     import hashlib
 
     cfg_text = json.dumps([c.to_dict() for c in configs], default=str)
@@ -249,11 +258,10 @@ def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory,
         old = read_json(manifest, "resume manifest")
         if old != desc:
             raise BipedError(
-                f"{parts} holds partial results of a different job ({old}); delete it or use "
-                "another --out"
+                f"{parts} holds partial results of a different job ({old}); delete it, pass "
+                "--no-resume or use another --out"
             )
-    else:
-        atomic_write_text(manifest, json.dumps(desc, indent=1))
+    return desc
 
 
 # ----------------------------------------------------------------------------- files

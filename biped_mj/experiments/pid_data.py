@@ -1,7 +1,9 @@
 """The PID tracking the patterns' limb angles (paper sec. 3.3-3.4): runs, data and tuning.
 
-:class:`PIDTracker` is a discrete controller for :func:`biped_mj.experiments.simulate.simulate`: at its
-control rate it reads each simulation's 100 Hz reference (:class:`biped_mj.control.pid.ReferenceTrack`,
+:class:`PIDTracker` is a discrete controller for :func:`biped_mj.experiments.simulate.simulate`: at
+its
+control rate it reads each simulation's 100 Hz reference
+(:class:`biped_mj.control.pid.ReferenceTrack`,
 hold or linear) and applies the PID torques of eqs. 16-24 (sign convention of
 :mod:`biped_mj.control.pid`). ``build_pid_split`` makes the PID-replacement data set; ``tune-pid``
 implements eq. 26: maximise the number of training patterns walked when the PID tracks them.

@@ -39,7 +39,8 @@ FREE = ("p_hf", "p_he", "p_kf", "p_ke", "p_af", "p_ae",
 class CPGBank:
     """Several CPGs side by side in one batch: group g drives rows ``slices[g]``.
 
-    A physics-rate controller for :class:`biped_mj.physics.mujoco_engine.MujocoEngine` (the reference
+    A physics-rate controller for :class:`biped_mj.physics.mujoco_engine.MujocoEngine` (the
+    reference
     needs one CPG per engine).
     """
 

@@ -394,7 +394,7 @@ def read_dataset(path: str | os.PathLike[str]) -> Dataset:
         reason = " ".join(str(e).split())
         if "signature not found" in reason:
             reason = "no HDF5 signature"
-        raise BipedError(f"{path}: not an HDF5 data set file ({reason[:200]})") from None
+        raise BipedError(f"{path}: not an HDF5 file ({reason[:200]})") from None
     with f:
         fmt = f.attrs.get("format")
         if fmt is None:

@@ -1,6 +1,7 @@
 """The MuJoCo model of the biped: load ``models/scene.xml`` and write the parameters into it.
 
-``models/taga_biped.xml`` holds the model document's default values; :func:`build_model` rewrites masses,
+``models/taga_biped.xml`` holds the model document's default values; :func:`build_model` rewrites
+masses,
 inertias, lengths, passive gains and ground gains from a :class:`BodyParams` through
 ``mujoco.MjSpec``, so a ``--set l2=0.55`` or a mass scale gives a consistent model. Rough
 terrain is added as a heightfield that shows the same piecewise-constant yg(x) the contact code

@@ -4,7 +4,8 @@ Everything here follows ``docs/model.md`` (the complete model). Units are
 SI: kg, m, s, N, N m, rad. Angles are measured from the +x axis turning clockwise in the
 walking plane (x forward, y up), so a segment hanging straight down has angle pi/2.
 
-The model document's **Decisions** are the fields of :class:`Options`, each defaulting to the model document's
+The model document's **Decisions** are the fields of :class:`Options`, each defaulting to the model
+document's
 choice; the alternative reading of the seed is kept so that it can be switched and compared.
 """
 

@@ -1,8 +1,8 @@
 """Log a biped rollout (``traj.npz``) to Rerun: the walking robot in 2D and its time series.
 
 A rollout is a dict of named arrays (see :func:`load_traj`): ``t`` (T,) s, ``x``/``xd`` (T, 14)
-maximal coordinates and their velocities (:data:`biped_mj.physics.params.X_NAMES`), ``torque`` (T, 6)
-Tr1..Tr6, ``ground_force`` (T, 4) Fg1..Fg4, optionally ``cpg_u``/``cpg_v`` (T, 12) Matsuoka
+maximal coordinates and their velocities (:data:`biped_mj.physics.params.X_NAMES`), ``torque``
+(T, 6) Tr1..Tr6, ``ground_force`` (T, 4) Fg1..Fg4, optionally ``cpg_u``/``cpg_v`` (T, 12) Matsuoka
 neuron states, and ``meta`` (JSON: body, ramp, terrain, ...).
 
 Everything is logged *batched*: one :func:`rerun.send_columns` call per entity on the
