@@ -32,7 +32,7 @@ from biped_mj.physics import mujoco_engine
 from biped_mj.physics.config import RunConfig, make_engine
 from biped_mj.physics.model import ACT, NU
 from biped_mj.physics.mujoco_engine import MujocoEngine
-from biped_mj.physics.params import BodyParams, Options
+from biped_mj.physics.params import DT, BodyParams, Options
 from biped_mj.physics.terrain import Terrain
 from biped_mj.suite import kernel, taga_biped
 
@@ -253,11 +253,9 @@ def test_fall_check_matches_success_monitor_state_by_state():
 
 
 def test_kernel_constants_come_from_their_homes():
-    import inspect
-
-    assert kernel.CHECK_EVERY == 10
-    default = inspect.signature(simulate_module.simulate).parameters["check_every"].default
-    assert kernel.CHECK_EVERY == default
+    assert kernel.CHECK_EVERY == 10  # 1 ms at the exact mode's 1e-4 s
+    assert kernel.CHECK_EVERY == simulate_module.check_every_steps(DT)
+    assert simulate_module.check_every_steps(5e-4) == 2  # the same 1 ms in the fast mode
     assert kernel.GATES == slice(ACT["torque"].stop, NU) and kernel.TORQUE == ACT["torque"]
     assert mujoco_engine.MIDPOINT == 0.5
     assert taga_biped._PHYSICS_TIMESTEP == mujoco_engine.DT

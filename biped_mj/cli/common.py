@@ -101,6 +101,33 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpg-preset", default="taga", help="CPG parameter set (taga, wide, ...)")
 
 
+def add_physics_args(p: argparse.ArgumentParser) -> None:
+    """``--physics exact|fast`` and its overrides ``--integrator`` and ``--dt``."""
+    from biped_mj.physics.config import INTEGRATOR_NAMES, PHYSICS_MODES
+
+    g = p.add_argument_group("physics mode")
+    modes = ", ".join(f"{k}: {v[0]} at {v[1]:g} s" for k, v in PHYSICS_MODES.items())
+    g.add_argument("--physics", choices=tuple(PHYSICS_MODES), default="exact",
+                   help=f"integrator and physics step ({modes}); exact is the paper's model")
+    g.add_argument("--integrator", choices=INTEGRATOR_NAMES, default=None,
+                   help="override the mode's integrator")
+    g.add_argument("--dt", type=positive_float, default=None,
+                   help="override the mode's physics step (s; must divide 1 ms)")
+
+
+def physics_from_args(args):
+    """The :class:`~biped_mj.physics.config.Physics` of :func:`add_physics_args`' options;
+    the reference engine integrates only the exact mode."""
+    from biped_mj.physics.config import Physics
+
+    phys = Physics.named(args.physics, args.integrator, args.dt)
+    if getattr(args, "engine", "mujoco") == "reference" and not phys.is_exact:
+        raise UsageError(f"the reference engine integrates the exact mode (RK4 at 1e-4 s) only; "
+                         f"--physics {args.physics} / --integrator / --dt apply to --engine "
+                         "mujoco")  # fmt: skip
+    return phys
+
+
 def add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--u0", type=finite_float, default=4.5,
                    help="speed excitation (4.5 walks on the level)")
@@ -268,4 +295,5 @@ def sweep_settings(args):
     from biped_mj.experiments.evaluation import SweepSettings
 
     return SweepSettings(engine=args.engine, seconds=args.seconds, chunk=args.chunk,
-                         nthread=args.threads, resume=not args.no_resume)  # fmt: skip
+                         nthread=args.threads, resume=not args.no_resume,
+                         physics=physics_from_args(args))  # fmt: skip

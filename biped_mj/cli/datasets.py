@@ -8,7 +8,12 @@ import math
 import sys
 from pathlib import Path
 
-from biped_mj.cli.common import add_model_args, build_model_params
+from biped_mj.cli.common import (
+    add_model_args,
+    add_physics_args,
+    build_model_params,
+    physics_from_args,
+)
 from biped_mj.cli.registry import register
 from biped_mj.control.pid import DEFAULT_PID, parse_gains
 from biped_mj.errors import UsageError
@@ -33,6 +38,7 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="also write the sweep's verdicts as grid CSVs and maps into this dir")
     b.add_argument("--force", action="store_true",
                    help="discard a partial build (<out>/.build) made with other settings")
+    add_physics_args(b)
     add_model_args(b)
     i = sub.add_parser("info", help="summarise a data set file")
     i.add_argument("path")
@@ -55,6 +61,10 @@ def cmd_datasets(args) -> int:
         raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         raise UsageError(f"--seconds must be > 0, got {args.seconds}")
+    if not physics_from_args(args).is_exact:
+        raise UsageError("the data sets are recorded in the exact mode (RK4 at 1e-4 s: the "
+                         "decimation filter is designed for 10 kHz); drop --physics, "
+                         "--integrator and --dt")
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     grids = {}
     for split in ("train", "val", "test"):

@@ -13,7 +13,9 @@ import time
 from biped_mj.cli.common import (
     add_config_args,
     add_model_args,
+    add_physics_args,
     build_model_params,
+    physics_from_args,
     positive_float,
     run_config,
 )
@@ -31,6 +33,7 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=positive_float, default=30.0)
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=360)
+    add_physics_args(p)
     add_model_args(p)
 
 
@@ -43,6 +46,7 @@ def cmd_demo(args) -> int:
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = run_config(args)
     spec = RolloutSpec(engine="mujoco", controller="cpg", config=cfg, seconds=args.seconds,
+                       physics=physics_from_args(args),
                        body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}))  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     print(f"simulating {args.seconds:g} s of the CPG-driven biped (u0 = {cfg.u0:g}, ramp "

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from biped_mj.cli.common import (
     add_model_args,
+    add_physics_args,
     build_model_params,
     fixed_settings,
     grid_name,
@@ -39,6 +40,7 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", "-o", required=True, help="results .csv or .h5")
     p.add_argument("--map", default=None, help="success map PNG (u0 x ramp, as Fig. 11)")
     p.add_argument("--no-resume", action="store_true", help="ignore finished chunks in <out>.parts")
+    add_physics_args(p)
     add_model_args(p)
 
 
@@ -82,11 +84,13 @@ def cmd_grid(args) -> int:
     t0 = time.time()
     res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
                    options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
+                   dt=sweep.physics.dt, integrator=sweep.physics.integrator,
                    progress=sys.stderr.isatty(),
                    desc=f"{args.engine} {args.grid or 'configs'}")  # fmt: skip
     meta = {
         **provenance(),
         "engine": args.engine,
+        "physics": sweep.physics.to_dict(),
         "seconds": args.seconds,
         "grid": desc,
         "cpg": factory.description,

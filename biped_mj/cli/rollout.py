@@ -9,8 +9,10 @@ from biped_mj.cli.common import (
     add_config_args,
     add_controller_args,
     add_model_args,
+    add_physics_args,
     build_model_params,
     controller_fields,
+    physics_from_args,
     pipeline_line,
     positive_float,
     progress_bar,
@@ -27,9 +29,9 @@ def _rollout_args(p: argparse.ArgumentParser) -> None:
     add_config_args(p)
     p.add_argument("--seconds", type=positive_float, default=3.0)
     p.add_argument("--every", type=int, default=10, help="record every N physics steps")
-    p.add_argument("--integrator", default="RK4", choices=["RK4", "implicitfast", "Euler"])
     p.add_argument("--out", "-o", default="traj.npz")
     p.add_argument("--plot", default=None, help="also draw the gait (hip, feet, angles) to a PNG")
+    add_physics_args(p)
     add_model_args(p)
 
 
@@ -50,7 +52,7 @@ def cmd_rollout(args) -> int:
     cfg = run_config(args)
     spec = RolloutSpec(engine=args.engine, config=cfg, seconds=args.seconds, every=args.every,
                        body=body, options=opts, cpg=cpg.with_overrides({"u0": cfg.u0}),
-                       integrator=args.integrator, **controller_fields(args))  # fmt: skip
+                       physics=physics_from_args(args), **controller_fields(args))  # fmt: skip
     line = pipeline_line(spec)  # loads the networks (and checks them) before simulating
     if line:
         print(line, flush=True)

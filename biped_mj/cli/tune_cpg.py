@@ -7,7 +7,12 @@ import json
 import math
 from pathlib import Path
 
-from biped_mj.cli.common import build_model_params, positive_float
+from biped_mj.cli.common import (
+    add_physics_args,
+    build_model_params,
+    physics_from_args,
+    positive_float,
+)
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
 from biped_mj.experiments.tune_cpg import TuneSettings, tune
@@ -29,6 +34,7 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--cpg-preset", default="taga", help="starting point")
+    add_physics_args(p)
 
 
 def _floats(text: str, what: str) -> tuple[float, ...]:
@@ -54,6 +60,7 @@ def cmd_tune(args) -> int:
     check_writable(out, "--out")  # and its resume state beside it, before any simulation
     body, opts, base = build_model_params(args.set, args.option, args.cpg_preset)
     settings = TuneSettings(
+        physics=physics_from_args(args),
         u0=_floats(args.u0, "--u0"),
         ramps=_floats(args.ramps, "--ramps") if args.ramps else TuneSettings().ramps,
         seconds=args.seconds, sigma0=args.sigma0, popsize=args.popsize,

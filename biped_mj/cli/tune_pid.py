@@ -10,7 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from biped_mj.cli.common import add_model_args, build_model_params
+from biped_mj.cli.common import (
+    add_model_args,
+    add_physics_args,
+    build_model_params,
+    physics_from_args,
+)
 from biped_mj.cli.registry import register
 from biped_mj.control.pid import DEFAULT_PID
 from biped_mj.errors import UsageError
@@ -29,6 +34,7 @@ def _tune_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--evaluations", type=int, default=40, help="CMA-ES evaluations of the gains")
     p.add_argument("--torque-limit", type=float, default=None)
     p.add_argument("--seed", type=int, default=0)
+    add_physics_args(p)
     add_model_args(p)
 
 
@@ -48,10 +54,12 @@ def cmd_tune_pid(args) -> int:
         refs, cols = refs[pick], {k: v[pick] for k, v in cols.items()}
     cfgs = [RunConfig(u0=float(u), ramp_deg=float(r)) for u, r in
             zip(cols["u0"], cols["ramp_deg"], strict=True)]  # fmt: skip
+    physics = physics_from_args(args)
     body, opts, _ = build_model_params(args.set, args.option, args.cpg_preset)
     rates = [float(r) for r in args.rates.split(",")]
     modes = args.references.split(",")
-    report: dict[str, Any] = {"provenance": provenance(), "patterns": len(cfgs),
+    report: dict[str, Any] = {"provenance": provenance(), "physics": physics.to_dict(),
+                              "patterns": len(cfgs),
                               "torque_limit": args.torque_limit, "seconds": args.seconds,
                               "paper_gains": {}}  # fmt: skip
     best_cfg, best = None, -1
@@ -60,7 +68,7 @@ def cmd_tune_pid(args) -> int:
             s = {**DEFAULT_PID, "rate_hz": rate, "reference": mode,
                  "torque_limit": args.torque_limit}  # fmt: skip
             t0 = time.time()
-            n_ok = int(pid_success(refs, cfgs, body, opts, s, args.seconds).sum())
+            n_ok = int(pid_success(refs, cfgs, body, opts, s, args.seconds, physics).sum())
             report["paper_gains"][f"{rate:g}Hz_{mode}"] = n_ok
             print(f"paper gains, {rate:g} Hz, {mode}: walks {n_ok}/{len(cfgs)} "
                   f"({time.time() - t0:.0f} s)", flush=True)  # fmt: skip
@@ -79,7 +87,7 @@ def cmd_tune_pid(args) -> int:
             kp, kd = float(np.exp(x[0])), float(np.exp(x[2]))
             ki = max(0.0, float(np.exp(x[1]) - 1.0))
             gains = {**best_cfg, "kp": kp, "ki": ki, "kd": kd}
-            n_ok = int(pid_success(refs, cfgs, body, opts, gains, args.seconds).sum())
+            n_ok = int(pid_success(refs, cfgs, body, opts, gains, args.seconds, physics).sum())
             scores.append(-n_ok)
             if n_ok > best_n:
                 best_n, best_gains = n_ok, (kp, ki, kd)

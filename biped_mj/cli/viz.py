@@ -10,8 +10,10 @@ from biped_mj.cli.common import (
     add_config_args,
     add_controller_args,
     add_model_args,
+    add_physics_args,
     build_model_params,
     controller_fields,
+    physics_from_args,
     pipeline_line,
     positive_float,
     run_config,
@@ -31,6 +33,7 @@ def _video_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--width", type=int, default=640, help="pixels (even)")
     p.add_argument("--height", type=int, default=360, help="pixels (even)")
     p.add_argument("--out", "-o", default="biped.mp4", help="output .mp4")
+    add_physics_args(p)
     add_model_args(p)
 
 
@@ -43,6 +46,7 @@ def cmd_video(args) -> int:
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = run_config(args)
     spec = RolloutSpec(config=cfg, seconds=args.seconds, body=body, options=opts,
+                       physics=physics_from_args(args),
                        cpg=cpg.with_overrides({"u0": cfg.u0}),
                        **controller_fields(args))  # fmt: skip
     line = pipeline_line(spec)  # loads the networks (and checks them) before simulating

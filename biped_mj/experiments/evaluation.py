@@ -66,6 +66,7 @@ from biped_mj.files import (
     plain,
     provenance,
 )
+from biped_mj.physics.config import Physics
 
 PIPELINE_NAMES = PIPELINES
 GRID_NAMES = ("train", "val", "test")
@@ -204,6 +205,7 @@ class SweepSettings:
         chunk: simulations stepped in lockstep (one batch).
         nthread: MuJoCo threads (0 = all cores).
         resume: reuse finished chunks (``<out>.parts``) and finished results of the same job.
+        physics: the integrator and physics step (:class:`~biped_mj.physics.config.Physics`).
     """
 
     engine: str = "mujoco"
@@ -211,6 +213,7 @@ class SweepSettings:
     chunk: int = 640
     nthread: int = 0
     resume: bool = True
+    physics: Physics = field(default_factory=Physics)
 
     def __post_init__(self) -> None:
         if self.engine not in ("mujoco", "reference"):
@@ -221,6 +224,8 @@ class SweepSettings:
             raise BipedError(f"chunk must be an integer >= 1, got {self.chunk!r}")
         if int(self.nthread) != self.nthread or self.nthread < 0:
             raise BipedError(f"threads must be an integer >= 0, got {self.nthread!r}")
+        if self.engine == "reference" and not self.physics.is_exact:
+            raise BipedError("the reference engine integrates the exact mode only")
 
 
 def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: SweepSettings,
@@ -235,6 +240,7 @@ def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: Sweep
         "configs_sha1": _config_digest(cfgs),
         "seconds": sweep.seconds,
         "engine": sweep.engine,
+        "physics": sweep.physics.to_dict(),
         "body": body.__dict__,
         "options": opts.__dict__,
     }
@@ -265,7 +271,8 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], sweep: S
     t0 = time.time()
     res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
                    options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
-                   progress=progress, desc=label)  # fmt: skip
+                   progress=progress, dt=sweep.physics.dt, integrator=sweep.physics.integrator,
+                   desc=label)  # fmt: skip
     wall = time.time() - t0
     meta = {**provenance(), "job": job, "wall_seconds": round(wall, 2)}
     write_results(out, GridResult(res.configs, res.rows, wall, res.sim_steps), meta)
@@ -471,6 +478,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         "mse": mse,
         "seconds": spec.sweep.seconds,
         "engine": spec.sweep.engine,
+        "physics": spec.sweep.physics.to_dict(),
         "fixed": fixed,
         "table": str(table),
         "plot": str(plot),

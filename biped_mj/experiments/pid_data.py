@@ -14,17 +14,27 @@ from __future__ import annotations
 import numpy as np
 
 from biped_mj.control.pid import DEFAULT_PID, PIDTracker, parse_gains  # noqa: F401 (re-exported)
+from biped_mj.errors import BipedError
+from biped_mj.physics.config import Physics
 from biped_mj.physics.params import DT
 
 
-def run_pid(refs, configs, body, options, settings, seconds=10.0, record=False, progress=None):
-    """Simulate the PID tracking refs on configs; (result, physics-rate recording or None)."""
+def run_pid(refs, configs, body, options, settings, seconds=10.0, record=False, progress=None,
+            physics: Physics | None = None):  # fmt: skip
+    """Simulate the PID tracking refs on configs; (result, physics-rate recording or None).
+
+    A recording (for the data sets) is made in the exact mode only."""
     from biped_mj.experiments.simulate import simulate
     from biped_mj.physics.config import make_engine
 
-    eng = make_engine("mujoco", configs, body, options)
+    physics = physics or Physics()
+    if record and not physics.is_exact:
+        raise BipedError("PID data are recorded in the exact mode (the decimation filter is "
+                         "designed for 10 kHz)")  # fmt: skip
+    eng = make_engine("mujoco", configs, body, options, physics.dt,
+                      integrator=physics.integrator)  # fmt: skip
     ctrl = PIDTracker(refs, body, settings)
-    nsteps = int(round(seconds / DT))
+    nsteps = int(round(seconds / physics.dt))
     buf = np.zeros((len(configs), nsteps, 14), np.float32) if record else None
 
     def observer(step, obs, torque, engine):
@@ -71,6 +81,8 @@ def build_pid_split(refs, walked, body, options, settings, seconds, progress=Tru
     return x, y, cols, len(keep)
 
 
-def pid_success(refs, configs, body, options, settings, seconds=10.0) -> np.ndarray:
-    res, _ = run_pid(refs, configs, body, options, settings, seconds)
+def pid_success(refs, configs, body, options, settings, seconds=10.0,
+                physics: Physics | None = None) -> np.ndarray:  # fmt: skip
+    """Which simulations walk with the PID tracking ``refs`` (n,) bool."""
+    res, _ = run_pid(refs, configs, body, options, settings, seconds, physics=physics)
     return res.success.success

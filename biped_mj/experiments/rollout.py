@@ -30,9 +30,9 @@ from biped_mj.control.pipelines import PIPELINES
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import ConstantController, SimResult, ZeroController, simulate
 from biped_mj.files import atomic_write_bytes, plain, provenance
-from biped_mj.physics.config import RunConfig, make_engine
+from biped_mj.physics.config import Physics, RunConfig, make_engine
 from biped_mj.physics.geometry import q_to_x
-from biped_mj.physics.params import DT, BodyParams, Options
+from biped_mj.physics.params import BodyParams, Options
 
 CONTROLLERS = ("cpg", "zero", "constant", *PIPELINES)
 
@@ -57,8 +57,7 @@ class RolloutSpec:
     options: Options = field(default_factory=Options)
     cpg: CPGParams = field(default_factory=CPGParams)
     torques: tuple[float, ...] = (0.0,) * 6
-    dt: float = DT
-    integrator: str = "RK4"
+    physics: Physics = field(default_factory=Physics)
     checkpoint: str | Path | None = None
     replacement: str | Path | None = None
     pid: dict[str, Any] | None = None
@@ -67,6 +66,9 @@ class RolloutSpec:
         if self.controller not in CONTROLLERS:
             raise BipedError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         self._check_pipeline()
+        if self.engine == "reference" and not self.physics.is_exact:
+            raise BipedError("the reference engine integrates the exact mode (RK4 at 1e-4 s) "
+                             "only")  # fmt: skip
         if not (math.isfinite(self.seconds) and 0 < self.seconds <= 600):
             raise BipedError(f"seconds must be in (0, 600], got {self.seconds!r}")
         if int(self.every) != self.every or self.every < 1:
@@ -100,6 +102,15 @@ class RolloutSpec:
                 raise BipedError(f"{name} {str(path)!r}: no such checkpoint file or run "
                                  "directory")  # fmt: skip
 
+    @property
+    def dt(self) -> float:
+        """The physics step (s) of :attr:`physics`."""
+        return self.physics.dt
+
+    @property
+    def integrator(self) -> str:
+        return self.physics.integrator
+
     def replace(self, **changes: Any) -> RolloutSpec:
         """:func:`dataclasses.replace`, keeping the loaded networks when neither the pipeline
         nor the body changes."""
@@ -130,6 +141,7 @@ class RolloutSpec:
             "every": self.every,
             "dt": self.dt,
             "integrator": self.integrator if self.engine == "mujoco" else "RK4 (reference)",
+            "physics": self.physics.to_dict(),
             "body": dataclasses.asdict(self.body),
             "options": dataclasses.asdict(self.options),
             "cpg": self.cpg.to_dict() if self.controller == "cpg" else None,

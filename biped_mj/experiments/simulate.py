@@ -95,6 +95,15 @@ class SimResult:
     seconds: float
 
 
+#: how often the success test looks at the state (s): 1 ms, every 10 steps of the exact mode
+CHECK_PERIOD = 1e-3
+
+
+def check_every_steps(dt: float) -> int:
+    """Physics steps between success checks at step ``dt`` (s): :data:`CHECK_PERIOD` / dt."""
+    return max(1, int(round(CHECK_PERIOD / dt)))
+
+
 def _scatter(n: int, ids: np.ndarray, rows: np.ndarray, fill: float = np.nan) -> np.ndarray:
     out = np.full((n,) + rows.shape[1:], fill, dtype=float)
     out[ids] = rows
@@ -107,7 +116,7 @@ def simulate(
     seconds: float,
     criteria: SuccessCriteria | None = None,
     record_every: int | None = None,
-    check_every: int = 10,
+    check_every: int | None = None,
     progress: Callable[[int], None] | None = None,
     stop_failed: bool = True,
     count_sim_steps: bool = False,
@@ -121,7 +130,8 @@ def simulate(
         seconds: duration (s).
         criteria: the success test's thresholds.
         record_every: record the state every this many physics steps (None: no recording).
-        check_every: run the success monitor every this many physics steps (1 ms at 10).
+        check_every: run the success monitor every this many physics steps (default: every
+            :data:`CHECK_PERIOD`, 1 ms).
         progress: called with the number of physics steps done since the last call (or, with
             ``count_sim_steps``, of simulation-steps: steps x active simulations).
         stop_failed: drop failed simulations (early exit). Recording then shows NaN for them.
@@ -134,6 +144,8 @@ def simulate(
     n = engine.n
     dt = engine.dt
     nsteps = int(round(seconds / dt))
+    if check_every is None:
+        check_every = check_every_steps(dt)
     physics_rate = getattr(controller, "physics_rate", False)
     every_ctrl = 1 if physics_rate else max(1, int(round(controller.control_dt / dt)))
     x1 = engine.observe().q[:, 0]

@@ -17,6 +17,61 @@ from biped_mj.physics.terrain import DEFAULT_SEED, Terrain
 MAX_RAMP_DEG = 30.0
 ENGINES = ("mujoco", "reference")
 
+#: the named physics modes: (integrator, physics step in s). ``exact`` is the paper's model
+#: (RK4 at 1e-4 s, the reference engine's method); ``fast`` is the cheaper step that measures
+#: best against it (``benchmarks/fast_mode.py``: verdict agreement and success rates per grid)
+PHYSICS_MODES: dict[str, tuple[str, float]] = {"exact": ("RK4", DT), "fast": ("implicitfast", 5e-4)}
+INTEGRATOR_NAMES = ("RK4", "implicitfast", "Euler")
+
+
+@dataclass(frozen=True)
+class Physics:
+    """How the MuJoCo engine integrates the model: a named mode, the integrator and the step.
+
+    ``Physics()`` is the exact mode. :meth:`named` builds a mode with optional overrides; a
+    mode whose integrator or step differs from its name's is recorded as ``"custom"``.
+    Controllers keep their own rates whatever the step (networks and PID at their
+    ``control_dt``; the CPG is integrated at the physics step).
+    """
+
+    mode: str = "exact"
+    integrator: str = "RK4"
+    dt: float = DT
+
+    def __post_init__(self) -> None:
+        if self.mode not in (*PHYSICS_MODES, "custom"):
+            raise BipedError(f"physics mode must be one of {(*PHYSICS_MODES,)}, got {self.mode!r}")
+        if self.integrator not in INTEGRATOR_NAMES:
+            raise BipedError(f"integrator must be one of {INTEGRATOR_NAMES}, got "
+                             f"{self.integrator!r}")  # fmt: skip
+        dt = self.dt
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and 1e-6 <= dt <= 1e-2):
+            raise BipedError(f"physics step dt must be in [1e-6, 1e-2] s, got {dt!r}")
+        if abs(1e-3 / dt - round(1e-3 / dt)) > 1e-6 and abs(dt / 1e-3 - round(dt / 1e-3)) > 1e-6:
+            # the success test runs every 1 ms and the controllers every 10 ms
+            raise BipedError(f"physics step dt must divide 1 ms (or be a multiple of it), "
+                             f"got {dt!r}")  # fmt: skip
+
+    @classmethod
+    def named(cls, mode: str = "exact", integrator: str | None = None,
+              dt: float | None = None) -> Physics:  # fmt: skip
+        """The mode ``mode`` (``exact``/``fast``), with the integrator or step overridden."""
+        if mode not in PHYSICS_MODES:
+            raise BipedError(f"physics mode must be one of {(*PHYSICS_MODES,)}, got {mode!r}")
+        base_int, base_dt = PHYSICS_MODES[mode]
+        integ = base_int if integrator is None else integrator
+        step = base_dt if dt is None else float(dt)
+        same = integ == base_int and step == base_dt
+        return cls(mode if same else "custom", integ, step)
+
+    @property
+    def is_exact(self) -> bool:
+        return (self.integrator, self.dt) == PHYSICS_MODES["exact"]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
 
 @dataclass(frozen=True)
 class RunConfig:

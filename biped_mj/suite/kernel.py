@@ -40,24 +40,23 @@ copied or pickled Physics carries it.
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import mujoco as mj
 import numpy as np
 
 from biped_mj.control import cpg as cpg_module
-from biped_mj.experiments.simulate import simulate
+from biped_mj.experiments.simulate import check_every_steps
 from biped_mj.experiments.success import CHECK_ORDER, REASONS, SuccessCriteria
 from biped_mj.physics.geometry import feet_from_q_scalar, qpos_to_q_scalar
 from biped_mj.physics.ground import vertical_force_scalar
 from biped_mj.physics.model import ACT, NU
 from biped_mj.physics.mujoco_engine import MIDPOINT
-from biped_mj.physics.params import HALF_PI, BodyParams, Options
+from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options
 from biped_mj.physics.terrain import Terrain, height_scalar, terrain_table
 
 #: physics steps between fall checks: simulate()'s default (1 ms at dt = 1e-4 s)
-CHECK_EVERY: int = inspect.signature(simulate).parameters["check_every"].default
+CHECK_EVERY: int = check_every_steps(DT)
 
 # userdata layout
 U, V, ACTION = slice(0, 12), slice(12, 24), slice(24, 30)  #: CPG u, v; held action (N m)

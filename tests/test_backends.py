@@ -1,0 +1,223 @@
+"""The chunk backends: a local 2-CPU Ray runs real MuJoCo chunks bit-identically to the local
+backend, retries a task that fails once, reports one that always fails only after the others
+finished (and were handed on), and a missing Ray is a one-line BipedError.
+
+Ray is optional (``pip install 'biped-mj[ray]'``, which ``make test`` installs): without it the
+Ray tests are skipped, except under CI (``CI`` set), where a missing Ray fails them.
+"""
+
+from __future__ import annotations
+
+import builtins
+import os
+import secrets
+import shutil
+import socket
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from biped_mj.control.cpg import CPG
+from biped_mj.errors import BipedError
+from biped_mj.experiments.backends import MISSING_RAY, run_chunks_local, run_chunks_ray
+from biped_mj.experiments.simulate import simulate
+from biped_mj.physics.config import RunConfig, make_engine
+from biped_mj.physics.params import DT
+
+SECONDS = 0.05
+#: three chunks of two (u0, ramp_deg) configurations
+CHUNKS = [[(3.0, -7.0), (6.5, 0.0)], [(10.0, 7.0), (4.2, 3.5)], [(8.0, -2.0), (5.0, 5.0)]]
+
+
+def run_pairs(pairs: list[tuple[float, float]]) -> dict:
+    """A real chunk: one MuJoCo batch (one thread) of the CPG for SECONDS, as a grid runs it."""
+    cfgs = [RunConfig(u0=float(u), ramp_deg=float(r)) for u, r in pairs]
+    eng = make_engine("mujoco", cfgs, None, None, DT, nthread=1)
+    cpg = CPG(n=len(cfgs), u0=np.array([c.u0 for c in cfgs]))
+    cpg.physics_rate = True
+    res = simulate(eng, cpg, SECONDS)
+    obs = eng.observe()
+    return {"records": res.success.to_records(), "ids": eng.ids.tolist(), "q": obs.q.tolist(),
+            "qd": obs.qd.tolist()}  # fmt: skip
+
+
+def flaky(payload: tuple[list, str, str]) -> dict:
+    """``run_pairs`` that fails on its first attempt (``once``) or on every one (``always``);
+    each attempt appends a line to ``<marker>.attempts``."""
+    pairs, mode, marker = payload
+    with open(marker + ".attempts", "a") as f:
+        f.write(f"{os.getpid()}\n")
+    if mode == "always":
+        raise ValueError(f"chunk {marker} always fails")
+    if mode == "once" and not os.path.exists(marker):
+        Path(marker).touch()
+        raise RuntimeError("the first attempt fails")
+    return run_pairs(pairs)
+
+
+def bits(x):
+    """Every float as its 8 bytes: equality of ``bits`` is bit-identity (NaN included)."""
+    if isinstance(x, float):
+        return struct.pack("<d", x).hex()
+    if isinstance(x, dict):
+        return {k: bits(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [bits(v) for v in x]
+    return x
+
+
+def _ray():
+    """The ray module: skipped where it is not installed, a failure under CI."""
+    if os.environ.get("CI"):
+        import ray
+
+        return ray
+    return pytest.importorskip("ray")
+
+
+@pytest.fixture
+def by_value():
+    """Workers cannot import this test module: send its functions by value."""
+    ray = _ray()
+    module = sys.modules[__name__]
+    ray.cloudpickle.register_pickle_by_value(module)
+    yield ray
+    ray.cloudpickle.unregister_pickle_by_value(module)
+
+
+def test_missing_ray_is_one_biped_error(monkeypatch):
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(BipedError) as e:
+        run_chunks_ray([(0, CHUNKS[0])], run_pairs, lambda i, r: None)
+    assert str(e.value) == MISSING_RAY == "--backend ray needs Ray: pip install 'biped-mj[ray]'"
+    assert "\n" not in str(e.value)
+    assert e.value.__cause__ is None and e.value.__suppress_context__
+
+
+def test_local_backend_runs_in_order():
+    seen, prog = [], []
+    run_chunks_local([(5, 2), (1, 3)], lambda x: x * x, lambda i, r: seen.append((i, r)),
+                     progress=lambda d, t: prog.append((d, t)))  # fmt: skip
+    assert seen == [(5, 4), (1, 9)] and prog == [(1, 2), (2, 2)]
+    with pytest.raises(BipedError, match="unique"):
+        run_chunks_local([(0, 1), (0, 2)], abs, lambda i, r: None)
+    with pytest.raises(ZeroDivisionError):  # propagates unchanged, the finished one handed on
+        seen.clear()
+        run_chunks_local([(0, 1), (1, 0)], lambda x: 1 / x, lambda i, r: seen.append(i))
+    assert seen == [0]
+
+
+def test_ray_matches_local_bit_for_bit_retries_and_reports(tmp_path, by_value):
+    ray = by_value
+    local: dict[int, dict] = {}
+    run_chunks_local(list(enumerate(CHUNKS)), run_pairs, local.__setitem__)
+    assert sorted(local) == [0, 1, 2]
+    assert all(r["records"] and len(r["q"]) == 2 for r in local.values())
+
+    once, always = str(tmp_path / "once"), str(tmp_path / "always")
+    tasks = [(i, (pairs, "never", str(tmp_path / f"c{i}"))) for i, pairs in enumerate(CHUNKS)]
+    tasks += [(3, (CHUNKS[1], "once", once)), (4, (CHUNKS[0], "always", always))]
+    got: list[tuple[int, dict]] = []
+    prog: list[tuple[int, int]] = []
+    lines: list[str] = []
+    t0 = time.perf_counter()
+    with pytest.raises(RuntimeError) as e:
+        run_chunks_ray(tasks, flaky, lambda i, r: got.append((i, r)), address=None, num_cpus=2,
+                       max_retries=2, progress=lambda d, t: prog.append((d, t)),
+                       log=lines.append)  # fmt: skip
+    print(f"ray run: {time.perf_counter() - t0:.1f} s")
+    assert not ray.is_initialized()  # the Ray it started is shut down
+    # the failure: after retries, reported with its index, raised once the others finished
+    assert not isinstance(e.value, BipedError)
+    assert "indices [4]" in str(e.value) and "always fails" in str(e.value)
+    assert any("task 4 failed after 2 retries" in ln and "ValueError" in ln for ln in lines)
+    assert len(Path(always + ".attempts").read_text().splitlines()) == 3  # 1 + 2 retries
+    # every other index handed on exactly once, in completion order, before the raise
+    assert sorted(i for i, _ in got) == [0, 1, 2, 3]
+    assert prog == [(k, 5) for k in range(1, 6)]
+    # the flaky task was retried and succeeded
+    assert Path(once).exists()
+    assert len(Path(once + ".attempts").read_text().splitlines()) == 2
+    # Ray's results are the local ones, bit for bit
+    results = dict(got)
+    for i in range(3):
+        assert bits(results[i]) == bits(local[i])
+    assert bits(results[3]) == bits(local[1])
+
+
+@pytest.mark.slow
+def test_ray_leaves_an_initialised_ray_running(by_value):
+    ray = by_value
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        got = {}
+        run_chunks_ray(list(enumerate(CHUNKS[:2])), run_pairs, got.__setitem__, log=print)
+        assert ray.is_initialized() and sorted(got) == [0, 1]
+        local = {}
+        run_chunks_local(list(enumerate(CHUNKS[:2])), run_pairs, local.__setitem__)
+        assert bits(got) == bits(local)
+    finally:
+        ray.shutdown()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_ray_cluster_on_loopback(by_value, monkeypatch, tmp_path):
+    """``ray start --head`` (token authentication, loopback only), connect by HOST:PORT twice:
+    the cluster keeps running after the first call, and the results are the local ones."""
+    ray = by_value
+    ray_cli = Path(sys.executable).with_name("ray")
+    if not ray_cli.exists():
+        ray_cli = Path(shutil.which("ray") or "ray")
+    port = _free_port()
+    monkeypatch.setenv("RAY_AUTH_MODE", "token")
+    monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    head = subprocess.Popen(
+        [str(ray_cli), "start", "--head", "--block", "--node-ip-address=127.0.0.2",
+         f"--port={port}", "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats"],
+        stdout=open(tmp_path / "head.log", "w"), stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        address = f"127.0.0.2:{port}"
+        local = {}
+        run_chunks_local(list(enumerate(CHUNKS)), run_pairs, local.__setitem__)
+        for _ in range(2):
+            got, lines = {}, []
+            deadline = time.time() + 60
+            while True:  # the head takes a few seconds to come up
+                try:
+                    run_chunks_ray(list(enumerate(CHUNKS)), run_pairs, got.__setitem__,
+                                   address=address, log=lines.append)  # fmt: skip
+                    break
+                except BipedError:
+                    if time.time() > deadline or head.poll() is not None:
+                        raise
+                    time.sleep(1)
+            assert not ray.is_initialized() and head.poll() is None  # disconnected, still up
+            assert f"ray: connected to {address}" in lines
+            assert bits(got) == bits(local)
+    finally:
+        head.terminate()  # `ray start --block` stops its own processes on SIGTERM
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            head.kill()
+            head.wait()
