@@ -47,8 +47,8 @@ def run_pairs(pairs: list[tuple[float, float]]) -> dict:
 
 
 def flaky(payload: tuple[list, str, str]) -> dict:
-    """``run_pairs`` that fails on its first attempt (``once``) or on every one (``always``);
-    each attempt appends a line to ``<marker>.attempts``."""
+    """``run_pairs`` that fails on its first attempt (``once``: raises; ``crash``: its worker
+    process dies) or on every one (``always``); each attempt appends to ``<marker>.attempts``."""
     pairs, mode, marker = payload
     with open(marker + ".attempts", "a") as f:
         f.write(f"{os.getpid()}\n")
@@ -57,6 +57,9 @@ def flaky(payload: tuple[list, str, str]) -> dict:
     if mode == "once" and not os.path.exists(marker):
         Path(marker).touch()
         raise RuntimeError("the first attempt fails")
+    if mode == "crash" and not os.path.exists(marker):
+        Path(marker).touch()
+        os._exit(1)
     return run_pairs(pairs)
 
 
@@ -106,6 +109,13 @@ def test_missing_ray_is_one_biped_error(monkeypatch):
     assert e.value.__cause__ is None and e.value.__suppress_context__
 
 
+def test_local_use_does_not_import_ray():
+    code = ("import sys, biped_mj.cli, biped_mj.experiments.backends, biped_mj.experiments.grid; "
+            "print('ray' in sys.modules)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
 def test_local_backend_runs_in_order():
     seen, prog = [], []
     run_chunks_local([(5, 2), (1, 3)], lambda x: x * x, lambda i, r: seen.append((i, r)),
@@ -126,9 +136,13 @@ def test_ray_matches_local_bit_for_bit_retries_and_reports(tmp_path, by_value):
     assert sorted(local) == [0, 1, 2]
     assert all(r["records"] and len(r["q"]) == 2 for r in local.values())
 
-    once, always = str(tmp_path / "once"), str(tmp_path / "always")
+    once, crash, always = (str(tmp_path / k) for k in ("once", "crash", "always"))
     tasks = [(i, (pairs, "never", str(tmp_path / f"c{i}"))) for i, pairs in enumerate(CHUNKS)]
-    tasks += [(3, (CHUNKS[1], "once", once)), (4, (CHUNKS[0], "always", always))]
+    tasks += [
+        (3, (CHUNKS[1], "once", once)),
+        (4, (CHUNKS[0], "always", always)),
+        (5, (CHUNKS[2], "crash", crash)),
+    ]
     got: list[tuple[int, dict]] = []
     prog: list[tuple[int, int]] = []
     lines: list[str] = []
@@ -145,20 +159,21 @@ def test_ray_matches_local_bit_for_bit_retries_and_reports(tmp_path, by_value):
     assert any("task 4 failed after 2 retries" in ln and "ValueError" in ln for ln in lines)
     assert len(Path(always + ".attempts").read_text().splitlines()) == 3  # 1 + 2 retries
     # every other index handed on exactly once, in completion order, before the raise
-    assert sorted(i for i, _ in got) == [0, 1, 2, 3]
-    assert prog == [(k, 5) for k in range(1, 6)]
-    # the flaky task was retried and succeeded
-    assert Path(once).exists()
-    assert len(Path(once + ".attempts").read_text().splitlines()) == 2
+    assert sorted(i for i, _ in got) == [0, 1, 2, 3, 5]
+    assert prog == [(k, 6) for k in range(1, 7)]
+    # the flaky tasks were retried and succeeded (a raise, a dead worker)
+    for marker in (once, crash):
+        assert Path(marker).exists()
+        assert len(Path(marker + ".attempts").read_text().splitlines()) == 2
     # Ray's results are the local ones, bit for bit
     results = dict(got)
     for i in range(3):
         assert bits(results[i]) == bits(local[i])
-    assert bits(results[3]) == bits(local[1])
+    assert bits(results[3]) == bits(local[1]) and bits(results[5]) == bits(local[2])
 
 
-@pytest.mark.slow
 def test_ray_leaves_an_initialised_ray_running(by_value):
+    """A Ray this process already started is used and left running."""
     ray = by_value
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
@@ -168,6 +183,13 @@ def test_ray_leaves_an_initialised_ray_running(by_value):
         local = {}
         run_chunks_local(list(enumerate(CHUNKS[:2])), run_pairs, local.__setitem__)
         assert bits(got) == bits(local)
+
+        def disk_full(i, r):  # the caller's part write fails: that error, at once
+            raise OSError(28, "No space left on device")
+
+        with pytest.raises(OSError, match="No space"):
+            run_chunks_ray(list(enumerate(CHUNKS)), run_pairs, disk_full, log=print)
+        assert ray.is_initialized()
     finally:
         ray.shutdown()
 
@@ -178,46 +200,68 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+#: a driver process as a user's run is one: Ray reads RAY_AUTH_MODE when it is imported
+DRIVER = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import ray
+import test_backends as tb
+from biped_mj.experiments.backends import run_chunks_ray
+ray.cloudpickle.register_pickle_by_value(tb)
+got, lines = {}, []
+run_chunks_ray(list(enumerate(tb.CHUNKS)), tb.run_pairs, got.__setitem__, address=sys.argv[2],
+               log=lines.append)
+print(json.dumps({"got": tb.bits(got), "lines": lines, "initialized": ray.is_initialized()}))
+"""
+
+
 @pytest.mark.slow
-def test_ray_cluster_on_loopback(by_value, monkeypatch, tmp_path):
-    """``ray start --head`` (token authentication, loopback only), connect by HOST:PORT twice:
-    the cluster keeps running after the first call, and the results are the local ones."""
-    ray = by_value
+def test_ray_cluster_by_address(tmp_path):
+    """``ray start --head`` with token authentication on a loopback address (127.0.0.2: Ray
+    replaces 127.0.0.1 by the machine's address), two driver runs connect by HOST:PORT: the
+    cluster keeps running after the first, and both get the local results bit for bit."""
+    import json
+
+    _ray()
     ray_cli = Path(sys.executable).with_name("ray")
     if not ray_cli.exists():
         ray_cli = Path(shutil.which("ray") or "ray")
-    port = _free_port()
-    monkeypatch.setenv("RAY_AUTH_MODE", "token")
-    monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
-    monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    head = subprocess.Popen(
-        [str(ray_cli), "start", "--head", "--block", "--node-ip-address=127.0.0.2",
-         f"--port={port}", "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats"],
-        stdout=open(tmp_path / "head.log", "w"), stderr=subprocess.STDOUT,
-    )  # fmt: skip
+    host, port = "127.0.0.2", _free_port()
+    address = f"{host}:{port}"
+    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+    env.pop("RAY_ADDRESS", None)
+    with open(tmp_path / "head.log", "w") as head_log:
+        head = subprocess.Popen(
+            [str(ray_cli), "start", "--head", "--block", f"--node-ip-address={host}",
+             f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
+             "--disable-usage-stats"],
+            stdout=head_log, stderr=subprocess.STDOUT, env=env,
+        )  # fmt: skip
     try:
-        address = f"127.0.0.2:{port}"
         local = {}
         run_chunks_local(list(enumerate(CHUNKS)), run_pairs, local.__setitem__)
-        for _ in range(2):
-            got, lines = {}, []
-            deadline = time.time() + 60
-            while True:  # the head takes a few seconds to come up
-                try:
-                    run_chunks_ray(list(enumerate(CHUNKS)), run_pairs, got.__setitem__,
-                                   address=address, log=lines.append)  # fmt: skip
+        deadline = time.time() + 60
+        while True:  # the head's GCS port opens after a few seconds
+            with socket.socket() as s:
+                if s.connect_ex((host, port)) == 0:
                     break
-                except BipedError:
-                    if time.time() > deadline or head.poll() is not None:
-                        raise
-                    time.sleep(1)
-            assert not ray.is_initialized() and head.poll() is None  # disconnected, still up
-            assert f"ray: connected to {address}" in lines
-            assert bits(got) == bits(local)
+            assert head.poll() is None and time.time() < deadline, (
+                (tmp_path / "head.log").read_text()[-2000:])  # fmt: skip
+            time.sleep(0.5)
+        for run in range(2):
+            out = subprocess.run([sys.executable, "-c", DRIVER, str(Path(__file__).parent),
+                                  address], env=env, capture_output=True, text=True,
+                                 timeout=180)  # fmt: skip
+            assert out.returncode == 0, f"driver run {run}: {out.stderr[-3000:]}"
+            doc = json.loads(out.stdout.strip().splitlines()[-1])
+            assert f"ray: connected to {address}" in doc["lines"]
+            assert not doc["initialized"] and head.poll() is None  # disconnected, still up
+            assert doc["got"] == json.loads(json.dumps(bits({str(k): v for k, v in
+                                                             local.items()})))  # fmt: skip
     finally:
-        head.terminate()  # `ray start --block` stops its own processes on SIGTERM
+        head.terminate()  # `ray start --block` stops the processes it started on SIGTERM
         try:
-            head.wait(timeout=30)
+            head.wait(timeout=60)
         except subprocess.TimeoutExpired:
             head.kill()
             head.wait()

@@ -216,12 +216,12 @@ def test_negative_threads_refused(w, capsys, case):
 def test_corrupt_resume_chunk_and_pid_json_named(w, capsys):
     parts = w / "o.csv.parts"
     parts.mkdir()
-    (parts / "chunk_0000.json").write_text('{"rows": [')  # cut off mid-write by hand
+    (parts / "done_00000.json").write_text('{"indices": [0], "rows": [')  # cut off by hand
     refused(["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv"], w, capsys,
-            "chunk_0000.json", "--no-resume")  # fmt: skip
-    (parts / "chunk_0000.json").write_text('{"rows": []}')  # valid JSON, wrong content
+            "done_00000.json", "--no-resume")  # fmt: skip
+    (parts / "done_00000.json").write_text('{"indices": [0], "rows": []}')  # wrong content
     refused(["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv"], w, capsys,
-            "chunk_0000.json", "0 rows")  # fmt: skip
+            "done_00000.json", "no valid result rows")  # fmt: skip
     (parts / "manifest.json").write_text("{")
     refused(["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv"], w, capsys,
             "manifest.json", "not valid JSON")  # fmt: skip

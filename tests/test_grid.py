@@ -262,28 +262,33 @@ def test_diverging_simulation_is_isolated(iso_clean, spoil, reason):
 
 
 # --------------------------------------------------------------------------- resume
-def test_resume_skips_finished_chunks(tmp_path, monkeypatch, tiny):
+def test_resume_skips_finished_configurations(tmp_path, monkeypatch, tiny):
     parts = tmp_path / "out.csv.parts"
     first = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, parts_dir=parts,
                      progress=False)  # fmt: skip
     _assert_rows_equal(first.rows, tiny.rows)
-    files = sorted(p.name for p in parts.iterdir())
-    assert files == ["chunk_0000.json", "chunk_0001.json", "manifest.json"]
-    (parts / "chunk_0001.json").unlink()
+    done = sorted(p.name for p in parts.glob("done_*.json"))
+    assert done and (parts / "manifest.json").exists()
+    saved = {}
+    for name in done:
+        doc = json.loads((parts / name).read_text())
+        saved.update(zip(doc["indices"], doc["rows"], strict=True))
+    assert sorted(saved) == list(range(len(CONFIGS)))  # every configuration, once
+    lost = json.loads((parts / done[-1]).read_text())["indices"]
+    (parts / done[-1]).unlink()
     calls = []
-    real = grid_mod.simulate
+    real = grid_mod._sweep_configs
 
-    def counting(engine, *a, **k):
-        calls.append(engine.n)
-        return real(engine, *a, **k)
+    def counting(cfgs, *a, **k):
+        calls.append(len(cfgs))
+        return real(cfgs, *a, **k)
 
-    monkeypatch.setattr(grid_mod, "simulate", counting)
+    monkeypatch.setattr(grid_mod, "_sweep_configs", counting)
     again = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, parts_dir=parts,
                      progress=False)  # fmt: skip
-    assert calls == [2]  # only the deleted chunk was simulated
+    assert calls == [len(lost)]  # only the configurations of the deleted file ran again
     _assert_rows_equal(again.rows, first.rows)
-    assert again.sim_steps == 2 * round(SECONDS / 1e-4)  # only what was simulated now
-    assert (parts / "chunk_0001.json").exists()
+    assert 0 < again.sim_steps <= len(lost) * round(SECONDS / 1e-4)  # only what ran now
     calls.clear()
     third = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, parts_dir=parts,
                      progress=False)  # fmt: skip
@@ -295,6 +300,7 @@ def test_resume_refuses_parts_of_another_job(tmp_path, monkeypatch):
     parts = tmp_path / "parts"
     run_grid(CONFIGS[:2], cpg_factory(), seconds=0.05, chunk=2, parts_dir=parts, progress=False)
     monkeypatch.setattr(grid_mod, "simulate", lambda *a, **k: pytest.fail("simulated"))
+    monkeypatch.setattr(grid_mod, "_sweep_configs", lambda *a, **k: pytest.fail("simulated"))
     for kw in ({"seconds": 0.06}, {"chunk": 1}, {"configs": CONFIGS[:3]},
                {"configs": [CONFIGS[1], CONFIGS[0]]}, {"engine": "reference"}):  # fmt: skip
         args = {"configs": CONFIGS[:2], "seconds": 0.05, "chunk": 2, **kw}
@@ -311,6 +317,7 @@ def test_resume_refuses_parts_of_other_cpg_params(tmp_path, monkeypatch):
     parts = tmp_path / "parts"
     run_grid(CONFIGS[:2], cpg_factory(), seconds=0.05, chunk=2, parts_dir=parts, progress=False)
     monkeypatch.setattr(grid_mod, "simulate", lambda *a, **k: pytest.fail("simulated"))
+    monkeypatch.setattr(grid_mod, "_sweep_configs", lambda *a, **k: pytest.fail("simulated"))
     with pytest.raises(ValueError, match="different job"):
         run_grid(CONFIGS[:2], cpg_factory(CPGParams(p_af=10.0)), seconds=0.05, chunk=2,
                  parts_dir=parts, progress=False)  # fmt: skip

@@ -93,7 +93,8 @@ def test_tune_pid_report(data, tmp_path, capsys) -> None:
     assert sorted(p.name for p in out_dir.iterdir()) == ["pid_tuning.json"]
     report = json.loads(out.read_text())
     fields = {"patterns", "torque_limit", "seconds", "paper_gains", "chosen", "tuned"}
-    assert fields <= set(report) <= fields | {"provenance"}
+    assert fields <= set(report) <= fields | {"provenance", "physics"}
+    assert report["physics"] == {"mode": "exact", "integrator": "RK4", "dt": 1e-4}
     if "provenance" in report:
         prov = report["provenance"]
         assert {"version", "git_commit", "command", "created"} <= set(prov)

@@ -115,6 +115,17 @@ def add_physics_args(p: argparse.ArgumentParser) -> None:
                    help="override the mode's physics step (s; must divide 1 ms)")
 
 
+def add_backend_args(p: argparse.ArgumentParser) -> None:
+    """``--backend local|ray``, ``--ray-address`` and ``--task-size`` of the sweeps."""
+    g = p.add_argument_group("backend")
+    g.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: this process; ray: tasks of --task-size configurations on Ray")
+    g.add_argument("--ray-address", default=None,
+                   help="Ray cluster (HOST:PORT, auto); default: start a local Ray")
+    g.add_argument("--task-size", type=int, default=None,
+                   help="configurations per task (default: all locally, 4 x --chunk on Ray)")
+
+
 def physics_from_args(args):
     """The :class:`~biped_mj.physics.config.Physics` of :func:`add_physics_args`' options;
     the reference engine integrates only the exact mode."""
@@ -296,4 +307,5 @@ def sweep_settings(args):
 
     return SweepSettings(engine=args.engine, seconds=args.seconds, chunk=args.chunk,
                          nthread=args.threads, resume=not args.no_resume,
-                         physics=physics_from_args(args))  # fmt: skip
+                         physics=physics_from_args(args), backend=args.backend,
+                         ray_address=args.ray_address, task_size=args.task_size)  # fmt: skip

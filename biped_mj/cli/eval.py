@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from biped_mj.cli.common import (
+    add_backend_args,
     add_model_args,
     add_physics_args,
     add_pid_args,
@@ -81,6 +82,7 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-resume", action="store_true", help="ignore partial/earlier results")
     add_pid_args(p)
     add_physics_args(p)
+    add_backend_args(p)
     s = p.add_argument_group("checkpoint selection")
     s.add_argument("--select", nargs="?", const="checkpoint", choices=["checkpoint", "replacement"],
                    default=None, help="evaluate every checkpoint of the run directory given as "

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from biped_mj.cli.common import (
+    add_backend_args,
     add_model_args,
     add_physics_args,
     build_model_params,
@@ -41,6 +42,7 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--map", default=None, help="success map PNG (u0 x ramp, as Fig. 11)")
     p.add_argument("--no-resume", action="store_true", help="ignore finished chunks in <out>.parts")
     add_physics_args(p)
+    add_backend_args(p)
     add_model_args(p)
 
 
@@ -85,6 +87,8 @@ def cmd_grid(args) -> int:
     res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
                    options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
                    dt=sweep.physics.dt, integrator=sweep.physics.integrator,
+                   backend=sweep.backend, ray_address=sweep.ray_address,
+                   task_size=sweep.task_size,
                    progress=sys.stderr.isatty(),
                    desc=f"{args.engine} {args.grid or 'configs'}")  # fmt: skip
     meta = {

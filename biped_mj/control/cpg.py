@@ -341,6 +341,16 @@ class CPG:
         self.u, self.v, self.u0 = self.u[ids], self.v[ids], self.u0[ids]
         self.n = len(self.u0)
 
+    def extend(self, other: CPG) -> None:
+        """Append ``other``'s simulations (same parameters, options and hold) after these."""
+        if (other.params, other.options, other.hold) != (self.params, self.options, self.hold):
+            raise BipedError("only a CPG with the same parameters, options and hold can be "
+                             "appended")  # fmt: skip
+        self.u = np.concatenate([self.u, other.u])
+        self.v = np.concatenate([self.v, other.v])
+        self.u0 = np.concatenate([self.u0, other.u0])
+        self.n = len(self.u0)
+
     def step(
         self,
         theta: np.ndarray,

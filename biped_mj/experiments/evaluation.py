@@ -206,6 +206,8 @@ class SweepSettings:
         nthread: MuJoCo threads (0 = all cores).
         resume: reuse finished chunks (``<out>.parts``) and finished results of the same job.
         physics: the integrator and physics step (:class:`~biped_mj.physics.config.Physics`).
+        backend: ``"local"`` or ``"ray"`` (tasks of ``task_size`` configurations sent to the
+            Ray cluster at ``ray_address``; None starts a local Ray).
     """
 
     engine: str = "mujoco"
@@ -214,6 +216,9 @@ class SweepSettings:
     nthread: int = 0
     resume: bool = True
     physics: Physics = field(default_factory=Physics)
+    backend: str = "local"
+    ray_address: str | None = None
+    task_size: int | None = None
 
     def __post_init__(self) -> None:
         if self.engine not in ("mujoco", "reference"):
@@ -226,6 +231,11 @@ class SweepSettings:
             raise BipedError(f"threads must be an integer >= 0, got {self.nthread!r}")
         if self.engine == "reference" and not self.physics.is_exact:
             raise BipedError("the reference engine integrates the exact mode only")
+        if self.backend not in ("local", "ray"):
+            raise BipedError(f"backend must be local or ray, got {self.backend!r}")
+        if self.task_size is not None and (int(self.task_size) != self.task_size
+                                           or self.task_size < 1):  # fmt: skip
+            raise BipedError(f"task size must be an integer >= 1, got {self.task_size!r}")
 
 
 def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: SweepSettings,
@@ -272,7 +282,8 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], sweep: S
     res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
                    options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
                    progress=progress, dt=sweep.physics.dt, integrator=sweep.physics.integrator,
-                   desc=label)  # fmt: skip
+                   desc=label, backend=sweep.backend, ray_address=sweep.ray_address,
+                   task_size=sweep.task_size)  # fmt: skip
     wall = time.time() - t0
     meta = {**provenance(), "job": job, "wall_seconds": round(wall, 2)}
     write_results(out, GridResult(res.configs, res.rows, wall, res.sim_steps), meta)

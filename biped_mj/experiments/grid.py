@@ -6,11 +6,13 @@ the (u0, ramp) combinations that coincide with an earlier grid's removed (none c
 these spacings: 900 and 930 remain, as in the paper). Values are ``numpy.linspace`` points,
 endpoints included.
 
-The runner simulates configurations in lockstep chunks (one ``mujoco.batch.Batch`` per chunk,
-all cores), drops failed simulations as soon as the success test trips (early exit), isolates
-diverging ones, and writes one row per configuration. Each finished chunk is saved beside the
-output (``<out>.parts/``), so an interrupted sweep resumes where it stopped; the final file is
-written atomically.
+The runner (MuJoCo engine) is a :func:`~biped_mj.experiments.sweep.sweep`: ``chunk``
+simulations in lockstep (one ``mujoco.batch.Batch``, all cores), each slot taking the next
+configuration as soon as its simulation falls or ends, so the batch stays full; diverging
+simulations are isolated. Finished configurations are saved beside the output
+(``<out>.parts/done_*.json``) as they come, so an interrupted sweep resumes where it stopped;
+the final file is written atomically. With ``backend="ray"`` the configurations go out as
+tasks of the same sweep. The reference engine runs lockstep chunks with early exit.
 """
 
 from __future__ import annotations
@@ -147,25 +149,154 @@ def run_grid(
     body: BodyParams | None = None,
     options: Options | None = None,
     criteria: SuccessCriteria | None = None,
-    chunk: int = 320,
+    chunk: int = 640,
     nthread: int = 0,
     parts_dir: str | Path | None = None,
     progress: bool = True,
     dt: float = DT,
     integrator: str = "RK4",
     desc: str = "grid",
+    backend: str = "local",
+    ray_address: str | None = None,
+    task_size: int | None = None,
 ) -> GridResult:
     """Simulate every configuration and judge it; see the module docstring.
 
-    ``parts_dir``: where finished chunks are kept for resuming (None: no resume).
+    Args:
+        chunk: simulations stepped in lockstep (the batch's slots).
+        parts_dir: where finished configurations are kept for resuming (None: no resume).
+        backend: ``"local"`` (this process) or ``"ray"`` (tasks of ``task_size``
+            configurations sent to a Ray cluster at ``ray_address``; None starts a local Ray).
+        task_size: configurations per task (default: all in one task locally, ``4 * chunk``
+            with Ray). Each task is one :func:`~biped_mj.experiments.sweep.sweep`; the same
+            task size gives the same results on either backend.
     """
     configs = list(configs)
     if not configs:
         raise BipedError("no configurations to run")
-    if chunk < 1:
-        raise BipedError(f"chunk must be >= 1, got {chunk}")
+    if int(chunk) != chunk or chunk < 1:
+        raise BipedError(f"chunk must be an integer >= 1, got {chunk!r}")
     if int(nthread) != nthread or nthread < 0:
         raise BipedError(f"threads must be an integer >= 0, got {nthread!r}")
+    if backend not in ("local", "ray"):
+        raise BipedError(f"backend must be local or ray, got {backend!r}")
+    if task_size is not None and (int(task_size) != task_size or task_size < 1):
+        raise BipedError(f"task size must be an integer >= 1, got {task_size!r}")
+    if engine != "mujoco":
+        if backend != "local":
+            raise BipedError("the reference engine runs locally only")
+        return _run_grid_chunks(configs, controller_factory, engine, seconds, body, options,
+                                criteria, chunk, parts_dir, progress, dt, desc)  # fmt: skip
+    from tqdm import tqdm
+
+    from biped_mj.experiments.backends import run_chunks_local, run_chunks_ray
+    from biped_mj.physics.config import Physics
+
+    physics = Physics.of(integrator, dt)
+    parts = Path(parts_dir) if parts_dir else None
+    finished: dict[int, dict[str, Any]] = {}
+    manifest: dict[str, Any] | None = None
+    if parts:  # refuse another job's or unreadable parts before writing anything
+        manifest = _check_parts_manifest(parts, configs, seconds, engine, chunk,
+                                         controller_factory,
+                                         {"body": body or BodyParams(),
+                                          "options": options or Options(),
+                                          "criteria": criteria or SuccessCriteria(), "dt": dt,
+                                          "integrator": integrator, "layout": "queue"})  # fmt: skip
+        for part in sorted(parts.glob("done_*.json")):
+            finished.update(_read_done(part, len(configs)))
+    todo = [i for i in range(len(configs)) if i not in finished]
+    size = task_size or (4 * chunk if backend == "ray" else max(1, len(todo)))
+    tasks = [(k, todo[i : i + size]) for k, i in enumerate(range(0, len(todo), size))]
+    t0 = time.time()
+    bar = tqdm(total=len(configs), initial=len(configs) - len(todo), desc=desc, unit="config",
+               disable=not progress, smoothing=0.05)  # fmt: skip
+    steps = [0]
+    seq = [len(list(parts.glob("done_*.json"))) if parts and parts.exists() else 0]
+
+    def save(indices: list[int], records: list[dict[str, Any]]) -> None:
+        rows = {i: _row(configs[i], r) for i, r in zip(indices, records, strict=True)}
+        finished.update(rows)
+        if parts is not None:  # the folder and its manifest appear with the first result
+            if not (parts / "manifest.json").exists():
+                parts.mkdir(parents=True, exist_ok=True)
+                atomic_write_text(parts / "manifest.json", json.dumps(manifest, indent=1))
+            atomic_write_text(parts / f"done_{seq[0]:05d}.json",
+                              json.dumps({"indices": list(rows), "rows": list(rows.values())}))
+            seq[0] += 1
+        bar.update(len(rows))
+
+    payload = {"seconds": seconds, "slots": chunk, "body": body, "options": options,
+               "criteria": criteria, "physics": physics, "nthread": nthread}  # fmt: skip
+    if backend == "local":
+        def run_task(idx: list[int]) -> tuple[list[dict[str, Any]], int]:
+            recs, n_steps = _sweep_configs([configs[i] for i in idx], controller_factory,
+                                           payload, lambda loc, r: save([idx[j] for j in loc],
+                                                                        r))  # fmt: skip
+            return recs, n_steps
+
+        def on_done(_: int, result) -> None:
+            steps[0] += result[1]
+
+        run_chunks_local([(k, idx) for k, idx in tasks], run_task, on_done)
+    else:
+        jobs = [(k, {"configs": [configs[i] for i in idx], "factory": controller_factory,
+                     **payload}) for k, idx in tasks]  # fmt: skip
+        by_task = dict(tasks)
+
+        def on_done(k: int, result) -> None:
+            recs, n_steps = result
+            steps[0] += n_steps
+            save(by_task[k], recs)
+
+        run_chunks_ray(jobs, sweep_task, on_done, address=ray_address,
+                       num_cpus_per_task=float(nthread or 1))  # fmt: skip
+    bar.close()
+    rows = [finished[i] for i in range(len(configs))]
+    return GridResult(configs, rows, time.time() - t0, steps[0])
+
+
+def _row(cfg: RunConfig, rec: dict[str, Any]) -> dict[str, Any]:
+    row = {**cfg.to_dict(), **{k: rec[k] for k in RESULT_COLUMNS if k in rec}}
+    row["success"] = int(bool(rec["success"]))
+    return plain(row, nonfinite="keep")
+
+
+def _sweep_configs(cfgs, factory, payload, done=None):
+    from biped_mj.experiments.sweep import sweep
+
+    return sweep(cfgs, factory, payload["seconds"], slots=payload["slots"], body=payload["body"],
+                 options=payload["options"], criteria=payload["criteria"],
+                 physics=payload["physics"], nthread=payload["nthread"],
+                 done=done, flush_every=payload["slots"])  # fmt: skip
+
+
+def sweep_task(job: dict[str, Any]) -> tuple[list[dict[str, Any]], int]:
+    """One Ray task: a :func:`~biped_mj.experiments.sweep.sweep` of ``job["configs"]``."""
+    return _sweep_configs(job["configs"], job["factory"], job)
+
+
+def _read_done(part: Path, n: int) -> dict[int, dict[str, Any]]:
+    """The rows of finished configurations saved by a sweep, by configuration index."""
+    hint = f"delete it (or the folder {part.parent}) or pass --no-resume"
+    try:
+        doc = read_json(part, "partial result")
+    except BipedError as e:
+        raise BipedError(f"{e}; {hint}") from None
+    idx = doc.get("indices") if isinstance(doc, dict) else None
+    rows = doc.get("rows") if isinstance(doc, dict) else None
+    if (not isinstance(rows, list) or not isinstance(idx, list) or len(idx) != len(rows)
+            or not all(isinstance(r, dict) for r in rows)
+            or not all(isinstance(i, int) and 0 <= i < n for i in idx)):  # fmt: skip
+        raise BipedError(f"partial result {part} holds no valid result rows; {hint}")
+    return dict(zip(idx, rows, strict=True))
+
+
+def _run_grid_chunks(configs, controller_factory, engine, seconds, body, options, criteria,
+                     chunk, parts_dir, progress, dt, desc) -> GridResult:
+    """The reference engine's runner: lockstep chunks, early exit (the reference has no
+    restart of a simulation), each finished chunk saved in ``parts_dir``."""
+    integrator, nthread = "RK4", 0
     from tqdm import tqdm
 
     nsteps = int(round(seconds / dt))

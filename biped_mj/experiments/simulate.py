@@ -60,7 +60,8 @@ def terrain_under(engine: Any, xs: np.ndarray) -> np.ndarray:
     table = getattr(engine, "table", None)
     if table is None:
         return np.zeros_like(xs)
-    rows = table if len(table) == engine.active else table[engine.ids]
+    in_order = getattr(engine, "in_order", len(table) == engine.active)
+    rows = table if in_order else table[engine.ids]
     return height(rows, xs)
 
 

@@ -312,7 +312,8 @@ class SuccessMonitor:
         """Check the state of k sims at time t (s).
 
         Args:
-            t: simulation time (s).
+            t: simulation time (s): one for all rows, or (k,) each row's own (a sweep that
+                refills its batch runs simulations started at different times).
             hip: (k, 2) hip [x, y] (m), slope frame.
             feet: (k, 2, 2) feet [right, left] x [x, y] (m).
             hip_ground: (k,) terrain height under the hip, yg(hip x) (m).
@@ -344,7 +345,10 @@ class SuccessMonitor:
         contact = _as_bool(contact, (k, 2), "contact")
         if velocity_max is not None:
             velocity_max = _as_float(velocity_max, (k,), "velocity_max")
-        if not math.isfinite(t):
+        t_arr = np.asarray(t, dtype=float)
+        if t_arr.ndim not in (0, 1) or (t_arr.ndim == 1 and t_arr.shape[0] != k):
+            raise ValueError(f"t must be a scalar or have shape ({k},), got {t_arr.shape}")
+        if not np.all(np.isfinite(t_arr)):
             raise ValueError(f"t must be finite, got {t!r}")
 
         newly = np.zeros(self.n, dtype=bool)
@@ -354,6 +358,8 @@ class SuccessMonitor:
                 sel = np.arange(self.n)
             sel = sel[live]
             hip, feet, hip_ground = hip[live], feet[live], hip_ground[live]
+            if t_arr.ndim:
+                t_arr = t_arr[live]
             feet_ground, contact = feet_ground[live], contact[live]
             if velocity_max is not None:
                 velocity_max = velocity_max[live]
@@ -367,13 +373,13 @@ class SuccessMonitor:
         self._max_j[sel] = np.fmax(self._max_j[sel], jump)
         has_x = ~np.isnan(hip_x)
         self._x_last[sel] = np.where(has_x, hip_x, self._x_last[sel])
-        self._t_x[sel] = np.where(has_x, t, self._t_x[sel])
+        self._t_x[sel] = np.where(has_x, t_arr, self._t_x[sel])
         failed = code != _OK
         if failed.any():
             idx = np.arange(self.n)[sel][failed]
             self._alive[idx] = False
             self._code[idx] = code[failed]
-            self._t_fail[idx] = t
+            self._t_fail[idx] = t_arr[failed] if t_arr.ndim else t_arr
             newly[idx] = True
         return newly
 
@@ -423,11 +429,12 @@ class SuccessMonitor:
             ids: an index, a sequence of indices, or an (n,) bool mask of the failed sims.
                 Sims that already failed keep their first reason.
             reason: one of :data:`REASONS` other than ``'ok'``; normally ``'diverged'``.
-            t: time of the failure (s).
+            t: time of the failure (s), one for all or one per index.
         """
         if reason not in REASONS or reason == "ok":
             raise ValueError(f"reason must be one of {REASONS[1:]}, got {reason!r}")
-        if not math.isfinite(t):
+        t = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(t)):
             raise ValueError(f"t must be finite, got {t!r}")
         a = np.asarray(ids)
         if a.dtype == bool:
@@ -436,7 +443,10 @@ class SuccessMonitor:
             idx = np.flatnonzero(a)
         else:
             idx = a.astype(np.intp).reshape(-1)
-        idx = idx[self._alive[idx]]
+        live = self._alive[idx]
+        if t.ndim:
+            t = np.broadcast_to(t, idx.shape)[live]
+        idx = idx[live]
         self._alive[idx] = False
         self._code[idx] = REASONS.index(reason)
         self._t_fail[idx] = t

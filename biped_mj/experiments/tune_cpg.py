@@ -28,7 +28,7 @@ import numpy as np
 
 from biped_mj import __version__
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_write_bytes, check_writable, provenance
+from biped_mj.files import atomic_write_bytes, check_writable, plain, provenance
 from biped_mj.physics.config import Physics, RunConfig
 
 #: parameters searched by default (the rest of the CPG stays at its preset's values)
@@ -206,8 +206,7 @@ def tune(
         "method": f"CMA-ES (cma {cma.__version__}) in log space around the start values",
         "objective": f"success rate + {settings.survival_weight:.2f} x mean survival fraction "
         "on the sub-grid",
-        "settings": {k: (list(v) if isinstance(v, tuple) else v)
-                     for k, v in settings.__dict__.items()},  # fmt: skip
+        "settings": plain(settings.__dict__),
         "start": start,
         "score": state.best_score,
         "history": state.history,

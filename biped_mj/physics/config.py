@@ -64,6 +64,14 @@ class Physics:
         same = integ == base_int and step == base_dt
         return cls(mode if same else "custom", integ, step)
 
+    @classmethod
+    def of(cls, integrator: str = "RK4", dt: float = DT) -> Physics:
+        """The mode of an integrator and step: its name when it is a named mode, else custom."""
+        for name, (integ, step) in PHYSICS_MODES.items():
+            if (integ, step) == (integrator, dt):
+                return cls(name, integ, step)
+        return cls("custom", integrator, dt)
+
     @property
     def is_exact(self) -> bool:
         return (self.integrator, self.dt) == PHYSICS_MODES["exact"]

@@ -71,6 +71,8 @@ class MujocoEngine:
         integrator: str = "RK4",
         nthread: int = 0,
         predict: bool = True,
+        per_sim_masses: bool = False,
+        rough: bool = False,
     ) -> None:
         self.body = body or BodyParams()
         self.options = options or Options()
@@ -88,17 +90,20 @@ class MujocoEngine:
         grav = b.expand("opt.gravity")
         grav[:, 0], grav[:, 1], grav[:, 2] = gx, 0.0, gy
         self.mass_scale = _vec(mass_scale, n)
-        if np.any(self.mass_scale != 1.0):
-            mass, inertia = b.expand("body_mass"), b.expand("body_inertia")
-            mass[:] = self.model.body_mass[None] * self.mass_scale[:, None]
-            inertia[:] = self.model.body_inertia[None] * self.mass_scale[:, None, None]
-            b.set_const() if hasattr(b, "set_const") else None
+        self._mass = self._inertia = None
+        if per_sim_masses or np.any(self.mass_scale != 1.0):
+            self._mass, self._inertia = b.expand("body_mass"), b.expand("body_inertia")
+            self._mass[:] = self.model.body_mass[None] * self.mass_scale[:, None]
+            self._inertia[:] = self.model.body_inertia[None] * self.mass_scale[:, None, None]
+            b.set_const()
         self.torque_limit = _vec(torque_limit, n)
         self._clip = bool(np.any(np.isfinite(self.torque_limit)))
         if isinstance(terrains, Terrain):
             terrains = [terrains] * n
         self.table = None
-        if terrains is not None and any(not t.flat for t in terrains):
+        if terrains is None:
+            terrains = [Terrain()] * n
+        if rough or any(not t.flat for t in terrains):
             self.table = terrain_table(terrains)
         self.diverged = np.zeros(n, dtype=bool)
         self.reason: dict[int, str] = {}
@@ -115,10 +120,66 @@ class MujocoEngine:
         self.qvel[:] = q_to_qpos(qd)
         self.ctrl[:] = 0.0
         self.ids = np.arange(n)
+        self._sorted = self._ident = None
         self.t = 0.0
         # every anchor starts at its foot, also for a foot that starts below a rough cell
         self.anchor = feet_from_q(q, qd, self.body)[0].copy()
         self._cache = None
+
+    def restart(self, slots: np.ndarray, ramp_deg: np.ndarray, mass_scale: np.ndarray,
+                torque_limit: np.ndarray, terrains: list[Terrain]) -> None:  # fmt: skip
+        """Start new simulations in the (inactive) ``slots``: the paper's initial state, with
+        each slot's own ramp (deg), mass scale, torque limit (N m) and terrain; the slots
+        become active, appended after the active ones (a sweep keeps its batch full this way).
+
+        The engine must have been made with ``per_sim_masses`` if a mass scale changes, and
+        with ``rough`` (or a rough terrain) if a terrain is rough.
+        """
+        slots = np.asarray(slots, dtype=np.intp)
+        if np.isin(slots, self.ids).any():
+            raise ValueError(f"slots {slots[np.isin(slots, self.ids)]} are still active")
+        self.batch.reset(slots, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.ramp_deg[slots] = ramp_deg
+        gx, gy = gravity_components(self.ramp_deg[slots], self.body.g)
+        grav = self.batch.expand("opt.gravity")
+        grav[slots, 0], grav[slots, 1], grav[slots, 2] = gx, 0.0, gy
+        scale = np.asarray(mass_scale, dtype=float)
+        if np.any(scale != self.mass_scale[slots]):
+            if self._mass is None:
+                raise ValueError("this engine was made without per-simulation masses")
+            self.mass_scale[slots] = scale
+            self._mass[slots] = self.model.body_mass[None] * scale[:, None]
+            self._inertia[slots] = self.model.body_inertia[None] * scale[:, None, None]
+            self.batch.set_const(slots)
+        self.torque_limit[slots] = torque_limit
+        self._clip = bool(np.any(np.isfinite(self.torque_limit)))
+        if any(not t.flat for t in terrains) and self.table is None:
+            raise ValueError("this engine was made for flat ground only")
+        if self.table is not None:
+            self.table[slots] = terrain_table(list(terrains))
+        q = np.broadcast_to(initial_q(), (len(slots), 6))
+        self.qpos[slots] = q_to_qpos(q)
+        self.qvel[slots] = 0.0
+        self.ctrl[slots] = 0.0
+        self.batch.warning[slots] = 0
+        self.anchor[slots] = feet_from_q(q, np.zeros_like(q), self.body)[0]
+        self.diverged[slots] = False
+        for s in slots:
+            self.reason.pop(int(s), None)
+        self.ids = np.concatenate([self.ids, slots])
+        self._cache = self._sorted = self._ident = None
+
+    @property
+    def in_order(self) -> bool:
+        """Whether the active rows are all the simulations, in their natural order."""
+        if self._ident is None:
+            self._ident = len(self.ids) == self.n and bool(np.all(self.ids == np.arange(self.n)))
+        return self._ident
+
+    def _step_ids(self) -> np.ndarray:
+        if self._sorted is None or len(self._sorted) != len(self.ids):
+            self._sorted = np.sort(self.ids)
+        return self._sorted
 
     @property
     def active(self) -> int:
@@ -127,11 +188,11 @@ class MujocoEngine:
     def select(self, keep: np.ndarray) -> None:
         """Keep stepping only the active rows ``keep`` (local indices or a boolean mask)."""
         self.ids = self.ids[keep]
-        self._cache = None
+        self._cache = self._sorted = self._ident = None
 
     def generalized(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) (k, 6) of the active simulations with absolute angles theta1..theta4."""
-        if len(self.ids) == self.n:
+        if self.in_order:
             return qpos_to_q(self.qpos), qpos_to_q(self.qvel)
         return qpos_to_q(self.qpos[self.ids]), qpos_to_q(self.qvel[self.ids])
 
@@ -150,7 +211,7 @@ class MujocoEngine:
             q, qd = self.generalized()
             p, v = feet_from_q(q, qd, self.body)
             is_below = self._below(p)
-            all_active = len(self.ids) == self.n
+            all_active = self.in_order
             anchor = self.anchor if all_active else self.anchor[self.ids]
             ground.refresh_anchors(anchor, p, is_below)
             if not all_active:
@@ -203,7 +264,7 @@ class MujocoEngine:
         mocap = np.zeros((k, 2, 3))
         mocap[:, :, 0] = anchor[:, :, 0]
         mocap[:, :, 2] = anchor[:, :, 1]
-        all_active = k == self.n
+        all_active = self.in_order
         if all_active:
             self.ctrl[:] = ctrl
             self.mocap[:] = mocap
@@ -212,7 +273,8 @@ class MujocoEngine:
             self.mocap[ids] = mocap
         bad = np.zeros(0, dtype=np.intp)
         try:
-            self.batch.step(None if all_active else ids)
+            # the rows keep the caller's order; a Batch steps its simulations in sorted order
+            self.batch.step(None if all_active else self._step_ids())
         except mujoco.batch.SimulationError as e:
             bad_global = np.asarray(e.ids)
             for i in bad_global:

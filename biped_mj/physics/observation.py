@@ -35,6 +35,12 @@ class Observation:
     _x: np.ndarray | None = field(default=None, repr=False)
     _xd: np.ndarray | None = field(default=None, repr=False)
 
+    def rows(self, sl: slice, t: float | None = None) -> Observation:
+        """The observation of rows ``sl`` (a slice), at time ``t`` (default: the same)."""
+        return Observation(self.t if t is None else t, self.q[sl], self.qd[sl], self.feet[sl],
+                           self.feet_vel[sl], self.ground_force[sl], self.contact[sl],
+                           self.body)  # fmt: skip
+
     def _max(self) -> None:
         if self._x is None or self._xd is None:
             self._x, self._xd = q_to_x(self.q, self.qd, self.body)
