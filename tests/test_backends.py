@@ -265,3 +265,22 @@ def test_ray_cluster_by_address(tmp_path):
         except subprocess.TimeoutExpired:
             head.kill()
             head.wait()
+
+
+def test_grid_on_ray_writes_the_local_file(tmp_path):
+    """`biped-mj grid --backend ray` and a local run of the same task size: the same rows,
+    and a resume folder that either backend can pick up."""
+    _ray()
+    from biped_mj.cli import main
+
+    cfg = tmp_path / "c.csv"
+    cfg.write_text("u0,ramp_deg\n4.5,0\n2,5\n6,-3\n1,0\n")
+    common = ["grid", "--configs", str(cfg), "--seconds", "0.2", "--chunk", "2",
+              "--task-size", "2", "--threads", "1"]  # fmt: skip
+    assert main([*common, "--backend", "ray", "--out", str(tmp_path / "ray.csv")]) == 0
+    assert main([*common, "--out", str(tmp_path / "local.csv")]) == 0
+
+    def rows(name):
+        return [ln for ln in (tmp_path / name).read_text().splitlines() if not ln.startswith("#")]
+
+    assert rows("ray.csv") == rows("local.csv") and len(rows("ray.csv")) == 5
