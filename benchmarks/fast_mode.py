@@ -1,6 +1,6 @@
 """Is the fast physics mode good enough? Fast against exact, per controller and grid.
 
-    python benchmarks/fast_mode.py --threads 2                      # everything below
+    python benchmarks/fast_mode.py --threads 2                      # the default set below
     python benchmarks/fast_mode.py --controllers cpg --grids val --noise-grids sub4_val
     python benchmarks/fast_mode.py --no-run                          # what the cache holds
 
@@ -32,7 +32,17 @@ Exact verdicts can be read from committed full-grid files (``--exact-from DIR``,
 Taga's values) and ``nn_pid_<grid>_full.csv`` (NN + PID). Their rows must be the grid's
 configurations in order (u0, ramp), and their headers must name the same controller (CPG
 parameters; checkpoint and PID) and the exact mode; anything else is refused. A sub-grid of a
-paper grid (``sub2_val``) takes its rows out of the full grid's file.
+paper grid (``sub2_val``) takes its rows out of the full grid's file. Where the cache also
+holds an exact cell computed here for a grid whose verdicts are committed (an earlier
+``--exact-from ''`` run of that grid), the verdicts stay the committed ones, the speed ratio is
+measured from that cell, and the two exact runs are compared (does today's code reproduce them?).
+
+The run behind ``docs/results/fast_mode.md`` (2 cores, shared)::
+
+    python benchmarks/fast_mode.py --threads 2 --controllers cpg,nn+pid --grids val \
+        --exact-from '' --noise-grids '' --out-json out/fast_mode_val_exact.json \
+        --out-md out/fast_mode_val_exact.md          # exact on val: a full-grid speed ratio
+    python benchmarks/fast_mode.py --threads 2
 
 Resumable per cell (controller, grid, mode): each finished cell's rows are cached as
 ``<cache>/<controller>_<grid>_<mode>.csv`` (``write_results``, header with the cell's
@@ -74,6 +84,7 @@ from biped_mj.experiments.grid import (
     cpg_factory,
     grid_configs,
     is_grid_name,
+    read_header,
     read_results,
     run_grid,
     write_results,
@@ -176,20 +187,6 @@ def cell_description(ctrls: Controllers, controller: str, grid: str, mode: str,
                   "physics": MODES[mode].to_dict(), "seconds": SECONDS, "engine": "mujoco",
                   "n": len(cfgs), "configs_sha1": configs_sha1(cfgs),
                   "controller_description": ctrls.description(controller)})  # fmt: skip
-
-
-def read_header(path: Path) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    with open(path) as f:
-        for line in f:
-            if not line.startswith("# "):
-                break
-            k, _, v = line[2:].rstrip("\n").partition(": ")
-            try:
-                out[k] = json.loads(v)
-            except json.JSONDecodeError:
-                out[k] = v
-    return out
 
 
 def check_rows(rows, cfgs, where: str) -> None:
@@ -356,6 +353,13 @@ def f1(x, nd=2, suffix=""):
     return "—" if x is None else f"{x:.{nd}f}{suffix}"
 
 
+def load_txt(cell: dict[str, Any] | None) -> str:
+    """The 1-min load average at a computed cell's start and end (how shared the cores were)."""
+    if not cell or not cell.get("load_start") or not cell.get("load_end"):
+        return "—"
+    return f"{cell['load_start'][0]:.1f}-{cell['load_end'][0]:.1f}"
+
+
 def mark(v: dict[str, Any]) -> str:
     return "" if v["met"] is None else (" ✓" if v["met"] else " ✗")
 
@@ -374,8 +378,9 @@ def build_markdown(doc: dict[str, Any]) -> str:
         f"{t['abs_rate_diff_pts']:g} points, speed >= {t['speed']:g}x (✓ met, ✗ missed).",
         "",
         "| controller | grid | n | agreement fast/exact | walks exact | walks fast | rate diff "
-        "(pts) | wall exact / fast (s) | speed exact/fast | noise floor (dt/2 vs dt) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "(pts) | wall exact / fast (s) | load exact / fast | speed exact/fast | noise floor "
+        "(dt/2 vs dt) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in doc["rows"]:
         c = r["fast_vs_exact"]
@@ -387,7 +392,14 @@ def build_markdown(doc: dict[str, Any]) -> str:
         nf_txt = "not run" if nf is None else (f"{nf['agreement_pct']:.2f} % on {nf['grid']} "
                                                f"({nf['agree']}/{nf['n']})")  # fmt: skip
         wall = f"{f1(r['wall_exact_s'], 1)} / {f1(r['wall_fast_s'], 1)}"
+        cl = r["cells"]
+        ex_cell = cl.get("exact_recomputed") or (cl["exact"] if r["exact_source"] == "computed"
+                                                 else None)  # fmt: skip
+        wall += f" | {load_txt(ex_cell)} / {load_txt(cl.get('fast'))}"
         src = "" if r["exact_source"] == "computed" else f" [{r['exact_source']}]"
+        rc = r.get("exact_recomputed_vs_committed")
+        if rc is not None:
+            src += f"; recomputed: {rc['walks_b']}, {rc['agreement_pct']:.2f} % same"
         lines.append(
             f"| {r['controller']} | {r['grid']} | {c['n']} | {c['agreement_pct']:.2f} % "
             f"({c['agree']}){mark(r['targets']['agreement'])} | {c['walks_a']} "
@@ -428,11 +440,21 @@ def build_markdown(doc: dict[str, Any]) -> str:
                 f"{f1(r['wall_fast_s'], 1)} | {f1(r['speed'], 2, 'x')} | {rep_txt} |")  # fmt: skip
     m = doc["machine"]
     p = doc["provenance"]
+    computed = [c for r in doc["rows"] + doc["noise"] for c in r["cells"].values()
+                if c.get("source") == "computed" and c.get("load_start")]  # fmt: skip
+    span = ""
+    if computed:
+        loads = [x for c in computed for x in (c["load_start"][0], c["load_end"][0])]
+        made = sorted(c.get("created") or "" for c in computed)
+        span = (f" The {len(computed)} cells computed here were finished between {made[0]} and "
+                f"{made[-1]}; 1-min load average {min(loads):.1f}-{max(loads):.1f} at their starts "
+                f"and ends (per cell in the JSON: the cores are shared, so wall times and ratios "
+                f"carry that noise).")  # fmt: skip
     lines += [
         "",
         f"Machine: {m['cpu_count']} CPU cores, {doc['threads']} MuJoCo thread(s); load average "
         f"{m['load_start']} at start, {m['load_end']} at end; this run {doc['wall_seconds']:.0f} s "
-        f"(cells reused from the cache keep the wall time of the run that made them). "
+        f"(cells reused from the cache keep the wall time of the run that made them).{span} "
         f"Code: {p['package']} from {doc['tree']['code_root']}, commit {p['git_commit']}"
         + (", working tree of biped_mj/ modified (diff sha1 "
            f"{doc['tree']['biped_mj_diff_sha1']})" if doc["tree"]["biped_mj_dirty"] else
@@ -474,7 +496,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="grids of one controller (after --grids; repeatable)")
     ap.add_argument("--noise-grids", default="sub4_train,sub4_val,sub4_test",
                     help="grids of the noise floor (RK4 dt/2 vs dt; '' = none)")
-    ap.add_argument("--noise-controllers", default="cpg",
+    ap.add_argument("--noise-controllers", default="cpg,nn+pid",
                     help="controllers whose noise floor is measured (comma list; '' = none)")
     ap.add_argument("--exact-from", default="docs/results",
                     help="folder of committed exact results ('' = compute exact everywhere)")
@@ -613,8 +635,18 @@ def _main(args) -> int:
             pool_g.append(g)
             we, wf = ex.get("wall_seconds"), fa.get("wall_seconds")
             note, explain, ratio = "", "", None
-            if ex["source"] == "computed":
-                ratio, note = we / wf, ""
+            # an exact cell computed here beside a committed one (an earlier run with
+            # --exact-from ''): its wall time gives a measured ratio, its verdicts a check
+            recomputed = None if ex["source"] == "computed" else run_cell(
+                ctrls, cache, c, g, "exact", args.threads, args.chunk, False, log)
+            rep_main = None
+            if recomputed is not None:
+                rep_main = compare(ex["rows"], recomputed["rows"])
+                we = recomputed["wall_seconds"]
+            if ex["source"] == "computed" or recomputed is not None:
+                ratio = we / wf
+                if recomputed is not None:
+                    note = "exact recomputed here"
             elif we:
                 ratio = we / wf
                 th = ex.get("threads")
@@ -641,6 +673,7 @@ def _main(args) -> int:
                 "fast_vs_exact": cmp_, "wall_exact_s": we, "wall_fast_s": wf,
                 "sim_steps_exact": ex.get("sim_steps"), "sim_steps_fast": fa.get("sim_steps"),
                 "speed": {"ratio": ratio, "note": note, "explain": explain},
+                "exact_recomputed_vs_committed": rep_main,
                 "noise_floor": noise_for(c, g),
                 "targets": {
                     "agreement": verdict(cmp_["agreement_pct"], TARGETS["agreement_pct"], "min"),
@@ -649,7 +682,8 @@ def _main(args) -> int:
                     "speed": verdict(ratio, TARGETS["speed"], "min"),
                 },
                 "cells": {m: {k: v for k, v in x.items() if k != "rows"}
-                          for m, x in (("exact", ex), ("fast", fa))},
+                          for m, x in (("exact", ex), ("fast", fa),
+                                       ("exact_recomputed", recomputed)) if x},
             })  # fmt: skip
         if len(pool_g) > 1:
             pooled.append({"controller": c, "grids": pool_g,
@@ -678,7 +712,10 @@ def _main(args) -> int:
     print(md, flush=True)
     if missing:
         print(f"not run yet: {', '.join(missing)} (run without --no-run to compute them)")
-        return 0 if args.no_run else 1
+    if args.no_run:
+        return 0
+    if missing:
+        return 1
     atomic_write_text(out_json, json.dumps(doc, indent=1) + "\n")
     atomic_write_text(out_md, md)
     log(f"wrote {out_json} and {out_md} in {doc['wall_seconds']:.0f} s")

@@ -10,6 +10,7 @@ import dataclasses
 import math
 import pickle
 
+import mujoco
 import numpy as np
 import pytest
 from dm_control.mujoco.wrapper.mjbindings import constants
@@ -58,12 +59,18 @@ def make_trajectory(domain, task, seed, **kwargs):
 # ----------------------------------------------------------------------------- registry
 
 
-def test_constants():
+def test_registry_and_timing_of_a_loaded_task():
     assert len(suite.ALL_TASKS) == sum(len(t) for t in suite.TASKS_BY_DOMAIN.values())
     assert suite.TASKS_BY_DOMAIN == {"taga_biped": ("walk", "ramp", "rough")}
     assert ("taga_biped", "walk") in suite.BENCHMARKING
-    assert taga_biped._CONTROL_TIMESTEP == 0.01 and taga_biped._PHYSICS_TIMESTEP == 1e-4
-    assert taga_biped._DEFAULT_TIME_LIMIT == 10.0
+    env = suite.load("taga_biped", "walk")
+    # what a user gets: the exact mode's physics, the paper's 100 Hz control and 10 s episodes
+    from biped_mj.physics.params import CONTROL_DT, DT
+
+    assert env.physics.model.opt.timestep == DT
+    assert env.physics.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert env.control_timestep() == pytest.approx(CONTROL_DT)
+    assert env._step_limit == pytest.approx(10.0 / CONTROL_DT)
 
 
 def test_unknown_domain_and_task():

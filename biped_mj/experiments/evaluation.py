@@ -57,6 +57,7 @@ from typing import Any
 
 from biped_mj.control.pipelines import PIPELINES
 from biped_mj.errors import BipedError
+from biped_mj.experiments.grid import read_header
 from biped_mj.files import (
     atomic_path,
     atomic_write_bytes,
@@ -173,21 +174,6 @@ def config_sets(text: str | None, fixed: dict[str, Any]) -> list[tuple[str, list
     if len(set(labels)) != len(labels):
         raise BipedError(f"configuration sets with the same name: {labels}")
     return sets
-
-
-def read_header(path: str | Path) -> dict[str, Any]:
-    """The ``# key: json`` header lines of a results CSV (unparsable values as text)."""
-    out: dict[str, Any] = {}
-    with open(path) as f:
-        for line in f:
-            if not line.startswith("# "):
-                break
-            k, _, v = line[2:].rstrip("\n").partition(": ")
-            try:
-                out[k] = json.loads(v)
-            except json.JSONDecodeError:
-                out[k] = v
-    return out
 
 
 def _config_digest(cfgs: list) -> str:

@@ -431,6 +431,21 @@ def _fmt(v: Any) -> Any:
     return v
 
 
+def read_header(path: str | Path) -> dict[str, Any]:
+    """The ``# key: json`` header lines of a results CSV (unparsable values as text)."""
+    out: dict[str, Any] = {}
+    with open(path) as f:
+        for line in f:
+            if not line.startswith("# "):
+                break
+            k, _, v = line[2:].rstrip("\n").partition(": ")
+            try:
+                out[k] = json.loads(v)
+            except json.JSONDecodeError:
+                out[k] = v
+    return out
+
+
 def read_results(path: str | Path) -> list[dict[str, Any]]:
     """Rows of a results CSV written by :func:`write_results` (numbers parsed)."""
     rows = []

@@ -198,8 +198,7 @@ def _run_info(run: Path, log=_note) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float) -> list[dict[str, Any]]:
-    from biped_mj.experiments.evaluation import read_header
-    from biped_mj.experiments.grid import read_results
+    from biped_mj.experiments.grid import read_header, read_results
 
     path = cpg_dir / f"cpg_mujoco_{split}.csv"
     if split not in cache:
