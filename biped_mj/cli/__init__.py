@@ -52,7 +52,11 @@ class Terminated(BaseException):
     temporary file of an atomic write, a video's ffmpeg) runs as for Ctrl-C."""
 
 
+_terminated = threading.Event()
+
+
 def _raise_terminated(signum, frame):
+    _terminated.set()  # remembered: a C call (ctypes) may wrap the exception in another
     raise Terminated(f"signal {signum}")
 
 
@@ -63,8 +67,13 @@ def _sigterm_raises():
         yield
         return
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    _terminated.clear()
     try:
         yield
+    except BaseException as e:
+        if _terminated.is_set() and not isinstance(e, Terminated):
+            raise Terminated("signal 15") from e
+        raise
     finally:
         signal.signal(signal.SIGTERM, previous)
 

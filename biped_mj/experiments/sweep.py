@@ -172,7 +172,6 @@ def sweep(
     refill_every = int(np.lcm(check_every, every_ctrl))
     x1_start = float(initial_q()[0])
     monitor = SuccessMonitor(len(configs), criteria or SuccessCriteria(), x1_start=x1_start)
-    finished: list[int] = []
     sim_steps = 0
     torque = np.zeros((nslot, 6))
     step = 0
@@ -222,9 +221,7 @@ def sweep(
                 ids=cfg_ids[rows])  # fmt: skip
             over = failed[cfg_ids] | ending
             if over.any():
-                finished_now = cfg_ids[over]
-                finished.extend(int(i) for i in finished_now)
-                pending.extend(int(i) for i in finished_now)
+                pending.extend(int(i) for i in cfg_ids[over])
                 drop(~over)
                 flush()
             free = nslot - eng.active
@@ -272,7 +269,6 @@ def sweep(
             gids = slot_cfg[eng.ids[bad]]
             t_bad = slot_t[eng.ids[bad]]
             monitor.fail(gids, "diverged", t_bad)
-            finished.extend(int(i) for i in gids)
             pending.extend(int(i) for i in gids)
             keep = np.ones(eng.active, dtype=bool)
             keep[bad] = False
