@@ -34,19 +34,24 @@ def _fsync_dir(directory: Path) -> None:
             os.close(fd)
 
 
+def _writable_ancestor(path: Path, what: str, shown: Path) -> None:
+    """Refuse when the nearest existing folder of ``path`` is not a writable directory."""
+    target = path
+    while not target.exists() and target != target.parent:
+        target = target.parent
+    if not target.is_dir():
+        raise BipedError(f"{what} {shown}: {target} is not a directory")
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise BipedError(f"{what} {shown}: {target} is not writable")
+
+
 def check_writable(path: str | Path, what: str = "output") -> Path:
     """Refuse, before any work, an output path that cannot be written: a directory, or a
     parent that is not a directory or not writable. Returns ``path`` as a :class:`Path`."""
     path = Path(path)
     if path.is_dir():
         raise BipedError(f"{what} {path} is a directory, not a file")
-    parent = path.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise BipedError(f"{what} {path}: {parent} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise BipedError(f"{what} {path}: {parent} is not writable")
+    _writable_ancestor(path.parent, what, path)
     return path
 
 
@@ -57,13 +62,7 @@ def check_writable_dir(path: str | Path, what: str = "output folder") -> Path:
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise BipedError(f"{what} {path} is a file, not a directory")
-    target = path
-    while not target.exists() and target != target.parent:
-        target = target.parent
-    if not target.is_dir():
-        raise BipedError(f"{what} {path}: {target} is not a directory")
-    if not os.access(target, os.W_OK | os.X_OK):
-        raise BipedError(f"{what} {path}: {target} is not writable")
+    _writable_ancestor(path, what, path)
     return path
 
 

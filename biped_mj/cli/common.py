@@ -256,7 +256,12 @@ def pid_from_args(args, pipeline: str | None = None,
         if given:
             raise UsageError(f"the --pid-* options only apply to {flag} nn+pid")
         return None
-    from biped_mj.control.pid import DEFAULT_PID, parse_gains, pid_settings_from_doc
+    from biped_mj.control.pid import (
+        DEFAULT_PID,
+        parse_gains,
+        pid_settings_from_doc,
+        resolve_pid_settings,
+    )
     from biped_mj.files import read_json
 
     pid = dict(DEFAULT_PID)
@@ -285,8 +290,6 @@ def pid_from_args(args, pipeline: str | None = None,
         pid["sign_convention"] = args.pid_sign
     if args.pid_torque_limit is not None:
         pid["torque_limit"] = None if math.isinf(args.pid_torque_limit) else args.pid_torque_limit
-    from biped_mj.control.pid import resolve_pid_settings
-
     if not (args.pid_gains or args.pid_json):
         print(f"PID gains from {source}", file=sys.stderr)
     return resolve_pid_settings(pid)
