@@ -341,6 +341,18 @@ class CPG:
         self.u, self.v, self.u0 = self.u[ids], self.v[ids], self.u0[ids]
         self.n = len(self.u0)
 
+    def snapshot(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Copies of the neuron states u, v (k, 12) and excitations u0 (k,) of simulations
+        ``rows`` (may repeat; default all). :meth:`restore` continues bit for bit."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"u": self.u[idx].copy(), "v": self.v[idx].copy(), "u0": self.u0[idx].copy()}
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Take the rows of a :meth:`snapshot` as this CPG's simulations."""
+        self.u, self.v = np.array(state["u"], dtype=float), np.array(state["v"], dtype=float)
+        self.u0 = np.array(state["u0"], dtype=float)
+        self.n = len(self.u0)
+
     def extend(self, other: CPG) -> None:
         """Append ``other``'s simulations (same parameters, options and hold) after these."""
         if (other.params, other.options, other.hold) != (self.params, self.options, self.hold):

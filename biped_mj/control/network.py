@@ -144,6 +144,23 @@ class NetworkController:
         self.state = tuple((h[:, idx], c[:, idx]) for h, c in self.state)
         self.n = int(idx.numel())
 
+    def snapshot(self, rows: Any = None) -> dict[str, Any]:
+        """Copies of the recurrent state (per layer: LSTM hidden h and cell c, each
+        (layers, k, hidden)) of simulations ``rows`` (indices, may repeat; default all)."""
+        if self.state is None:
+            raise RuntimeError("snapshot() before reset()")
+        if rows is None:
+            state = tuple((h.clone(), c.clone()) for h, c in self.state)
+            return {"state": state, "n": self.n}
+        idx = torch.as_tensor(np.asarray(rows, dtype=np.int64).reshape(-1)).to(self.device)
+        state = tuple((h[:, idx].clone(), c[:, idx].clone()) for h, c in self.state)
+        return {"state": state, "n": int(idx.numel())}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Take a :meth:`snapshot`'s rows as this controller's simulations."""
+        self.state = tuple((h.clone(), c.clone()) for h, c in state["state"])
+        self.n = int(state["n"])
+
     def _index(self, ids: Any) -> torch.Tensor:
         ids = np.asarray(ids)
         if ids.dtype == bool:  # a keep-mask, as simulate() passes

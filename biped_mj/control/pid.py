@@ -273,6 +273,21 @@ class PID:
         self._delay = self._delay[:, idx].copy()
         return self
 
+    def snapshot(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Copies of the integrals se (rad s), the previous reference (rad), its flag and the
+        delay line (N m) of simulations ``rows`` (may repeat; default all)."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"integral": self._integral[idx].copy(), "prev_ref": self._prev_ref[idx].copy(),
+                "has_prev": self._has_prev[idx].copy(),
+                "delay": self._delay[:, idx].copy()}  # fmt: skip
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Take a :meth:`snapshot`'s rows as this PID's simulations."""
+        self._integral = np.array(state["integral"], dtype=float)
+        self._prev_ref = np.array(state["prev_ref"], dtype=float)
+        self._has_prev = np.array(state["has_prev"], dtype=bool)
+        self._delay = np.array(state["delay"], dtype=float)
+
     def _ids(self, ids: np.ndarray) -> np.ndarray:
         idx = np.asarray(ids)
         if idx.dtype == bool:
@@ -418,6 +433,15 @@ class ReferenceTrack:
         self._fwd = self._fwd[idx].copy()
         return self
 
+    def snapshot(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The recorded references of simulations ``rows`` (may repeat; default all)."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"ref": self.ref[idx].copy(), "back": self._back[idx].copy(),
+                "fwd": self._fwd[idx].copy()}  # fmt: skip
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        self.ref, self._back, self._fwd = (np.array(state[k]) for k in ("ref", "back", "fwd"))
+
     def at(self, t: float, ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The reference and its time derivative at time ``t``.
 
@@ -547,6 +571,20 @@ class TrackingPID:
         ref, ref_dot = self.reference.at(obs.t)
         self.last_ref = ref
         return self.pid(ref, ref_dot, obs.theta, obs.omega)
+
+    def snapshot(self, rows: np.ndarray | None = None) -> dict[str, Any]:
+        """The reference's state (``reference.snapshot``), the PID's and the last reference
+        of simulations ``rows`` (may repeat; default all)."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"reference": self.reference.snapshot(rows), "pid": self.pid.snapshot(rows),
+                "last_ref": self.last_ref[idx].copy()}  # fmt: skip
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Take a :meth:`snapshot`'s rows as this tracker's simulations."""
+        self.reference.restore(state["reference"])
+        self.pid.restore(state["pid"])
+        self.last_ref = np.array(state["last_ref"], dtype=float)
+        self.n = len(self.last_ref)
 
     def reference_at(self, t: float) -> np.ndarray:
         return self.reference.at(t)[0]

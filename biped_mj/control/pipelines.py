@@ -309,6 +309,17 @@ class TorqueNN:
         self.u0 = self.u0[ids]
         self.n = len(ids)
 
+    def snapshot(self, rows=None) -> dict[str, Any]:
+        """The LSTM state and u0 of simulations ``rows`` (may repeat; default all)."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"ctrl": self.ctrl.snapshot(rows), "u0": self.u0[idx].copy()}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Take a :meth:`snapshot`'s rows as this controller's simulations."""
+        self.ctrl.restore(state["ctrl"])
+        self.u0 = np.array(state["u0"], dtype=float)
+        self.n = len(self.u0)
+
 
 # ----------------------------------------------------------------------------- position
 
@@ -370,6 +381,22 @@ class PositionReference:
         slope = (nxt - cur) / self.dt
         return cur + frac * self.dt * slope, slope
 
+    def snapshot(self, rows=None) -> dict[str, Any]:
+        """The network's LSTM state, inputs, kept samples and sample count of simulations
+        ``rows`` (may repeat; default all)."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"ctrl": self.ctrl.snapshot(rows), "x": self.x[idx].copy(),
+                "buf": {k: v[idx].copy() for k, v in self._buf.items()},
+                "k_done": self.k_done}  # fmt: skip
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Take a :meth:`snapshot`'s rows as this reference's simulations."""
+        self.ctrl.restore(state["ctrl"])
+        self.x = np.array(state["x"], dtype=float)
+        self._buf = {k: np.array(v) for k, v in state["buf"].items()}
+        self.k_done = int(state["k_done"])
+        self.n = len(self.x)
+
     def select(self, ids: np.ndarray) -> None:
         self.ctrl.select(ids)
         self.x = self.x[ids]
@@ -424,6 +451,19 @@ class PositionNNNN:
         self.last_ref = ref
         x = np.concatenate([ref, obs.theta], axis=1)[:, self._in_idx]
         return self.ctrl(x)[:, self._out_idx]
+
+    def snapshot(self, rows=None) -> dict[str, Any]:
+        """Both networks' state and the last reference of simulations ``rows`` (may repeat)."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"reference": self.reference.snapshot(rows), "ctrl": self.ctrl.snapshot(rows),
+                "last_ref": self.last_ref[idx].copy()}  # fmt: skip
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Take a :meth:`snapshot`'s rows as this controller's simulations."""
+        self.reference.restore(state["reference"])
+        self.ctrl.restore(state["ctrl"])
+        self.last_ref = np.array(state["last_ref"], dtype=float)
+        self.n = len(self.last_ref)
 
     def select(self, keep) -> None:
         ids = _keep_ids(keep, self.n)

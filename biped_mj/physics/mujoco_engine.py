@@ -30,6 +30,8 @@ MuJoCo reports as diverged (error or warning) is marked and stops being stepped.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import mujoco.batch
 import numpy as np
@@ -168,6 +170,52 @@ class MujocoEngine:
             self.reason.pop(int(s), None)
         self.ids = np.concatenate([self.ids, slots])
         self._cache = self._sorted = self._ident = None
+
+    # ------------------------------------------------------------------ snapshots
+    def snapshot(self, rows: np.ndarray | None = None) -> dict[str, Any]:
+        """The complete dynamic state of active rows ``rows`` (local indices, may repeat;
+        default all), as copies: MuJoCo's qpos, qvel, qacc_warmstart, ctrl, mocap_pos and time,
+        the ground anchors (m, robot frame) and the clock ``t`` (s).
+
+        :meth:`restore` on an engine of ``len(rows)`` simulations with the same per-simulation
+        settings (ramp, masses, torque limit, terrain, in that row order) continues bit for bit
+        as this engine would have (``tests/test_stability.py``).
+        """
+        ids = self.ids if rows is None else self.ids[np.asarray(rows, dtype=np.intp)]
+        b = self.batch
+        return {"qpos": self.qpos[ids].copy(), "qvel": self.qvel[ids].copy(),
+                "qacc_warmstart": b.bind("qacc_warmstart")[ids].copy(),
+                "ctrl": self.ctrl[ids].copy(), "mocap": self.mocap[ids].copy(),
+                "time": self.time[ids].copy(), "anchor": self.anchor[ids].copy(),
+                "t": float(self.t)}  # fmt: skip
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Set every simulation to the rows of a :meth:`snapshot` (one row per simulation);
+        all become active, in order."""
+        k = len(state["qpos"])
+        if k != self.n:
+            raise ValueError(f"a snapshot of {k} simulations for an engine of {self.n}")
+        self.qpos[:] = state["qpos"]
+        self.qvel[:] = state["qvel"]
+        self.batch.bind("qacc_warmstart")[:] = state["qacc_warmstart"]
+        self.ctrl[:] = state["ctrl"]
+        self.mocap[:] = state["mocap"]
+        self.time[:] = state["time"]
+        self.anchor = np.array(state["anchor"], dtype=float)
+        self.t = float(state["t"])
+        self.batch.warning[:] = 0
+        self.diverged[:] = False
+        self.reason.clear()
+        self.ids = np.arange(self.n)
+        self._cache = self._sorted = self._ident = None
+
+    def set_generalized(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Overwrite the active simulations' q, qd (k, 6) (absolute angles; m, rad, m/s,
+        rad/s) without touching the anchors, controls or clock (a perturbation)."""
+        ids = self.ids
+        self.qpos[ids] = q_to_qpos(q)
+        self.qvel[ids] = q_to_qpos(qd)
+        self._cache = None
 
     @property
     def in_order(self) -> bool:

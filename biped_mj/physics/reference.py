@@ -24,6 +24,8 @@ failed (``select``) so that they stop costing time.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from biped_mj.physics import ground
@@ -103,6 +105,29 @@ class ReferenceEngine:
             setattr(self, name, getattr(self, name)[keep])
         if self.table is not None:
             self.table = self.table[keep]
+
+    def snapshot(self, rows: np.ndarray | None = None) -> dict[str, Any]:
+        """The dynamic state of active rows ``rows`` (local indices, may repeat; default all),
+        as copies: maximal coordinates ``x``, ``xd`` (k, 14), ground anchors (k, 2, 2) (m) and
+        the clock ``t`` (s). :meth:`restore` on an engine of ``len(rows)`` simulations with
+        the same per-simulation settings continues exactly as this one would have."""
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+        return {"x": self.x[idx].copy(), "xd": self.xd[idx].copy(),
+                "anchor": self.anchor[idx].copy(), "t": float(self.t)}  # fmt: skip
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Set the active simulations to the rows of a :meth:`snapshot` (one per row)."""
+        if len(state["x"]) != self.active:
+            raise ValueError(f"a snapshot of {len(state['x'])} simulations for {self.active}")
+        self.x = np.array(state["x"], dtype=float)
+        self.xd = np.array(state["xd"], dtype=float)
+        self.anchor = np.array(state["anchor"], dtype=float)
+        self.t = float(state["t"])
+
+    def set_generalized(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Overwrite the active simulations' q, qd (k, 6) (absolute angles) as a consistent
+        maximal state; anchors and clock are kept (a perturbation)."""
+        self.x, self.xd = q_to_x(q, qd, self.body)
 
     @property
     def active(self) -> int:
