@@ -50,3 +50,34 @@ def gait_plot(traj: dict, path: str | Path, title: str = "") -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
+
+
+def limit_cycles_plot(cycles: dict[str, dict], path: str | Path, title: str = "") -> None:
+    """Fig. 15: per controller, the hip's limit cycle as (x2, x2') (blue) and (x2, x1')
+    (orange); ``cycles`` maps a label to arrays ``x2`` (m), ``x1_dot``, ``x2_dot`` (m/s)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = max(1, len(cycles))
+    cols = min(n, 2)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.8 * rows), squeeze=False)
+    for ax, (label, c) in zip(axes.flat, cycles.items(), strict=False):
+        x2 = np.asarray(c["x2"])
+        ax.plot(x2, np.asarray(c["x2_dot"]), color="tab:blue", lw=0.8, label="(x2, x2')")
+        ax.plot(x2, np.asarray(c["x1_dot"]), color="tab:orange", lw=0.8, label="(x2, x1')")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("x2 (hip height, m)")
+        ax.set_ylabel("x2', x1' (m/s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    for ax in list(axes.flat)[len(cycles):]:
+        ax.axis("off")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    with atomic_path(path, ".png") as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)

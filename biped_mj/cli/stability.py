@@ -1,0 +1,355 @@
+"""``biped-mj stability``, ``cog-zmp`` and ``stability-table``: the paper's Section 4.6.
+
+* ``stability``: the Poincare return map of one walk (eqs. 27-30): fixed point, Jacobian,
+  eigenvalues, delta sensitivity and a direct-simulation check, as JSON (Table 12's row).
+* ``cog-zmp``: the share of walking time the COG and the ZMP lie between the feet, over the
+  walking configurations of one or more grids, in one batch per grid (Table 11's rows).
+* ``stability-table``: Table 11 or 12 (JSON and Markdown, beside the paper's statements) from
+  the files of the two commands above, and Fig. 15 (``--plot``) from ``stability`` files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from biped_mj.cli.common import (
+    add_config_args,
+    add_controller_args,
+    add_model_args,
+    add_physics_args,
+    build_model_params,
+    controller_fields,
+    grid_name,
+    physics_from_args,
+    pipeline_line,
+    positive_float,
+    progress_bar,
+    run_config,
+)
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+from biped_mj.files import atomic_write_text, check_writable, command_line, plain, provenance
+
+
+def _suffix(path: str | None, suffix: str, flag: str) -> None:
+    if path is not None and Path(path).suffix != suffix:
+        raise UsageError(f"{flag} must end in {suffix}, got {path!r}")
+
+
+def _floats(text: str, flag: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise UsageError(f"{flag}: not numbers: {text!r}") from None
+    if not vals or any(not (v > 0 and v < float("inf")) for v in vals):
+        raise UsageError(f"{flag} needs positive numbers, got {text!r}")
+    return vals
+
+
+def _spec(args):
+    from biped_mj.experiments.rollout import RolloutSpec
+
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    cfg = run_config(args)
+    return RolloutSpec(engine="mujoco", config=cfg, body=body, options=opts,
+                       cpg=cpg.with_overrides({"u0": cfg.u0}), physics=physics_from_args(args),
+                       **controller_fields(args))  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- stability
+
+
+def _stability_args(p: argparse.ArgumentParser) -> None:
+    add_controller_args(p)
+    add_config_args(p)
+    p.add_argument("--deltas", default="1e-4,1e-3,1e-2",
+                   help="perturbation sizes of h = (x2 m, x1' m/s, x2' m/s), comma-separated; "
+                        "the Jacobian reported is the one nearest 1e-3")  # fmt: skip
+    p.add_argument(
+        "--tol",
+        type=positive_float,
+        default=1e-4,
+        help="successive apexes closer than this (max norm) count as settled",
+    )
+    p.add_argument("--max-strides", type=int, default=40, help="apexes allowed to settle")
+    p.add_argument(
+        "--validate-strides", type=int, default=8, help="apexes the direct-simulation check follows"
+    )
+    p.add_argument("--out", "-o", required=True, help="result JSON")
+    p.add_argument("--plot", default=None, help="also draw the limit cycle (PNG)")
+    add_physics_args(p)
+    add_model_args(p)
+
+
+@register("stability", _stability_args)
+def cmd_stability(args) -> int:
+    """Return-map stability of one walk: apex section, Jacobian by central differences,
+    eigenvalues (Table 12), checked against a direct simulation."""
+    from biped_mj.experiments.stability import StabilitySpec, analyse
+
+    _suffix(args.out, ".json", "--out")
+    _suffix(args.plot, ".png", "--plot")
+    check_writable(args.out, "--out")
+    if args.plot:
+        check_writable(args.plot, "--plot")
+    if args.roughness:
+        raise UsageError("the return map needs a periodic walk: --roughness must be 0")
+    spec = StabilitySpec(_spec(args), deltas=_floats(args.deltas, "--deltas"), tol=args.tol,
+                         max_strides=args.max_strides,
+                         validate_strides=args.validate_strides)  # fmt: skip
+    line = pipeline_line(spec.rollout)
+    if line:
+        print(line, flush=True)
+    doc = analyse(spec, log=lambda s: print(s, flush=True))
+    doc["command"] = command_line()
+    atomic_write_text(args.out, json.dumps(doc, indent=1) + "\n")
+    if args.plot:
+        from biped_mj.viz.plots import limit_cycles_plot
+
+        limit_cycles_plot({_label(doc): doc["cycle"]}, args.plot)
+    print(f"eigenvalues {[complex(*z) for z in doc['eigenvalues']]}, moduli "
+          f"{[round(m, 4) for m in doc['moduli']]}; wrote {args.out}")  # fmt: skip
+    return 0
+
+
+def _label(doc: dict) -> str:
+    c = doc["config"]
+    return f"{doc['controller']}  (u0 {c['u0']:.3g}, ramp {c['ramp_deg']:g} deg)"
+
+
+# ----------------------------------------------------------------------------- cog-zmp
+
+
+def _cog_zmp_args(p: argparse.ArgumentParser) -> None:
+    add_controller_args(p)
+    p.add_argument(
+        "--grids",
+        default="sub2_train,sub2_val,sub2_test",
+        help="comma-separated grids (train, val, test or sub<K>_<grid>)",
+    )
+    p.add_argument("--seconds", type=positive_float, default=10.0)
+    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: all cores)")
+    p.add_argument("--out", "-o", required=True, help="result JSON")
+    add_physics_args(p)
+    add_model_args(p)
+
+
+@register("cog-zmp", _cog_zmp_args)
+def cmd_cog_zmp(args) -> int:
+    """Share of walking time the COG and the ZMP lie between the feet (Table 11), over the
+    walking configurations of each grid."""
+    from biped_mj.experiments.grid import grid_configs
+    from biped_mj.experiments.stability import CriteriaSettings, criteria_shares
+
+    _suffix(args.out, ".json", "--out")
+    check_writable(args.out, "--out")
+    grids = [g.strip() for g in args.grids.split(",") if g.strip()]
+    for g in grids:
+        try:
+            grid_name(g)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--grids: {e}") from None
+    args.u0, args.ramp, args.roughness, args.terrain_seed = 4.5, 0.0, 0.0, 0
+    args.mass_scale, args.torque_limit = 1.0, float("inf")
+    spec = _spec(args)
+    line = pipeline_line(spec)
+    if line:
+        print(line, flush=True)
+    settings = CriteriaSettings(spec, seconds=args.seconds, nthread=args.threads)
+    rows = []
+    for g in grids:
+        cfgs = grid_configs(g)
+        bar = progress_bar(int(round(args.seconds / spec.physics.dt)) * len(cfgs), g)
+        res = criteria_shares(settings, cfgs, progress=bar.update)
+        bar.close()
+        res = {"controller": spec.controller, "grid": g, **res}
+        rows.append(res)
+        sh = res["shares"]
+        print(
+            f"{spec.controller} {g}: {res['walks']}/{res['n']} walk; COG "
+            f"{_pct(sh['cog'])}, ZMP {_pct(sh['zmp'])} (forces {_pct(sh['zmp_forces'])}, "
+            f"100 Hz {_pct(sh['zmp_100hz'])}, COP {_pct(sh['cop'])})",
+            flush=True,
+        )
+    doc = plain({"kind": "cog_zmp", "controller": spec.controller,
+                 "pipeline": spec.pipeline_factory().description
+                 if spec.pipeline_factory() else None,
+                 "physics": spec.physics.to_dict(), "seconds": args.seconds, "rows": rows,
+                 "command": command_line(),
+                 "provenance": provenance(physics=spec.physics.to_dict())})  # fmt: skip
+    atomic_write_text(args.out, json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _pct(v) -> str:
+    return "-" if v is None else f"{100 * v:.1f} %"
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def _table_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--table", choices=("11", "12"), required=True)
+    p.add_argument("inputs", nargs="+", help="cog-zmp (11) or stability (12) result JSONs")
+    p.add_argument("--out", "-o", required=True, help="table JSON (the .md is written beside)")
+    p.add_argument("--plot", default=None, help="Table 12: Fig. 15, the limit cycles (PNG)")
+    p.add_argument("--note", default="", help="a sentence added to the protocol")
+
+
+@register("stability-table", _table_args)
+def cmd_stability_table(args) -> int:
+    """Table 11 or 12 (JSON and Markdown beside the paper's statements) from the results of
+    ``cog-zmp`` or ``stability``; Fig. 15 with ``--plot``."""
+    from biped_mj.files import read_json
+
+    _suffix(args.out, ".json", "--out")
+    _suffix(args.plot, ".png", "--plot")
+    if args.plot and args.table != "12":
+        raise UsageError("--plot draws Fig. 15, from Table 12's inputs")
+    md_path = Path(args.out).with_suffix(".md")
+    check_writable(args.out, "--out")
+    check_writable(md_path, "the Markdown table")
+    docs = [read_json(p, "input") for p in args.inputs]
+    want = "cog_zmp" if args.table == "11" else None
+    for p, d in zip(args.inputs, docs, strict=True):
+        if not isinstance(d, dict) or (d.get("kind") == "cog_zmp") != (want == "cog_zmp"):
+            raise UsageError(f"{p}: not a {'cog-zmp' if want else 'stability'} result")
+    if args.table == "11":
+        doc, md = _table11(docs, args)
+    else:
+        doc, md = _table12(docs, args)
+    doc["command"] = command_line()
+    doc["provenance"] = provenance()
+    atomic_write_text(args.out, json.dumps(plain(doc), indent=1) + "\n")
+    atomic_write_text(md_path, md)
+    if args.plot:
+        from biped_mj.viz.plots import limit_cycles_plot
+
+        limit_cycles_plot({_label(d): d["cycle"] for d in docs}, args.plot,
+                          title="Fig. 15: limit cycles at the apex section's walk")  # fmt: skip
+    print(md)
+    print(f"wrote {args.out}, {md_path}" + (f", {args.plot}" if args.plot else ""))
+    return 0
+
+
+PAPER_11 = {
+    "numbers": "not in the text we have (the table's body is lost in the extraction)",
+    "statements": [
+        "the NNBCs satisfy the COG criterion for a lower share of the walking time than the CPG",
+        "the position controllers slightly less than the torque controller",
+        "the ZMP criterion holds for slightly shorter durations than COG: the stance ground "
+        "forces fluctuate with high amplitude, which puts noise in the second derivatives of "
+        "the state used for the ZMP; the ZMP oscillates back and forth about the support "
+        "polygon without leaving it permanently",
+        "highest ZMP shares for the torque controller, lowest for the position controllers",
+        "support polygon redefined as the interval between the feet's horizontal "
+        "projections, independently of contact; only successful walks analysed",
+    ],
+}
+
+PAPER_12 = {
+    "numbers": "not in the text we have (the table's body is lost in the extraction)",
+    "case": "ramp 0 deg, u0 = 6.41, 'all controllers acquire successful locomotion' there",
+    "statements": [
+        "all eigenvalues inside the unit circle (locally stable limit cycles)",
+        "the CPG has the eigenvalues of lowest amplitude (fastest recovery)",
+        "among the NNBCs the torque controller has the highest eigenvalue amplitude",
+    ],
+    "section": "h = [x2, x1', x2'] at the apex: right thigh in front of the hip, hip at its "
+    "highest point in the step (eq. 27); D of eq. 30 by numerical differences",
+}
+
+
+def _table11(docs, args):
+    rows, lines = [], []
+    order = ("cpg", "torque", "nn+pid", "nn+nn")
+    docs = sorted(docs, key=lambda d: order.index(d["controller"]) if d["controller"] in order
+                  else 9)  # fmt: skip
+    for d in docs:
+        for r in d["rows"]:
+            rows.append({k: r[k] for k in ("controller", "grid", "n", "walks", "shares", "std",
+                                           "agreement")})  # fmt: skip
+    lines.append("# Table 11: share of walking time the COG and the ZMP lie between the feet\n")
+    lines.append("| controller | grid | walks | COG | ZMP (1e-4 s accel.) | ZMP (forces) | "
+                 "ZMP (100 Hz accel.) | COP (ground forces only) | mean abs ZMP accel. - "
+                 "forces (mm) |")  # fmt: skip
+    lines.append("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        sh, ag = r["shares"], r["agreement"]
+        mm = ag.get("zmp_vs_forces_m")
+        lines.append(f"| {r['controller']} | {r['grid']} | {r['walks']} / {r['n']} | "
+                     f"{_pct(sh['cog'])} | {_pct(sh['zmp'])} | {_pct(sh['zmp_forces'])} | "
+                     f"{_pct(sh['zmp_100hz'])} | {_pct(sh['cop'])} | "
+                     f"{'-' if mm is None else f'{1e3 * mm:.2f}'} |")  # fmt: skip
+    phys = {json.dumps(d["physics"], sort_keys=True) for d in docs}
+    protocol = {"grids": sorted({r["grid"] for r in rows}), "physics": [json.loads(p) for p in
+                phys], "seconds": sorted({d["seconds"] for d in docs}),
+                "pipelines": {d["controller"]: d.get("pipeline") for d in docs},
+                "inputs": list(args.inputs), "note": args.note,
+                "shares": "mean over the walking configurations of the share of physics steps "
+                          "(from t = 0 to the end) in which the point lies in [min, max] of "
+                          "the feet's x; COG projected along gravity"}  # fmt: skip
+    lines.append("")
+    lines.append(
+        f"Protocol: grids {', '.join(protocol['grids'])}; physics "
+        f"{', '.join(p['mode'] for p in protocol['physics'])}; "
+        f"{', '.join(str(s) for s in protocol['seconds'])} s per walk. {args.note}"
+    )
+    lines.append("")
+    lines.append("Paper (Section 4.6): " + "; ".join(PAPER_11["statements"]) + ". Its numbers: "
+                 + PAPER_11["numbers"] + ".")  # fmt: skip
+    doc = {"table": "11", "paper": PAPER_11, "protocol": protocol, "rows": rows}
+    return doc, "\n".join(lines) + "\n"
+
+
+def _fmt_ev(z) -> str:
+    re_, im = z
+    return f"{re_:.4f}" if abs(im) < 5e-5 else f"{re_:.4f} {'+' if im >= 0 else '-'} {abs(im):.4f}i"
+
+
+def _table12(docs, args):
+    rows, lines = [], []
+    lines.append("# Table 12: eigenvalues of the apex return map's Jacobian\n")
+    lines.append("| controller | u0 | ramp | settled (strides) | residual max abs S(h*) - h* | "
+                 "eigenvalues (delta 1e-3) | moduli | largest modulus for each delta | direct "
+                 "simulation decay per stride |")  # fmt: skip
+    lines.append("|---|---|---|---|---|---|---|---|---|")
+    for d in docs:
+        c = d["config"]
+        sens = {str(p["delta"]): p["moduli"][0] for p in d["per_delta"]}
+        row = {"controller": d["controller"], "u0": c["u0"], "ramp_deg": c["ramp_deg"],
+               "settled": d["settle"]["settled"], "strides": d["settle"]["strides"],
+               "apexes": d["settle"]["apexes"], "fixed_point": d["fixed_point"],
+               "fixed_point_residual_norm": d["fixed_point_residual_norm"],
+               "delta": d["delta"], "jacobian": d["jacobian"], "eigenvalues": d["eigenvalues"],
+               "moduli": d["moduli"], "largest_modulus_per_delta": sens,
+               "per_delta": d["per_delta"],
+               "validation_decay_per_stride": d["validation"]["decay_per_stride"],
+               "validation_deviation_per_apex": d["validation"]["deviation_per_apex"],
+               "stride_period_s": d["settle"]["stride_period_s"]}  # fmt: skip
+        rows.append(row)
+        st = f"yes ({row['strides']})" if row["settled"] else f"no ({row['apexes']} apexes)"
+        lines.append(f"| {row['controller']} | {c['u0']:.3g} | {c['ramp_deg']:g} | {st} | "
+                     f"{row['fixed_point_residual_norm']:.2e} | "
+                     f"{'; '.join(_fmt_ev(z) for z in row['eigenvalues'])} | "
+                     f"{', '.join(f'{m:.4f}' for m in row['moduli'])} | "
+                     f"{', '.join(f'{k}: {v:.4f}' for k, v in sens.items())} | "
+                     f"{row['validation_decay_per_stride']:.4f} |")  # fmt: skip
+    protocol = {"physics": [d["physics"] for d in docs][:1], "section": docs[0]["section"],
+                "settings": docs[0]["settings"], "inputs": list(args.inputs),
+                "pipelines": {d["controller"]: d.get("pipeline") for d in docs},
+                "note": args.note}  # fmt: skip
+    lines.append("")
+    lines.append(
+        f"Protocol: {docs[0]['section']['definition']}; physics "
+        f"{docs[0]['physics']['mode']}. {args.note}"
+    )
+    lines.append("")
+    lines.append("Paper (Section 4.6, " + PAPER_12["case"] + "): "
+                 + "; ".join(PAPER_12["statements"]) + ". Its numbers: " + PAPER_12["numbers"]
+                 + ".")  # fmt: skip
+    doc = {"table": "12", "paper": PAPER_12, "protocol": protocol, "rows": rows}
+    return doc, "\n".join(lines) + "\n"
