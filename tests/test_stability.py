@@ -15,10 +15,10 @@ from biped_mj.experiments.simulate import simulate
 from biped_mj.experiments.stability import (
     ClosedLoop,
     CriteriaMeter,
-    _controller,
     biped_system,
     cog_projection,
     collect_sections,
+    controller_for,
     decay,
     jacobian,
     settle,
@@ -60,7 +60,7 @@ def test_zmp_from_accelerations_agrees_with_the_ground_forces():
     cfg = RunConfig(u0=4.5)
     eng = make_engine("mujoco", [cfg], dt=1e-4, nthread=1)
     meter = CriteriaMeter(1, BodyParams(), np.zeros(1), 1e-4)
-    simulate(eng, _controller(RolloutSpec(), [cfg]), 0.6, observer=meter)
+    simulate(eng, controller_for(RolloutSpec(), [cfg]), 0.6, observer=meter)
     agr = meter.agreement()
     assert agr["zmp_vs_forces_m"][0] < 2e-3  # metres, mean over the steps
     assert agr["zmp_vs_cop_m"][0] > 10 * agr["zmp_vs_forces_m"][0]  # the couples matter
@@ -235,7 +235,7 @@ def test_closed_loop_steps_as_simulate_does():
     spec = _spec("nn+pid")
     cfg = [spec.config]
     eng = make_engine("mujoco", cfg, dt=1e-4, nthread=1)
-    simulate(eng, _controller(spec, cfg), 0.25)
+    simulate(eng, controller_for(spec, cfg), 0.25)
     loop = biped_system(spec, 1)
     _run(loop, 2500)
     np.testing.assert_array_equal(np.concatenate(loop.engine.generalized(), axis=1),

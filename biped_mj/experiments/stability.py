@@ -306,7 +306,7 @@ def criteria_shares(settings: CriteriaSettings, configs: Sequence[RunConfig],
     phys = spec.physics
     engine = make_engine("mujoco", cfgs, spec.body, spec.options, phys.dt,
                          integrator=phys.integrator, nthread=settings.nthread)  # fmt: skip
-    ctrl = _controller(spec, cfgs)
+    ctrl = controller_for(spec, cfgs)
     meter = CriteriaMeter(len(cfgs), spec.body, np.array([c.ramp_deg for c in cfgs]), phys.dt)
     res = simulate(engine, ctrl, settings.seconds, observer=meter, progress=progress,
                    count_sim_steps=True)  # fmt: skip
@@ -330,7 +330,7 @@ def criteria_shares(settings: CriteriaSettings, configs: Sequence[RunConfig],
     return out
 
 
-def _controller(spec: RolloutSpec, cfgs: Sequence[RunConfig]):
+def controller_for(spec: RolloutSpec, cfgs: Sequence[RunConfig]):
     """The spec's controller for the configurations ``cfgs`` (the CPG with each one's u0)."""
     if spec.controller == "cpg":
         from biped_mj.control.cpg import CPG
@@ -735,7 +735,7 @@ def biped_system(spec: RolloutSpec, m: int) -> BipedSection:
     phys = spec.physics
     eng = make_engine("mujoco", cfgs, spec.body, spec.options, phys.dt,
                       integrator=phys.integrator, nthread=1)  # fmt: skip
-    return BipedSection(eng, _controller(spec, cfgs))
+    return BipedSection(eng, controller_for(spec, cfgs))
 
 
 def _pairs(ev: np.ndarray) -> list[list[float]]:
@@ -838,6 +838,7 @@ __all__ = [
     "centre_of_pressure",
     "cog_projection",
     "collect_sections",
+    "controller_for",
     "criteria_shares",
     "decay",
     "hip_couples",
