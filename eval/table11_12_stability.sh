@@ -37,7 +37,7 @@ stab=() shares=()
 for c in cpg torque nn_pid nn_nn; do
   # shellcheck disable=SC2086  # the options are words
   run biped-mj stability --controller "${name[$c]}" ${opts[$c]} --u0 "$u0" --ramp 0 \
-    --max-strides 25 --validate-strides 6 --out "$out/stab_$c.json"
+    --max-strides 30 --validate-strides 8 --out "$out/stab_$c.json"
   # shellcheck disable=SC2086
   run biped-mj cog-zmp --controller "${name[$c]}" ${opts[$c]} --grids "$grids" \
     --out "$out/cog_zmp_$c.json"

@@ -64,19 +64,21 @@ def _spec(args):
 def _stability_args(p: argparse.ArgumentParser) -> None:
     add_controller_args(p)
     add_config_args(p)
-    p.add_argument("--deltas", default="1e-4,1e-3,1e-2",
+    p.add_argument("--deltas", default="3e-3,1e-2,3e-2",
                    help="perturbation sizes of h = (x2 m, x1' m/s, x2' m/s), comma-separated; "
-                        "the Jacobian reported is the one nearest 1e-3")  # fmt: skip
+                        "the Jacobian reported is the median one")  # fmt: skip
     p.add_argument(
         "--tol",
         type=positive_float,
-        default=1e-4,
+        default=2e-3,
         help="successive apexes closer than this (max norm) count as settled",
     )
     p.add_argument("--max-strides", type=int, default=40, help="apexes allowed to settle")
     p.add_argument(
         "--validate-strides", type=int, default=8, help="apexes the direct-simulation check follows"
     )
+    p.add_argument("--validate-delta", type=positive_float, default=3e-2,
+                   help="size (max norm) of its perturbation along the dominant eigenvector")
     p.add_argument("--out", "-o", required=True, help="result JSON")
     p.add_argument("--plot", default=None, help="also draw the limit cycle (PNG)")
     add_physics_args(p)
@@ -98,7 +100,8 @@ def cmd_stability(args) -> int:
         raise UsageError("the return map needs a periodic walk: --roughness must be 0")
     spec = StabilitySpec(_spec(args), deltas=_floats(args.deltas, "--deltas"), tol=args.tol,
                          max_strides=args.max_strides,
-                         validate_strides=args.validate_strides)  # fmt: skip
+                         validate_strides=args.validate_strides,
+                         validate_delta=args.validate_delta)  # fmt: skip
     line = pipeline_line(spec.rollout)
     if line:
         print(line, flush=True)
@@ -314,7 +317,7 @@ def _table12(docs, args):
     rows, lines = [], []
     lines.append("# Table 12: eigenvalues of the apex return map's Jacobian\n")
     lines.append("| controller | u0 | ramp | settled (strides) | residual max abs S(h*) - h* | "
-                 "eigenvalues (delta 1e-3) | moduli | largest modulus for each delta | direct "
+                 "eigenvalues (median delta) | moduli | largest modulus for each delta | direct "
                  "simulation decay per stride |")  # fmt: skip
     lines.append("|---|---|---|---|---|---|---|---|---|")
     for d in docs:

@@ -662,10 +662,11 @@ class Decay:
 
 def decay(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], Any],
           direction: np.ndarray, strides: int, min_gap: float, max_time: float, last_t: float,
-          skip: int = 1, trace_every: int = 10) -> Decay:  # fmt: skip
+          skip: int = 1, trace_every: int = 10, floor: float = 0.0) -> Decay:  # fmt: skip
     """Validate the linearisation by direct simulation: rows (unperturbed, perturbed by
     ``direction``) run ``strides`` apexes; the deviation's decay factor per stride is fitted
-    from apex ``skip`` on (the first strides carry the hidden state's transient)."""
+    from apex ``skip`` on (the first strides carry the hidden state's transient), using only
+    deviations above ``3 * floor`` (the map's noise floor) and stopping at the first below."""
     sysm = make(2)
     sysm.restore(snapshot_of(2))
     dh = np.zeros((2, len(direction)))
@@ -675,7 +676,10 @@ def decay(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], Any
                            trace_every=trace_every)  # fmt: skip
     dev = np.max(np.abs(sec.h[1] - sec.h[0]), axis=1)
     k = np.arange(len(dev))
-    use = (k >= skip) & np.isfinite(dev) & (dev > 0)
+    above = np.isfinite(dev) & (dev > max(3.0 * floor, 0.0))
+    first_low = np.flatnonzero(~above & (k >= skip))
+    end = first_low[0] if len(first_low) else len(dev)
+    use = (k >= skip) & (k < end) & above
     factor = float(np.exp(np.polyfit(k[use], np.log(dev[use]), 1)[0])) if use.sum() >= 2 else (
         float("nan"))  # fmt: skip
     return Decay(np.asarray(direction, dtype=float), dev, factor, sec.h[0], sec.trace,
@@ -692,8 +696,12 @@ class StabilitySpec:
     Attributes:
         rollout: controller, configuration, physics mode, model (its seconds/engine unused:
             the MuJoCo engine always).
-        deltas: perturbation sizes for the Jacobian (each component of h, both signs).
-        tol: apexes that differ by less than this (max norm of h) count as settled.
+        deltas: perturbation sizes for the Jacobian (each component of h, both signs); the
+            one reported is the median, the others show the sensitivity.
+        tol: apexes that differ by less than this (max norm of h) count as settled. The
+            exact mode's walks keep an apex-to-apex jitter of about 1e-3 (m/s, in x1') that
+            does not decay (the contact switches are decided per physics step), so the
+            default is 2e-3 and the deltas lie above that floor.
         max_strides: give up settling after this many apexes (reported as not settled).
         confirm: successive small changes required.
         min_gap: shortest time (s) between two apexes of a row.
@@ -703,14 +711,14 @@ class StabilitySpec:
     """
 
     rollout: RolloutSpec
-    deltas: tuple[float, ...] = (1e-4, 1e-3, 1e-2)
-    tol: float = 1e-4
+    deltas: tuple[float, ...] = (3e-3, 1e-2, 3e-2)
+    tol: float = 2e-3
     max_strides: int = 40
     confirm: int = 3
     min_gap: float = 0.3
     max_time: float = 60.0
     validate_strides: int = 8
-    validate_delta: float = 1e-3
+    validate_delta: float = 3e-2
 
     def __post_init__(self) -> None:
         if not self.deltas or any(not (math.isfinite(d) and d > 0) for d in self.deltas):
@@ -772,7 +780,7 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
         ev, mod = jac.eigen(i)
         per_delta.append({"delta": delta, "jacobian": jac.matrices[i].tolist(),
                           "eigenvalues": _pairs(ev), "moduli": mod.tolist()})  # fmt: skip
-    main = int(np.argmin(np.abs(np.log(np.array(jac.deltas)) - math.log(1e-3))))
+    main = int(np.argsort(np.array(jac.deltas))[(len(jac.deltas) - 1) // 2])  # the median
     ev, mod = jac.eigen(main)
     vals, vecs = np.linalg.eig(jac.matrices[main])
     k = int(np.argmax(np.abs(vals)))
@@ -780,8 +788,10 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     if np.max(np.abs(v)) == 0:
         v = np.imag(vecs[:, k])
     direction = spec.validate_delta * v / np.max(np.abs(v))
+    steps = np.max(np.abs(np.diff(st.h[-6:], axis=0)), axis=1) if len(st.h) > 1 else [0.0]
+    floor = float(np.max(steps))  # the apex-to-apex jitter left on the cycle
     dec = decay(make, snapshot_of, direction, spec.validate_strides, gap, spec.max_time,
-                st.t[-1])  # fmt: skip
+                st.t[-1], floor=floor)  # fmt: skip
     log(f"{rs.controller}: moduli {np.round(mod, 4)} (delta {jac.deltas[main]:g}); direct "
         f"simulation decays by {dec.factor:.4f} per stride")  # fmt: skip
     trace = dec.trace if dec.trace is not None else np.zeros((0, 1, 3))
@@ -797,7 +807,10 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
         "settings": spec.settings(),
         "settle": {"settled": st.settled, "strides": st.strides, "apexes": len(st.h),
                    "apex_times_s": st.t.tolist(), "apex_h": st.h.tolist(),
-                   "stride_period_s": st.period},
+                   "stride_period_s": st.period,
+                   "jitter": floor,
+                   "jitter_definition": "max over the last 5 apex-to-apex changes of max |dh| "
+                                        "(m, m/s): the return map's noise floor"},
         "fixed_point": st.h_star.tolist(),
         "fixed_point_residual": residual.tolist(),
         "fixed_point_residual_norm": float(np.max(np.abs(residual))),
@@ -810,8 +823,9 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
                        "deviation_per_apex": dec.norms.tolist(),
                        "decay_per_stride": dec.factor,
                        "largest_modulus": float(mod[0]),
-                       "fit": "least squares of log(max |h - h_base|) over apexes 1.., "
-                              "perturbation along the dominant eigenvector's real part"},
+                       "fit": "least squares of log(max |h - h_base|) over apexes 1.. while "
+                              "the deviation exceeds 3 x jitter; perturbation along the "
+                              "dominant eigenvector's real part, max norm validate_delta"},
         "cycle": {"t": (dec.trace_t - dec.trace_t[0]).tolist() if dec.trace_t is not None
                   else [], "x2": trace[:, 0, 0].tolist(), "x1_dot": trace[:, 0, 1].tolist(),
                   "x2_dot": trace[:, 0, 2].tolist()},
