@@ -231,8 +231,8 @@ def cmd_stability_table(args) -> int:
     if args.plot:
         from biped_mj.viz.plots import limit_cycles_plot
 
-        limit_cycles_plot({_label(d): d["cycle"] for d in docs}, args.plot,
-                          title="Fig. 15: limit cycles at the apex section's walk")  # fmt: skip
+        title = "Fig. 15: the hip's limit cycles, from the apex snapshot on"
+        limit_cycles_plot({_label(d): d["cycle"] for d in docs}, args.plot, title=title)
     print(md)
     print(f"wrote {args.out}, {md_path}" + (f", {args.plot}" if args.plot else ""))
     return 0
@@ -314,15 +314,22 @@ def _fmt_ev(z) -> str:
 
 
 def _table12(docs, args):
+    from biped_mj.experiments.stability import fit_decay, jitter
+
     rows, lines = [], []
     lines.append("# Table 12: eigenvalues of the apex return map's Jacobian\n")
     lines.append("| controller | u0 | ramp | settled (strides) | residual max abs S(h*) - h* | "
-                 "eigenvalues (median delta) | moduli | largest modulus for each delta | direct "
-                 "simulation decay per stride |")  # fmt: skip
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+                 "eigenvalues (median delta) | moduli | largest modulus for each delta | apex "
+                 "jitter | direct simulation decay per stride |")  # fmt: skip
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
     for d in docs:
         c = d["config"]
         sens = {str(p["delta"]): p["moduli"][0] for p in d["per_delta"]}
+        # the noise floor and the decay fit recomputed from the stored data, one definition
+        jit = jitter(d["settle"]["apex_h"], d["settings"]["confirm"])
+        val = d["validation"]
+        size = max(abs(v) for v in val["direction"])
+        dec = fit_decay(size, val["deviation_per_apex"], jit)
         row = {"controller": d["controller"], "u0": c["u0"], "ramp_deg": c["ramp_deg"],
                "settled": d["settle"]["settled"], "strides": d["settle"]["strides"],
                "apexes": d["settle"]["apexes"], "fixed_point": d["fixed_point"],
@@ -330,7 +337,8 @@ def _table12(docs, args):
                "delta": d["delta"], "jacobian": d["jacobian"], "eigenvalues": d["eigenvalues"],
                "moduli": d["moduli"], "largest_modulus_per_delta": sens,
                "per_delta": d["per_delta"],
-               "validation_decay_per_stride": d["validation"]["decay_per_stride"],
+               "jitter": jit, "validation_perturbation": size,
+               "validation_decay_per_stride": dec,
                "validation_deviation_per_apex": d["validation"]["deviation_per_apex"],
                "stride_period_s": d["settle"]["stride_period_s"]}  # fmt: skip
         rows.append(row)
@@ -340,7 +348,7 @@ def _table12(docs, args):
                      f"{'; '.join(_fmt_ev(z) for z in row['eigenvalues'])} | "
                      f"{', '.join(f'{m:.4f}' for m in row['moduli'])} | "
                      f"{', '.join(f'{k}: {v:.4f}' for k, v in sens.items())} | "
-                     f"{row['validation_decay_per_stride']:.4f} |")  # fmt: skip
+                     f"{jit:.1e} | {row['validation_decay_per_stride']:.4f} |")  # fmt: skip
     protocol = {"physics": [d["physics"] for d in docs][:1], "section": docs[0]["section"],
                 "settings": docs[0]["settings"], "inputs": list(args.inputs),
                 "pipelines": {d["controller"]: d.get("pipeline") for d in docs},

@@ -660,13 +660,38 @@ class Decay:
     trace_t: np.ndarray | None = None
 
 
+def fit_decay(initial: float, norms: Sequence[float], floor: float = 0.0,
+              skip: int = 0) -> float:  # fmt: skip
+    """Decay factor per stride of a perturbation: least squares on log deviation against the
+    stride, over the initial size (stride 0) and the deviations at the following apexes
+    (strides 1, 2, ...), from stride ``skip`` on and up to the first that is not above
+    ``2 * floor`` (the map's noise floor). NaN with fewer than two points."""
+    seq = np.concatenate([[initial], np.asarray(norms, dtype=float)])
+    k = np.arange(len(seq))
+    above = np.isfinite(seq) & (seq > max(2.0 * floor, 0.0))
+    low = np.flatnonzero(~above & (k >= skip))
+    end = low[0] if len(low) else len(seq)
+    use = (k >= skip) & (k < end)
+    if use.sum() < 2:
+        return float("nan")
+    return float(np.exp(np.polyfit(k[use], np.log(seq[use]), 1)[0]))
+
+
+def jitter(apex_h: np.ndarray, last: int = 3) -> float:
+    """The apex-to-apex jitter left on a settled cycle: the largest max-norm change of h over
+    the ``last`` changes (m, m/s); the return map's noise floor."""
+    h = np.asarray(apex_h, dtype=float)
+    if len(h) < 2:
+        return 0.0
+    return float(np.max(np.abs(np.diff(h[-(last + 1):], axis=0))))
+
+
 def decay(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], Any],
           direction: np.ndarray, strides: int, min_gap: float, max_time: float, last_t: float,
-          skip: int = 1, trace_every: int = 10, floor: float = 0.0) -> Decay:  # fmt: skip
+          skip: int = 0, trace_every: int = 10, floor: float = 0.0) -> Decay:  # fmt: skip
     """Validate the linearisation by direct simulation: rows (unperturbed, perturbed by
-    ``direction``) run ``strides`` apexes; the deviation's decay factor per stride is fitted
-    from apex ``skip`` on (the first strides carry the hidden state's transient), using only
-    deviations above ``3 * floor`` (the map's noise floor) and stopping at the first below."""
+    ``direction``) run ``strides`` apexes; the deviation's decay factor per stride is
+    :func:`fit_decay` of the perturbation's size and the deviations (max norm of h)."""
     sysm = make(2)
     sysm.restore(snapshot_of(2))
     dh = np.zeros((2, len(direction)))
@@ -675,13 +700,7 @@ def decay(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], Any
     sec = collect_sections(sysm, strides, min_gap, max_time, last_t=last_t, trace_rows=(0,),
                            trace_every=trace_every)  # fmt: skip
     dev = np.max(np.abs(sec.h[1] - sec.h[0]), axis=1)
-    k = np.arange(len(dev))
-    above = np.isfinite(dev) & (dev > max(3.0 * floor, 0.0))
-    first_low = np.flatnonzero(~above & (k >= skip))
-    end = first_low[0] if len(first_low) else len(dev)
-    use = (k >= skip) & (k < end) & above
-    factor = float(np.exp(np.polyfit(k[use], np.log(dev[use]), 1)[0])) if use.sum() >= 2 else (
-        float("nan"))  # fmt: skip
+    factor = fit_decay(float(np.max(np.abs(direction))), dev, floor, skip)
     return Decay(np.asarray(direction, dtype=float), dev, factor, sec.h[0], sec.trace,
                  sec.trace_t)  # fmt: skip
 
@@ -788,8 +807,7 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     if np.max(np.abs(v)) == 0:
         v = np.imag(vecs[:, k])
     direction = spec.validate_delta * v / np.max(np.abs(v))
-    steps = np.max(np.abs(np.diff(st.h[-6:], axis=0)), axis=1) if len(st.h) > 1 else [0.0]
-    floor = float(np.max(steps))  # the apex-to-apex jitter left on the cycle
+    floor = jitter(st.h, spec.confirm)
     dec = decay(make, snapshot_of, direction, spec.validate_strides, gap, spec.max_time,
                 st.t[-1], floor=floor)  # fmt: skip
     log(f"{rs.controller}: moduli {np.round(mod, 4)} (delta {jac.deltas[main]:g}); direct "
@@ -809,8 +827,8 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
                    "apex_times_s": st.t.tolist(), "apex_h": st.h.tolist(),
                    "stride_period_s": st.period,
                    "jitter": floor,
-                   "jitter_definition": "max over the last 5 apex-to-apex changes of max |dh| "
-                                        "(m, m/s): the return map's noise floor"},
+                   "jitter_definition": "max over the last `confirm` apex-to-apex changes of "
+                                        "max |dh| (m, m/s): the return map's noise floor"},
         "fixed_point": st.h_star.tolist(),
         "fixed_point_residual": residual.tolist(),
         "fixed_point_residual_norm": float(np.max(np.abs(residual))),
@@ -823,9 +841,10 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
                        "deviation_per_apex": dec.norms.tolist(),
                        "decay_per_stride": dec.factor,
                        "largest_modulus": float(mod[0]),
-                       "fit": "least squares of log(max |h - h_base|) over apexes 1.. while "
-                              "the deviation exceeds 3 x jitter; perturbation along the "
-                              "dominant eigenvector's real part, max norm validate_delta"},
+                       "fit": "least squares of log(max |h - h_base|) against the stride, "
+                              "from the perturbation (stride 0) over the apexes while above "
+                              "2 x jitter; perturbation along the dominant eigenvector's real "
+                              "part, max norm validate_delta"},
         "cycle": {"t": (dec.trace_t - dec.trace_t[0]).tolist() if dec.trace_t is not None
                   else [], "x2": trace[:, 0, 0].tolist(), "x1_dot": trace[:, 0, 1].tolist(),
                   "x2_dot": trace[:, 0, 2].tolist()},
@@ -855,6 +874,8 @@ __all__ = [
     "controller_for",
     "criteria_shares",
     "decay",
+    "fit_decay",
+    "jitter",
     "hip_couples",
     "jacobian",
     "settle",
