@@ -257,3 +257,18 @@ def test_reference_engine_snapshot_restore():
     b = loop()
     b.restore(snap)
     np.testing.assert_array_equal(_run(b, 100), ref)
+
+
+def test_commands_refuse_bad_input_in_one_line(tmp_path, capsys):
+    from biped_mj.cli import main
+
+    assert main(["stability", "--controller", "cpg", "--out", str(tmp_path / "a.txt")]) == 2
+    assert main(["stability", "--out", str(tmp_path / "a.json"), "--deltas", "1e-3,-1"]) == 2
+    assert main(["cog-zmp", "--grids", "sub2_nope", "--out", str(tmp_path / "c.json")]) == 2
+    bad = tmp_path / "b.json"
+    bad.write_text('{"kind": "something else"}')
+    assert main(["stability-table", "--table", "11", str(bad), "--out",
+                 str(tmp_path / "t.json")]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 4 and all(line.startswith("biped-mj ") for line in err)
+    assert not list(tmp_path.glob("t.*"))
