@@ -13,7 +13,9 @@ For each (controller, physics mode) it measures, in the same run and on the same
   simulation falls) over the whole grid and the whole ``--seconds``, counting only the steps
   actually simulated (early exit never counts), and the share of its wall time spent inside
   ``Batch.step``;
-* cost per 10 s rollout in core-seconds (wall x threads / equivalent full rollouts), beside
+* the same two rates by this process's CPU time instead of wall time (``ratio by CPU time``:
+  the measure that other jobs on the cores do not distort);
+* cost per 10 s rollout in core-seconds (CPU time / equivalent full rollouts), beside
   the public serial C++ reimplementation of Taga's model (RK4 at 1e-4 s: 0.47 s on one core).
 
 Prints a table and writes ``grid_speed.json`` / ``grid_speed.md`` into ``--out`` (with the
@@ -41,17 +43,19 @@ CPP_SECONDS_PER_ROLLOUT = 0.47  #: serial C++ reimplementation, RK4 1e-4 s, one 
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
-def raw_rate(n: int, physics: Physics, nthread: int, seconds: float = 0.05) -> float:
-    """Best of three sim-steps/s of a Batch of n bipeds stepped in C, ``seconds`` each."""
+def raw_rate(n: int, physics: Physics, nthread: int, seconds: float = 0.05) -> tuple[float, float]:
+    """Best of three (wall, CPU) sim-steps/s of a Batch of n bipeds stepped in C, ``seconds``
+    each (CPU: this process's CPU time, all threads; robust to other jobs on the cores)."""
     eng = MujocoEngine(n=n, dt=physics.dt, integrator=physics.integrator, nthread=nthread)
     k = max(1, int(round(seconds / physics.dt)))
-    best = 0.0
+    best = best_cpu = 0.0
     for _ in range(3):
         eng.reset()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         eng.batch.step(nstep=k)
         best = max(best, n * k / (time.perf_counter() - t0))
-    return best
+        best_cpu = max(best_cpu, n * k / (time.process_time() - c0))
+    return best, best_cpu
 
 
 class StepClock:
@@ -109,15 +113,20 @@ def main() -> None:
         for mode in args.modes.split(","):
             phys = Physics.named(mode)
             slots = min(args.chunk, len(cfgs))
-            before = raw_rate(slots, phys, args.threads)
+            before, before_cpu = raw_rate(slots, phys, args.threads)
+            c0 = time.process_time()
             with StepClock() as clock:
                 res = run_grid(cfgs, fac, seconds=args.seconds, chunk=slots,
                                nthread=args.threads, progress=False, dt=phys.dt,
                                integrator=phys.integrator)  # fmt: skip
-            after = raw_rate(slots, phys, args.threads)
+            cpu = time.process_time() - c0
+            after, after_cpu = raw_rate(slots, phys, args.threads)
             raw = 0.5 * (before + after)
+            raw_cpu = 0.5 * (before_cpu + after_cpu)
             rate = res.sim_steps / res.wall_seconds
-            per_rollout = res.wall_seconds * threads / (res.sim_steps * phys.dt / 10.0)
+            rate_cpu = res.sim_steps / cpu
+            # core-seconds: this process's CPU time (all threads) per equivalent 10 s rollout
+            per_rollout = cpu / (res.sim_steps * phys.dt / 10.0)
             row = {
                 "controller": controller, "mode": mode, "integrator": phys.integrator,
                 "dt": phys.dt, "configs": len(cfgs), "walks": int(res.success.sum()),
@@ -125,6 +134,8 @@ def main() -> None:
                 "rate_k": round(rate / 1e3, 1), "raw_k": round(raw / 1e3, 1),
                 "raw_before_k": round(before / 1e3, 1), "raw_after_k": round(after / 1e3, 1),
                 "ratio": round(rate / raw, 3),
+                "cpu_s": round(cpu, 1), "rate_cpu_k": round(rate_cpu / 1e3, 1),
+                "raw_cpu_k": round(raw_cpu / 1e3, 1), "ratio_cpu": round(rate_cpu / raw_cpu, 3),
                 "c_share": round(clock.seconds / res.wall_seconds, 3),
                 "core_s_per_rollout": round(per_rollout, 3),
                 "vs_cpp": round(CPP_SECONDS_PER_ROLLOUT / per_rollout, 2),
@@ -132,7 +143,8 @@ def main() -> None:
             rows.append(row)
             print(f"{controller:7s} {mode:5s}: {res.sim_steps / 1e6:7.1f} M sim-steps in "
                   f"{res.wall_seconds:6.1f} s = {rate / 1e3:6.1f} k/s; raw {raw / 1e3:6.1f} k/s;"
-                  f" ratio {rate / raw:.2f} (target {TARGET}); in Batch.step "
+                  f" ratio {rate / raw:.2f} (target {TARGET}), by CPU time "
+                  f"{rate_cpu / raw_cpu:.2f}; in Batch.step "
                   f"{100 * row['c_share']:.0f} %; {per_rollout:.3f} core-s per 10 s rollout "
                   f"(C++ {CPP_SECONDS_PER_ROLLOUT} s: x{row['vs_cpp']:.2f}); walks "
                   f"{row['walks']}", flush=True)  # fmt: skip
@@ -145,12 +157,14 @@ def main() -> None:
                "cpp_seconds_per_rollout": CPP_SECONDS_PER_ROLLOUT, "rows": rows}  # fmt: skip
         atomic_write_text(out / "grid_speed.json", json.dumps(doc, indent=1) + "\n")
         head = ("| controller | mode | configs | M sim-steps | wall (s) | k sim-steps/s | raw k/s "
-                "| ratio | in Batch.step | core-s per 10 s rollout | C++ / ours |\n"
-                "|---|---|---|---|---|---|---|---|---|---|---|\n")
+                "| ratio | CPU (s) | ratio by CPU time | in Batch.step | core-s per 10 s rollout "
+                "| C++ / ours |\n"
+                "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
         body = "".join(
             f"| {r['controller']} | {r['mode']} ({r['integrator']} {r['dt']:g} s) | "
             f"{r['configs']} | {r['sim_steps'] / 1e6:.1f} | {r['wall_s']} | {r['rate_k']} | "
-            f"{r['raw_k']} | {r['ratio']:.2f} | {100 * r['c_share']:.0f} % | "
+            f"{r['raw_k']} | {r['ratio']:.2f} | {r['cpu_s']} | {r['ratio_cpu']:.2f} | "
+            f"{100 * r['c_share']:.0f} % | "
             f"{r['core_s_per_rollout']:.3f} | {r['vs_cpp']:.2f} |\n" for r in rows)
         note = (f"\n{args.grid} grid, {args.seconds:g} s, {args.chunk} slots, {threads} thread(s) "
                 f"on {cores} cores; load average {load0[0]:.1f} at the start, {load1[0]:.1f} "

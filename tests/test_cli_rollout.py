@@ -67,8 +67,8 @@ def check_meta(meta: dict, engine: str, controller: str) -> None:
     assert meta["version"] == __version__ and meta["package"] == "biped-mj"
     assert set(meta["body"]) == {"M", "m1", "m2", "l1", "l2", "g", "b1", "b2", "bk", "kk",
                                  "kg", "bg"}  # fmt: skip
-    assert set(meta["options"]) == {"ground_moment", "knee", "ankle_gate", "feedback",
-                                    "stabilization"}  # fmt: skip
+    assert set(meta["options"]) == {"ground_moment", "knee", "ankle_gate", "ankle_flight",
+                                    "feedback", "stabilization"}  # fmt: skip
     assert meta["seconds"] == 0.05 and meta["every"] == 10 and meta["dt"] == 1e-4
     assert meta["success"]["reason"] in ("slow", "ok")  # 0.05 s: too short to walk 0.6 m/s
 

@@ -261,7 +261,11 @@ def test_unlimited_torque_spec_and_clipping():
     env = suite.load("taga_biped", "walk", task_kwargs={"torque_limit": 50.0})
     env.reset()
     env.step(np.array([100.0, -100.0, 10.0, -10.0, 60.0, 0.0]))
-    np.testing.assert_array_equal(env.physics.torques(), [50, -50, 10, -10, 50, 0])
+    np.testing.assert_array_equal(env.physics.action(), [50, -50, 10, -10, 50, 0])
+    # what acted: the ankle torque of a foot in the air is removed by the plant (D4)
+    fg = env.physics.ground_forces()
+    np.testing.assert_array_equal(env.physics.torques(),
+                                  [50, -50, 10, -10, 50 * (fg[1] > 0), 0])  # fmt: skip
     with pytest.raises(ValueError, match="6 torques"):
         env.step(np.zeros(5))
 
@@ -428,7 +432,10 @@ def test_cpg_policy_on_plain_env_and_residual():
     base = cpg_env.physics.torques()
     cpg_env.reset()
     cpg_env.step(np.full(6, 7.0))
-    assert np.all(np.abs(cpg_env.physics.torques() - base - 7.0) < 5.0)
+    # (the ankles: the plant removes the torque of a foot in the air, residual included)
+    fg = cpg_env.physics.ground_forces()
+    offset = np.array([7.0, 7.0, 7.0, 7.0, 7.0 * (fg[1] > 0), 7.0 * (fg[3] > 0)])
+    assert np.all(np.abs(cpg_env.physics.torques() - base - offset) < 5.0)
 
 
 def test_viewer_entry_point(monkeypatch):

@@ -137,8 +137,9 @@ def simulate(
             ``count_sim_steps``, of simulation-steps: steps x active simulations).
         stop_failed: drop failed simulations (early exit). Recording then shows NaN for them.
         observer: called every physics step as ``observer(step, obs, torque, engine)`` with the
-            step-start observation and the torque applied over the step (active rows, whose
-            original indices are ``engine.ids``), e.g. to record data sets at 10 kHz.
+            step-start observation and the controller's torque for the step (active rows, whose
+            original indices are ``engine.ids``; before the plant's clip and ankle gate, whose
+            result the MuJoCo engine keeps in ``last_applied``), e.g. to record data sets.
     """
     if not (np.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be a positive number, got {seconds!r}")
@@ -179,13 +180,20 @@ def simulate(
     for step in range(nsteps + 1):
         if engine.active == 0:
             break
-        obs = engine.observe()
-        if step % check_every == 0 or step == nsteps:
+        at_check = step % check_every == 0 or step == nsteps
+        at_record = rec is not None and step % record_every == 0
+        at_control = not physics_rate and step % every_ctrl == 0
+        # the observation is built only when something reads it (a physics-rate controller
+        # takes its feedback inside the engine's step)
+        obs = None
+        if at_check or at_record or at_control or observer is not None:
+            obs = engine.observe()
+        if at_check:
             check(obs)
             if engine.active == 0:
                 break
             obs = engine.observe()
-        if rec is not None and step % record_every == 0:
+        if at_record:
             ids = engine.ids
             rec.t.append(obs.t)
             rec.q.append(_scatter(n, ids, obs.q))
@@ -202,7 +210,7 @@ def simulate(
             applied = engine.step_cpg(controller, obs)
             bad = getattr(engine, "last_bad", np.zeros(0, dtype=np.intp))
         else:
-            if step % every_ctrl == 0:
+            if at_control:
                 torque = np.asarray(controller(obs), dtype=float)
             applied = torque
             bad = engine.step(torque)
@@ -210,8 +218,8 @@ def simulate(
                 bad = np.zeros(0, dtype=np.intp)
         if observer is not None:
             observer(step, obs, np.asarray(applied), engine)
-        if rec is not None and step % record_every == 0:
-            rec.torque.append(_scatter(n, obs_ids, np.asarray(applied)))
+        if at_record:  # what acted: clipped and ankle-gated where the engine says so
+            rec.torque.append(_scatter(n, obs_ids, getattr(engine, "last_applied", applied)))
         if len(bad):
             gids = engine.ids[bad]
             for g in gids:

@@ -40,6 +40,7 @@ from biped_mj.experiments.success import SuccessCriteria, SuccessMonitor
 from biped_mj.physics.config import Physics, RunConfig
 from biped_mj.physics.observation import Observation
 from biped_mj.physics.params import BodyParams, Options, initial_q
+from biped_mj.physics.step_kernel import advance_clock
 
 
 class ControllerGroups:
@@ -176,6 +177,7 @@ def sweep(
     torque = np.zeros((nslot, 6))
     step = 0
     pending: list[int] = []
+    first_end = nsteps  # the earliest step at which an active simulation reaches ``seconds``
 
     def flush(force: bool = False) -> None:
         if done is None or not pending or (len(pending) < flush_every and not force):
@@ -207,10 +209,9 @@ def sweep(
                 break
             step = -(-step // refill_every) * refill_every  # idle until the next refill step
         ids = eng.ids
-        local = step - slot_start[ids]
         at_check = step % check_every == 0
-        ending = local >= nsteps
-        if at_check or ending.any():
+        if at_check or step >= first_end:
+            ending = step - slot_start[ids] >= nsteps
             obs = eng.observe()
             rows = slice(None) if at_check else ending
             cfg_ids = slot_cfg[ids]
@@ -251,18 +252,18 @@ def sweep(
                                obs.contact[new_rows],
                                velocity_max=np.abs(obs.qd).max(axis=1)[new_rows],
                                ids=np.asarray(new_cfg))  # fmt: skip
+            first_end = int(slot_start[eng.ids].min()) + nsteps if eng.active else 0
             if eng.active == 0:
                 continue
-        obs = eng.observe()
         if physics_rate:
-            eng.step_cpg(ctrl, obs)
-            bad = getattr(eng, "last_bad", np.zeros(0, dtype=np.intp))
+            eng.step_cpg(ctrl)
+            bad = eng.last_bad
         else:
             if step % every_ctrl == 0:
-                torque = np.asarray(ctrl(_with_t(obs, step * dt)), dtype=float)
+                torque = np.asarray(ctrl(_with_t(eng.observe(), step * dt)), dtype=float)
             bad = eng.step(torque)
         sim_steps += eng.active
-        slot_t[eng.ids] += dt
+        advance_clock(slot_t, eng.ids, dt)
         if step % 1000 == 0:
             report()
         if len(bad):

@@ -24,7 +24,10 @@ instants are resolved per step, as in the reference. Integrator: RK4 (the refere
 ``implicitfast`` and ``Euler`` are options, compared in ``benchmarks/agreement.py``).
 
 Per-simulation model fields: gravity (ramps, ``opt.gravity`` tilted in the robot frame) and the
-masses and inertias (mass scale). Torque limits clip the motor torques. A simulation that
+masses and inertias (mass scale). Torque limits (per simulation or per joint) clip the motor
+torques; the plant removes the ankle torque of a foot in the air (Decision D4,
+``Options.ankle_flight``), for every controller. The per-step work on the active rows (state,
+gates, anchors, torques) is compiled (:mod:`biped_mj.physics.step_kernel`). A simulation that
 MuJoCo reports as diverged (error or warning) is marked and stops being stepped.
 """
 
@@ -34,11 +37,11 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from biped_mj.physics import ground
+from biped_mj.physics import step_kernel
 from biped_mj.physics.geometry import feet_from_q, q_to_qpos, qpos_to_q
-from biped_mj.physics.model import ACT, NU, build_model
+from biped_mj.physics.model import build_model
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q
+from biped_mj.physics.params import DT, BodyParams, Options, initial_q, torque_limits
 from biped_mj.physics.reference import gravity_components
 from biped_mj.physics.terrain import Terrain, height, terrain_table
 
@@ -96,7 +99,7 @@ class MujocoEngine:
             self._mass[:] = self.model.body_mass[None] * self.mass_scale[:, None]
             self._inertia[:] = self.model.body_inertia[None] * self.mass_scale[:, None, None]
             b.set_const()
-        self.torque_limit = _vec(torque_limit, n)
+        self.torque_limit = torque_limits(torque_limit, n)
         self._clip = bool(np.any(np.isfinite(self.torque_limit)))
         if isinstance(terrains, Terrain):
             terrains = [terrains] * n
@@ -105,6 +108,7 @@ class MujocoEngine:
             terrains = [Terrain()] * n
         if rough or any(not t.flat for t in terrains):
             self.table = terrain_table(terrains)
+        self._flat_table = np.zeros((1, 1))
         self.diverged = np.zeros(n, dtype=bool)
         self.reason: dict[int, str] = {}
         self.reset()
@@ -124,7 +128,8 @@ class MujocoEngine:
         self.t = 0.0
         # every anchor starts at its foot, also for a foot that starts below a rough cell
         self.anchor = feet_from_q(q, qd, self.body)[0].copy()
-        self._cache = None
+        self._cache = self._pending = None
+        self.last_applied = np.zeros((n, 6))
 
     def restart(self, slots: np.ndarray, ramp_deg: np.ndarray, mass_scale: np.ndarray,
                 torque_limit: np.ndarray, terrains: list[Terrain]) -> None:  # fmt: skip
@@ -151,7 +156,7 @@ class MujocoEngine:
             self._mass[slots] = self.model.body_mass[None] * scale[:, None]
             self._inertia[slots] = self.model.body_inertia[None] * scale[:, None, None]
             self.batch.set_const(slots)
-        self.torque_limit[slots] = torque_limit
+        self.torque_limit[slots] = torque_limits(torque_limit, len(slots))
         self._clip = bool(np.any(np.isfinite(self.torque_limit)))
         if any(not t.flat for t in terrains) and self.table is None:
             raise ValueError("this engine was made for flat ground only")
@@ -167,7 +172,7 @@ class MujocoEngine:
         for s in slots:
             self.reason.pop(int(s), None)
         self.ids = np.concatenate([self.ids, slots])
-        self._cache = self._sorted = self._ident = None
+        self._cache = self._sorted = self._ident = self._pending = None
 
     @property
     def in_order(self) -> bool:
@@ -188,7 +193,7 @@ class MujocoEngine:
     def select(self, keep: np.ndarray) -> None:
         """Keep stepping only the active rows ``keep`` (local indices or a boolean mask)."""
         self.ids = self.ids[keep]
-        self._cache = self._sorted = self._ident = None
+        self._cache = self._sorted = self._ident = self._pending = None
 
     def generalized(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) (k, 6) of the active simulations with absolute angles theta1..theta4."""
@@ -202,85 +207,71 @@ class MujocoEngine:
             return p[..., 1] < 0.0
         return p[..., 1] < height(self.table[self.ids], p[..., 0])
 
+    def _kernel_args(self) -> tuple:
+        b = self.body
+        table = self._flat_table if self.table is None else self.table
+        return (self.qpos, self.qvel, self.ids, self.anchor, table, self.table is None, b.l1,
+                b.l2, b.kg, b.bg)  # fmt: skip
+
     def observe(self) -> Observation:
         """The step-start observation of the active simulations (cached until the next step).
 
         This is also where a step starts: the anchors of feet above the terrain move to them.
         """
         if self._cache is None:
-            q, qd = self.generalized()
-            p, v = feet_from_q(q, qd, self.body)
-            is_below = self._below(p)
-            all_active = self.in_order
-            anchor = self.anchor if all_active else self.anchor[self.ids]
-            ground.refresh_anchors(anchor, p, is_below)
-            if not all_active:
-                self.anchor[self.ids] = anchor
-            self._anchor_active = anchor
-            fg = ground.forces(p, v, anchor, is_below, self.body.kg, self.body.bg)
-            self._cache = Observation(self.t, q, qd, p, v, fg.reshape(-1, 4), is_below, self.body)
+            k = len(self.ids)
+            q, qd = np.empty((k, 6)), np.empty((k, 6))
+            p, v = np.empty((k, 2, 2)), np.empty((k, 2, 2))
+            contact, fg = np.empty((k, 2), dtype=bool), np.empty((k, 4))
+            step_kernel.observe(*self._kernel_args(), q, qd, p, v, contact, fg)
+            self._cache = Observation(self.t, q, qd, p, v, fg, contact, self.body)
         return self._cache
 
     # ------------------------------------------------------------------ stepping
+    def _prepare(self) -> None:
+        """Gates, held factors and anchors of this step into ctrl and mocap (compiled)."""
+        k = len(self.ids)
+        self._theta_mid, self._omega_shank = np.empty((k, 4)), np.empty((k, 2))
+        self._fg_mid = np.empty((k, 2))
+        b = self.body
+        h = MIDPOINT * self.dt if self.predict else 0.0
+        step_kernel.prepare(*self._kernel_args(), b.kk, b.bk, self.options.knee == "printed", h,
+                            self.ctrl, self.mocap, self._theta_mid, self._omega_shank,
+                            self._fg_mid)  # fmt: skip
+
     def step(self, torque: np.ndarray | None = None) -> np.ndarray:
         """Advance the active simulations by one physics step with Tr1..Tr6 (k, 6) held (N m).
 
-        Returns the local indices of simulations that diverged in this step (they are no longer
-        stepped; the caller should mark them failed and ``select`` them away).
+        The torques are clipped to the torque limit and, with ``Options.ankle_flight =
+        "removed"`` (Decision D4, the default), the ankle torque of a foot whose vertical ground
+        force at the step's midpoint is not positive is removed; ``last_applied`` (k, 6) holds
+        what acted. Returns the local indices of simulations that diverged in this step (they
+        are no longer stepped; the caller should mark them failed and ``select`` them away).
         """
-        obs = self.observe()
+        if torque is None or self._pending is not True:
+            self._prepare()
+        self._pending = None
         ids = self.ids
         k = len(ids)
-        ctrl = np.zeros((k, NU))
-        if torque is not None:
-            tr = np.asarray(torque, dtype=float)
-            if self._clip:
-                lim = self.torque_limit[ids, None]
-                tr = np.clip(tr, -lim, lim)
-            ctrl[:, ACT["torque"]] = tr
-        # switches and held factors are decided at the step's midpoint, predicted to second
-        # order from the step-start state (positions + dt/2 velocities): the reference's RK4
-        # evaluates them at its stages, whose weights centre on the midpoint
-        h = MIDPOINT * self.dt if self.predict else 0.0
-        w = obs.omega
-        th = obs.theta + h * w
-        ctrl[:, ACT["hip_damping"]] = np.abs(th[:, :2] - HALF_PI)
-        hyper = th[:, :2] > th[:, 2:]  # theta1 > theta3: knee hyperextended
-        if self.options.knee == "spring":
-            ctrl[:, ACT["knee_stop"]] = hyper
-        else:  # printed: Q_knee = kk h(-q) - bk f(-q) q', held
-            s = th[:, :2] - th[:, 2:]
-            qk_dot = w[:, 2:] - w[:, :2]
-            b = self.body
-            ctrl[:, ACT["knee_stop"]] = b.kk * hyper - b.bk * np.maximum(s, 0) * qk_dot
-        if h:
-            below = self._below(obs.feet + h * obs.feet_vel)
-        else:
-            below = obs.contact
-        ctrl[:, ACT["ground_x"]] = below
-        ctrl[:, ACT["ground_y"]] = below
-        ctrl[:, ACT["ground_damper"]] = below & (obs.feet_vel[:, :, 1] < 0.0)
-        anchor = self._anchor_active
-        mocap = np.zeros((k, 2, 3))
-        mocap[:, :, 0] = anchor[:, :, 0]
-        mocap[:, :, 2] = anchor[:, :, 1]
-        all_active = self.in_order
-        if all_active:
-            self.ctrl[:] = ctrl
-            self.mocap[:] = mocap
-        else:
-            self.ctrl[ids] = ctrl
-            self.mocap[ids] = mocap
+        tr = np.zeros((k, 6)) if torque is None else np.asarray(torque, dtype=float)
+        if tr.shape != (k, 6):
+            raise ValueError(f"torque must have shape ({k}, 6), got {tr.shape}")
+        self.last_applied = np.empty((k, 6))
+        step_kernel.apply_torques(ids, tr, self.torque_limit, self._clip,
+                                  self.options.ankle_flight == "removed", self._fg_mid,
+                                  self.ctrl, self.last_applied)  # fmt: skip
         bad = np.zeros(0, dtype=np.intp)
         try:
             # the rows keep the caller's order; a Batch steps its simulations in sorted order
-            self.batch.step(None if all_active else self._step_ids())
+            # (all n active, in any row order, is every simulation: no ids to validate)
+            self.batch.step(None if len(ids) == self.n else self._step_ids())
         except mujoco.batch.SimulationError as e:
             bad_global = np.asarray(e.ids)
             for i in bad_global:
                 self.reason[int(i)] = self.batch.error(int(i))
             bad = np.flatnonzero(np.isin(ids, bad_global))
-        warn = self.batch.warning[ids, :, 1].any(axis=1)
+        warn = np.empty(k, dtype=bool)
+        step_kernel.any_warning(self.batch.warning, ids, warn)
         if warn.any():
             for i in np.flatnonzero(warn):
                 self.reason.setdefault(int(ids[i]), "MuJoCo warning")
@@ -291,17 +282,14 @@ class MujocoEngine:
         return bad
 
     def step_cpg(self, cpg, obs: Observation | None = None) -> np.ndarray:
-        """One physics step driven by a :class:`biped_mj.control.cpg.CPG`; returns its torques."""
-        obs = obs or self.observe()
-        theta, fgy = obs.theta, obs.fg_vertical
-        if self.predict:  # feedback at the step's predicted midpoint (see step())
-            h = MIDPOINT * self.dt
-            theta = theta + h * obs.omega
-            p = obs.feet + h * obs.feet_vel
-            anchor = self._anchor_active
-            fgy = ground.forces(p, obs.feet_vel, anchor, self._below(p), self.body.kg,
-                                self.body.bg)[:, :, 1]  # fmt: skip
-        tr = cpg.step(theta, obs.omega[:, 2:], fgy, self.dt)
+        """One physics step driven by a :class:`biped_mj.control.cpg.CPG`; returns its torques.
+
+        The CPG reads its feedback at the step's predicted midpoint (see :meth:`step`): the limb
+        angles, the shank rates and the vertical ground forces there.
+        """
+        self._prepare()
+        tr = cpg.step(self._theta_mid, self._omega_shank, self._fg_mid, self.dt)
+        self._pending = True
         self.last_bad = self.step(tr)
         return tr
 

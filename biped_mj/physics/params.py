@@ -22,6 +22,7 @@ from biped_mj.errors import BipedError
 
 KneeStop = Literal["spring", "printed"]
 AnkleGate = Literal["step", "force"]
+AnkleFlight = Literal["removed", "applied"]
 Feedback = Literal["symmetric", "cpp"]
 
 
@@ -95,6 +96,9 @@ class Options:
       and ``bk f(...)``: a constant 10 kN m torque switching at the limit (ill-posed).
     * ``ankle_gate``: ankle torque gate. ``"step"`` is h(Fg2) (ankle acts in stance only);
       ``"force"`` is the seed's eq. 8, max(0, Fg2), which scales the torque by the force.
+    * ``ankle_flight``: the plant's ankle gate (D4). ``"removed"``: the ankle torque Tr5 (Tr6)
+      of any controller acts only while Fg2 (Fg4) > 0, a point foot in the air having nothing to
+      push against; ``"applied"``: the ungated plant, every commanded torque acts.
     * ``feedback``: ``"symmetric"`` is the model document's mirror-symmetric feedback with
       Feed2 = -Feed1 in full; ``"cpp"`` keeps ``+a4 h()`` in Feed2 (and Feed4) as the public
       C++ reimplementation does.
@@ -106,6 +110,7 @@ class Options:
     ground_moment: bool = True
     knee: KneeStop = "spring"
     ankle_gate: AnkleGate = "step"
+    ankle_flight: AnkleFlight = "removed"
     feedback: Feedback = "symmetric"
     stabilization: float = 500.0
 
@@ -114,6 +119,10 @@ class Options:
             raise BipedError(f"knee must be 'spring' or 'printed', got {self.knee!r}")
         if self.ankle_gate not in ("step", "force"):
             raise BipedError(f"ankle_gate must be 'step' or 'force', got {self.ankle_gate!r}")
+        if self.ankle_flight not in ("removed", "applied"):
+            raise BipedError(
+                f"ankle_flight must be 'removed' or 'applied', got {self.ankle_flight!r}"
+            )
         if self.feedback not in ("symmetric", "cpp"):
             raise BipedError(f"feedback must be 'symmetric' or 'cpp', got {self.feedback!r}")
         if not (math.isfinite(self.stabilization) and self.stabilization >= 0):
@@ -179,3 +188,13 @@ def apply_body_overrides(body: BodyParams, values: dict[str, float]) -> BodyPara
         if not math.isfinite(float(v)):
             raise BipedError(f"model parameter {k} must be finite, got {v!r}")
     return dataclasses.replace(body, **{k: float(v) for k, v in values.items()})
+
+
+def torque_limits(limit: float | np.ndarray, n: int) -> np.ndarray:
+    """Motor torque limits (n, 6) (N m, inf = none) of n simulations, from a scalar, one limit
+    per simulation (n,), or one per joint Tr1..Tr6, (n, 6) or (1, 6). A 1-D array is always
+    one limit per simulation."""
+    a = np.asarray(limit, dtype=float)
+    if a.ndim == 1:
+        a = a[:, None]
+    return np.broadcast_to(a, (n, 6)).copy()

@@ -29,7 +29,7 @@ import numpy as np
 from biped_mj.physics import ground
 from biped_mj.physics.geometry import feet_from_x, q_to_x, x_to_q
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q
+from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q, torque_limits
 from biped_mj.physics.terrain import Terrain, terrain_table
 
 
@@ -49,7 +49,8 @@ class ReferenceEngine:
         ramp_deg: (n,) or scalar ramp angle, positive uphill (degrees).
         terrains: n Terrain objects (or one for all); None = flat.
         mass_scale: (n,) or scalar factor on every mass and inertia.
-        torque_limit: (n,) or scalar per-joint |torque| limit (N m); inf = none.
+        torque_limit: |torque| limit (N m; inf = none): scalar, (n,) per simulation, or (n, 6)
+            / (1, 6) per joint (:func:`biped_mj.physics.params.torque_limits`).
         dt: time step (s).
     """
 
@@ -74,7 +75,7 @@ class ReferenceEngine:
         self.M, self.m1, self.m2 = b.M * ms, b.m1 * ms, b.m2 * ms
         self.I1, self.I2 = b.I1 * ms, b.I2 * ms
         self.gx, self.gy = gravity_components(vec(ramp_deg), b.g)
-        self.torque_limit = vec(torque_limit)
+        self.torque_limit = torque_limits(torque_limit, n)
         if isinstance(terrains, Terrain):
             terrains = [terrains] * n
         self.table = None
@@ -252,8 +253,16 @@ class ReferenceEngine:
     def _clip(self, tr: np.ndarray) -> np.ndarray:
         if np.all(np.isinf(self.torque_limit)):
             return tr
-        lim = self.torque_limit[:, None]
-        return np.clip(tr, -lim, lim)
+        return np.clip(tr, -self.torque_limit, self.torque_limit)
+
+    def _plant(self, tr: np.ndarray, fg_vertical: np.ndarray) -> np.ndarray:
+        """The torques that act: clipped, and with the ankle torque of a foot whose vertical
+        ground force is not positive removed (Decision D4, ``Options.ankle_flight``)."""
+        tr = self._clip(tr)
+        if self.options.ankle_flight == "removed":
+            tr = tr.copy()
+            tr[:, 4:6] *= fg_vertical > 0.0
+        return tr
 
     def step(self, torque: np.ndarray | None = None, cpg=None) -> None:
         """Advance every active simulation by one RK4 step of ``dt``.
@@ -271,7 +280,7 @@ class ReferenceEngine:
 
             def f(x, v):
                 fg, _, _, _ = self.ground_forces(x, v)
-                return v, self.accelerations(x, v, tr, fg)
+                return v, self.accelerations(x, v, self._plant(tr, fg[:, :, 1]), fg)
 
             k1 = f(x0, v0)
             k2 = f(x0 + 0.5 * dt * k1[0], v0 + 0.5 * dt * k1[1])
@@ -288,7 +297,7 @@ class ReferenceEngine:
             def f(x, v, u, a):
                 fg, _, _, _ = self.ground_forces(x, v)
                 fgy = fg[:, :, 1]
-                tr = self._clip(cpg.torques(u, fgy))
+                tr = self._plant(cpg.torques(u, fgy), fgy)
                 if self.last_torque is None:
                     self.last_torque = tr
                 feed = cpg.feedback(x[:, [4, 7, 10, 13]], v[:, [10, 13]], fgy)

@@ -19,7 +19,8 @@ What each part copies, and where the rules and constants come from
   simulation: anchors refreshed at the step start for feet above the terrain
   (:func:`biped_mj.physics.ground.refresh_anchors`); hip-damping factor, knee-stop gate, ground
   gates and sinking-damper gate decided at the predicted point ``MIDPOINT * dt`` into the step
-  (:data:`biped_mj.physics.mujoco_engine.MIDPOINT`); the actuator layout from
+  (:data:`biped_mj.physics.mujoco_engine.MIDPOINT`); the plant's ankle gate (Decision D4,
+  ``Options.ankle_flight``) on the applied torque, CPG or held action; the actuator layout from
   :data:`biped_mj.physics.model.ACT`; the gains from the :class:`BodyParams`; pi/2 from
   :data:`biped_mj.physics.params.HALF_PI`; the kinematics, terrain height and ground force from
   :func:`biped_mj.physics.geometry.feet_from_q_scalar`,
@@ -217,9 +218,11 @@ class Kernel:
         cpg = self.cpg
         lim = self.torque_limit
         clip = lim != _INF
+        # the held action: the torque, or the residual added to the CPG's
+        residual = ud[ACTION].tolist()
+        gate_ankles = self.options.ankle_flight == "removed"  # Decision D4
         if cpg is not None:
             z = np.array(ud[:24])
-            residual = ud[ACTION].tolist()
             cstep = cpg.step
         k0 = int(round(d.time / dt))
         check = not ud[FALL_CODE]
@@ -272,14 +275,21 @@ class Kernel:
             gates[gx_l] = gates[gy_l] = float(gl)
             gates[gd_l] = float(gl and vly < 0.0)
             ctrl[gates_at] = gates
-            if cpg is not None:  # MujocoEngine.step_cpg: feedback at the predicted midpoint
+            if cpg is not None or gate_ankles:  # vertical forces at the predicted midpoint
                 fgr = fy(mry, vry, mocap[0, 2], gr, kg, bg)
                 fgl = fy(mly, vly, mocap[1, 2], gl, kg, bg)
+            if cpg is not None:  # MujocoEngine.step_cpg: feedback at the predicted midpoint
                 z, tr = cstep(z, (th1, th2, th3, th4), w3, w4, fgr, fgl, dt)
                 for j in range(6):
                     t = tr[j] + residual[j]
                     tr[j] = (lim if t > lim else (-lim if t < -lim else t)) if clip else t
+                if gate_ankles:  # the plant's ankle gate (MujocoEngine.step)
+                    tr[4] = tr[4] if fgr > 0.0 else 0.0
+                    tr[5] = tr[5] if fgl > 0.0 else 0.0
                 ctrl[torque_at] = tr
+            elif gate_ankles:  # the held action (already clipped), ankles gated
+                ctrl[torque_at.start + 4] = residual[4] if fgr > 0.0 else 0.0
+                ctrl[torque_at.start + 5] = residual[5] if fgl > 0.0 else 0.0
             mj.mj_step(m, d)
         if cpg is not None:
             ud[:24] = z
