@@ -43,6 +43,7 @@ COMMAND_MODULES = (
     "biped_mj.cli.train",
     "biped_mj.cli.eval",
     "biped_mj.cli.results",
+    "biped_mj.cli.report",
     "biped_mj.cli.demo",
 )
 

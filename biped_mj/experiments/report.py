@@ -1,0 +1,1415 @@
+"""One report of every table and figure of the paper beside ours, built from result files alone.
+
+``biped-mj report [--results docs/results] --out docs/report.md [--readme README.md]`` reads
+the committed result files (no simulation) and writes one Markdown document: a status table
+of the paper's Tables 2-13, Figs. 9-15 and Remark 1 (reproduced / differs / not run), the
+headline table (the CPG and the three networks on the three grids against the paper), and one
+section per table or figure with our numbers beside the paper's (:mod:`.paper`), the ratio to
+the CPG on the same configurations, the protocol, the source file and the command that
+produced it. Figures are redrawn from the same files (:mod:`biped_mj.viz.report_plots`), so
+report and figures never disagree. ``--readme`` rewrites only the block between
+``<!-- results:begin -->`` and ``<!-- results:end -->`` of a README with the headline table.
+
+Sources (under ``--results``), each optional: a missing file makes its cells "not run":
+
+* ``cpg_mujoco_{train,val,test}.csv`` (Table 2; the CPG of every ratio), ``cpg_reference_*``,
+  ``cpg_wide_*`` (Table 13's CPG), ``<pipeline>_{train,val,test}_full.csv`` (a network on a
+  full grid: ``nn_pid``, ``torque``, ``nn_nn``; Figs. 11, 14);
+* ``selected_<scenario>_l2-<L2>_m<M>.json`` / ``selected_pid_<arch>.json`` and their
+  ``selection_*.csv`` (``biped-mj eval --select``: Tables 4, 5, 7; Figs. 9, 13); the selected
+  controller of a scenario is the record with the most walks on its selection sets, the rule
+  that chose ``checkpoints/*.pt``;
+* self-describing JSON tables ``table*.json`` / ``remark1_dropout.json``:
+  ``{"table", "paper", "protocol", "command", "provenance", "rows": [{"controller", "grid",
+  "condition", "success_pct", "walks", "configs", "spread_pct", "cpg_ratio", ...}]}``.
+
+Tolerance: a success rate is *reproduced* when it is within ``max(3 points, 2 standard
+errors)`` of the paper's, the standard error being the binomial one of our rate on our number
+of configurations (see :func:`tolerance_pts`). Tables whose bodies the paper's text lost are
+judged by the paper's statements about them (:class:`.paper.Claim`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from biped_mj.errors import BipedError
+from biped_mj.experiments import paper
+from biped_mj.experiments.paper import SPLITS
+
+#: the smallest tolerance, in percentage points
+TOL_PTS = 3.0
+#: the number of binomial standard errors of our rate that the tolerance covers at least
+TOL_SE = 2.0
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+CONTROLLERS = ("cpg", "torque", "nn+pid", "nn+nn")
+NAMES = {"cpg": "CPG", "torque": "torque NN", "nn+pid": "NN + PID", "nn+nn": "NN + NN"}
+#: JSON result files of the other experiments, by the item they fill
+JSON_FILES = {
+    "Table 3": ("table3_architectures.json",), "Table 5": ("table5_torque.json",),
+    "Table 6": ("table6_8_rough.json",), "Table 8": ("table6_8_rough.json",),
+    "Table 9": ("table9_mass.json",), "Table 10": ("table10_torque_limit.json",),
+    "Table 11": ("table11_cog_zmp.json",), "Table 12": ("table12_stability.json",),
+    "Table 13": ("table13_wide.json",), "Remark 1": ("remark1_dropout.json",),
+    "Fig. 12": ("table6_8_rough.json",), "Fig. 15": ("table12_stability.json",),
+}  # fmt: skip
+#: defaults of a condition that a row may leave out
+DEFAULTS = {"roughness": 0.0, "mass_scale": 1.0}
+_ALIASES = {"L2": "l2", "batch_size": "M", "mini_batch": "M", "batch": "M", "m": "M"}
+
+
+def tolerance_pts(pct: float, n: int | None) -> float:
+    """The reproduction tolerance (points) of a rate of ``pct`` % on ``n`` configurations.
+
+    3 points is about twice the binomial standard error of a rate near 30 % on a full grid
+    (1.3 points at n = 1240), and as large as the step-size noise of the verdicts measured in
+    ``docs/results/fast_mode.md`` (the exact mode at dt/2 flips up to 2.5 % of them); a
+    sub-grid of 225 configurations is a smaller sample, so its tolerance grows to two of its
+    standard errors (5.3 points at 20 %).
+    """
+    if not n:
+        return TOL_PTS
+    p = min(max(pct / 100.0, 0.0), 1.0)
+    return max(TOL_PTS, TOL_SE * 100.0 * math.sqrt(p * (1 - p) / n))
+
+
+# ------------------------------------------------------------------------------ measurements
+
+
+@dataclass
+class Measured:
+    """One success rate of ours, with where it comes from."""
+
+    controller: str
+    grid: str
+    pct: float
+    walks: int | None = None
+    configs: int | None = None
+    condition: dict[str, Any] = field(default_factory=dict)
+    cpg_walks: int | None = None  #: the CPG's walks on the same configurations
+    cpg_ratio: float | None = None
+    spread: float | None = None
+    source: str = ""
+    note: str = ""
+
+    @property
+    def split(self) -> str | None:
+        return split_of(self.grid)
+
+    def cond(self) -> dict[str, Any]:
+        out = dict(DEFAULTS)
+        out.update(self.condition)
+        return out
+
+    def count(self) -> str:
+        """'332/1240 (26.77 %)' or '26.77 %'."""
+        if self.walks is not None and self.configs:
+            return f"{self.walks}/{self.configs} ({self.pct:.2f} %)"
+        return f"{self.pct:.2f} %"
+
+
+def split_of(label: str) -> str | None:
+    """The paper split of a grid label ('sub2_val' -> 'val'), or None."""
+    hits = [s for s in SPLITS if re.search(rf"(^|[_\-.]){s}($|[_\-.])", str(label))]
+    return hits[0] if len(hits) == 1 else None
+
+
+def _close(a: Any, b: Any) -> bool:
+    try:
+        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)
+    except (TypeError, ValueError):
+        return str(a) == str(b)
+
+
+def _matches(cell: paper.Cell, m: Measured, ignore: tuple[str, ...] = ()) -> bool:
+    """Same controller and split, and every condition of the cell (but ``ignore``'s) equal."""
+    if cell.controller != m.controller or cell.split != m.split:
+        return False
+    cond = m.cond()
+    return all(k in cond and _close(cond[k], v) for k, v in cell.condition if k not in ignore)
+
+
+def _fmt_cond(cond: dict[str, Any]) -> str:
+    shown = {k: v for k, v in sorted(cond.items()) if not (k in DEFAULTS and _close(v,
+                                                                                    DEFAULTS[k]))}
+    return ", ".join(f"{k} = {v:g}" if isinstance(v, int | float) else f"{k} = {v}"
+                     for k, v in shown.items())  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------- sources
+
+
+class Sources:
+    """The result files under one folder, read once; a missing file is None, a malformed one
+    a BipedError naming it."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise BipedError(f"results folder {self.root} does not exist" if not
+                             self.root.exists() else f"{self.root} is not a folder")  # fmt: skip
+        self._cache: dict[str, Any] = {}
+
+    def rel(self, name: str) -> str:
+        return (self.root / name).as_posix()
+
+    def csv(self, name: str) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
+        """(header, rows) of a grid results CSV, or None."""
+        from biped_mj.experiments.grid import read_header, read_results
+
+        key = "csv:" + name
+        if key not in self._cache:
+            path = self.root / name
+            if not path.is_file():
+                self._cache[key] = None
+            else:
+                try:
+                    rows = read_results(path)
+                    if rows and not {"u0", "ramp_deg", "success"} <= set(rows[0]):
+                        raise ValueError("no u0, ramp_deg and success columns")
+                    self._cache[key] = (read_header(path), rows)
+                except (ValueError, KeyError, TypeError) as e:
+                    raise BipedError(f"{path} is not a results CSV ({e})") from None
+        return self._cache[key]
+
+    def json(self, name: str, what: str = "result file") -> Any:
+        key = "json:" + name
+        if key not in self._cache:
+            path = self.root / name
+            if not path.is_file():
+                self._cache[key] = None
+            else:
+                try:
+                    self._cache[key] = json.loads(path.read_text())
+                except (json.JSONDecodeError, UnicodeDecodeError) as e:
+                    raise BipedError(f"{path} is not a JSON {what} ({e})") from None
+        return self._cache[key]
+
+    def table(self, name: str) -> dict[str, Any] | None:
+        """A self-describing JSON table, checked for its shape; None when missing."""
+        doc = self.json(name, "table")
+        if doc is None:
+            return None
+        path = self.root / name
+        if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list):
+            raise BipedError(f"{path}: a result table needs an object with a 'rows' list")
+        for i, row in enumerate(doc["rows"]):
+            if not isinstance(row, dict):
+                raise BipedError(f"{path}: row {i} is not an object")
+        return doc
+
+    def table_rows(self, name: str) -> list[Measured]:
+        """The success rows of a JSON table as measurements (rows without a rate skipped)."""
+        doc = self.table(name)
+        if doc is None:
+            return []
+        out = []
+        path = self.root / name
+        for i, row in enumerate(doc["rows"]):
+            cond = row.get("condition") or {}
+            if not isinstance(cond, dict):
+                raise BipedError(f"{path}: row {i}: 'condition' is not an object")
+            cond = {_ALIASES.get(k, k): v for k, v in cond.items()}
+            for k in ("l2", "L2", "M", "batch_size", "dropout", "configuration",
+                      "architecture", "roughness", "mass_scale", "torque_limit"):  # fmt: skip
+                if k in row and _ALIASES.get(k, k) not in cond:
+                    cond[_ALIASES.get(k, k)] = row[k]
+            walks, configs = row.get("walks"), row.get("configs")
+            pct = row.get("success_pct")
+            try:
+                if pct is None and walks is not None and configs:
+                    pct = 100.0 * float(walks) / float(configs)
+                if pct is None:
+                    continue
+                out.append(Measured(
+                    str(row.get("controller", "?")), str(row.get("grid", "?")), float(pct),
+                    None if walks is None else int(walks),
+                    None if configs is None else int(configs), cond,
+                    spread=None if row.get("spread_pct") is None else float(row["spread_pct"]),
+                    cpg_ratio=None if row.get("cpg_ratio") is None else float(row["cpg_ratio"]),
+                    source=self.rel(name)))  # fmt: skip
+            except (TypeError, ValueError) as e:
+                raise BipedError(f"{path}: row {i}: {e}") from None
+        return out
+
+    # --------------------------------------------------------------- the CPG, same configs
+    def cpg_on(self, grid: str, points: list[tuple[float, float]] | None = None,
+               prefix: str = "cpg_mujoco") -> tuple[int, int] | None:  # fmt: skip
+        """(walks, n) of the CPG on a grid (a sub-grid or the given points), or None."""
+        split = split_of(grid)
+        if split is None:
+            return None
+        got = self.csv(f"{prefix}_{split}.csv")
+        if got is None:
+            return None
+        verdict = {_pt(r): bool(r["success"]) for r in got[1]}
+        if points is None:
+            from biped_mj.experiments.grid import grid_points, is_grid_name
+
+            if not is_grid_name(grid):
+                return None
+            points = [(float(u), float(r)) for u, r in grid_points(grid)]
+        hits = [verdict.get(_pt({"u0": u, "ramp_deg": r})) for u, r in points]
+        if any(h is None for h in hits):
+            return None
+        return sum(bool(h) for h in hits), len(hits)
+
+
+def _pt(row: dict[str, Any]) -> tuple[float, float]:
+    return (round(float(row["u0"]), 6), round(float(row["ramp_deg"]), 6))
+
+
+def _with_cpg(src: Sources, m: Measured, points=None) -> Measured:
+    """Fill the CPG's walks on the same configurations, and the ratio."""
+    if m.controller != "cpg" and m.cpg_walks is None:
+        got = src.cpg_on(m.grid, points)
+        if got is not None and (m.configs is None or got[1] == m.configs):
+            m.cpg_walks = got[0]
+            if m.cpg_ratio is None and got[0] and m.walks is not None:
+                m.cpg_ratio = m.walks / got[0]
+    return m
+
+
+def _grid_name(header: dict[str, Any], fallback: str) -> str:
+    job = header.get("job") if isinstance(header.get("job"), dict) else {}
+    g = header.get("grid") or job.get("grid") or job.get("set")
+    if isinstance(g, dict):
+        return str(g.get("name") or g.get("grid") or fallback)
+    return str(g) if g else fallback
+
+
+def _physics(header: dict[str, Any]) -> str:
+    for h in (header, header.get("job") or {}):
+        if isinstance(h, dict) and h.get("physics"):
+            p = h["physics"]
+            return p if isinstance(p, str) else json.dumps(p, sort_keys=True)
+    return "exact (not recorded: the file predates the physics field; exact is the default)"
+
+
+def _grid_csv(src: Sources, name: str, controller: str, note: str = "") -> Measured | None:
+    got = src.csv(name)
+    if got is None:
+        return None
+    header, rows = got
+    walks = sum(bool(r["success"]) for r in rows)
+    m = Measured(controller, _grid_name(header, split_of(name.replace("_full", "")) or name),
+                 100.0 * walks / len(rows) if rows else
+                 math.nan, walks, len(rows), source=src.rel(name), note=note)  # fmt: skip
+    if controller != "cpg":
+        _with_cpg(src, m, [(float(r["u0"]), float(r["ramp_deg"])) for r in rows])
+    return m
+
+
+# --------------------------------------------------------------------- selection records
+
+_RUN = re.compile(r"^selected_(?P<run>(?P<scen>torque|position|pid)_(?P<rest>.+))\.json$")
+
+
+@dataclass
+class Selection:
+    """One ``selected_<run>.json`` with its ``selection_<run>.csv``."""
+
+    run: str
+    scenario: str
+    controller: str
+    condition: dict[str, Any]
+    record: dict[str, Any]
+    file: str
+    curve: tuple[dict[str, Any], list[dict[str, Any]]] | None
+
+    def measured(self, src: Sources) -> list[Measured]:
+        out = []
+        for label, s in sorted((self.record.get("scores") or {}).items()):
+            try:
+                walks, n = int(s["walks"]), int(s["n"])
+            except (KeyError, TypeError, ValueError):
+                raise BipedError(f"{self.file}: score {label!r} has no walks and n") from None
+            m = Measured(self.controller, label, 100.0 * walks / n if n else math.nan, walks,
+                         n, dict(self.condition), source=self.file,
+                         note=f"run {self.run}, epoch {self.record.get('epoch')}")  # fmt: skip
+            out.append(_with_cpg(src, m))
+        return out
+
+    def epochs(self) -> int | None:
+        if self.curve is None:
+            return None
+        eps = [int(r["epoch"]) for r in self.curve[1] if r.get("epoch") not in (None, "")]
+        return max(eps) if eps else None
+
+    def val_walks(self) -> int:
+        scores = self.record.get("scores") or {}
+        return sum(int((scores.get(s) or {}).get("walks", 0))
+                   for s in self.record.get("selection_sets") or [])  # fmt: skip
+
+
+def _read_curve(path: Path) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
+    import csv
+
+    if not path.is_file():
+        return None
+    head: dict[str, Any] = {}
+    lines = []
+    for line in path.read_text().splitlines():
+        if line.startswith("# "):
+            k, _, v = line[2:].partition(": ")
+            try:
+                head[k] = json.loads(v)
+            except json.JSONDecodeError:
+                head[k] = v
+        elif line.strip():
+            lines.append(line)
+    rows = []
+    for r in csv.DictReader(lines):
+        row: dict[str, Any] = {}
+        for k, v in r.items():
+            try:
+                row[k] = float(v) if v not in ("", None) else None
+            except ValueError:
+                row[k] = v
+        rows.append(row)
+    return head, rows
+
+
+def selections(src: Sources) -> list[Selection]:
+    """Every selection record under the results folder, sorted by run name."""
+    out = []
+    for path in sorted(src.root.glob("selected_*.json")):
+        m = _RUN.match(path.name)
+        if not m:
+            continue
+        rec = src.json(path.name, "selection record")
+        if not isinstance(rec, dict) or not isinstance(rec.get("scores"), dict):
+            raise BipedError(f"{path}: a selection record needs a 'scores' object")
+        scen, rest = m["scen"], m["rest"]
+        cond: dict[str, Any] = {}
+        lm = re.fullmatch(r"l2-(?P<l2>[0-9.eE+-]+)_m(?P<m>[0-9]+)", rest)
+        if lm:
+            cond = {"l2": float(lm["l2"]), "M": int(lm["m"])}
+        else:
+            cond = {"architecture": rest}
+        controller = {"torque": "torque", "position": "nn+pid", "pid": "nn+nn"}[scen]
+        curve = _read_curve(src.root / f"selection_{m['run']}.csv")
+        out.append(Selection(m["run"], scen, controller, cond, rec, src.rel(path.name), curve))
+    return out
+
+
+def selected(sels: list[Selection], scenario: str) -> Selection | None:
+    """The scenario's selected run: most walks on its selection sets (ties: run name). For
+    the PID replacement only the LSTM run (``c1``) counts: the feed-forward ones are Table 4's
+    ablation."""
+    cands = [s for s in sels if s.scenario == scenario
+             and (scenario != "pid" or s.condition.get("architecture") == "c1")]  # fmt: skip
+    if not cands:
+        return None
+    return sorted(cands, key=lambda s: (-s.val_walks(), s.run))[0]
+
+
+# ------------------------------------------------------------------------------- comparing
+
+
+@dataclass
+class Compared:
+    cell: paper.Cell
+    ours: Measured | None
+
+    @property
+    def delta(self) -> float | None:
+        return None if self.ours is None else self.ours.pct - self.cell.pct
+
+    @property
+    def tol(self) -> float | None:
+        return None if self.ours is None else tolerance_pts(self.ours.pct, self.ours.configs)
+
+    @property
+    def within(self) -> bool | None:
+        return None if self.ours is None else abs(self.delta) <= self.tol + 1e-9
+
+
+def _best(ms: list[Measured]) -> Measured | None:
+    """The measurement with the most configurations (a full grid before a sub-grid)."""
+    if not ms:
+        return None
+    return sorted(ms, key=lambda m: (-(m.configs or 0), m.source, m.grid))[0]
+
+
+def compare_cells(cells: tuple[paper.Cell, ...], ms: list[Measured],
+                  ignore: tuple[str, ...] = ()) -> list[Compared]:  # fmt: skip
+    """Each paper cell with our best matching measurement (``ignore``: conditions not to
+    match, e.g. ("l2", "M") for a selected controller whose (L2, M) differs from the
+    paper's)."""
+    return [Compared(c, _best([m for m in ms if _matches(c, m, ignore)])) for c in cells]
+
+
+def numeric_status(cmp: list[Compared]) -> tuple[str, str]:
+    """(status, detail) of a list of compared cells."""
+    run = [c for c in cmp if c.ours is not None]
+    if not run:
+        return "not run", f"none of the paper's {len(cmp)} cells run"
+    out = [c for c in run if not c.within]
+    part = "" if len(run) == len(cmp) else f"; {len(run)} of {len(cmp)} cells run"
+    if not out:
+        worst = max(run, key=lambda c: abs(c.delta))
+        return "reproduced", (f"{len(run)} cells within tolerance (largest {worst.delta:+.2f} "
+                              f"pts){part}")  # fmt: skip
+    worst = max(out, key=lambda c: abs(c.delta))
+    return "differs", (f"{len(out)} of {len(run)} cells outside tolerance; largest "
+                       f"{worst.delta:+.2f} pts ({_cell_name(worst.cell)}: "
+                       f"{worst.ours.pct:.2f} vs {worst.cell.pct:g} %){part}")  # fmt: skip
+
+
+def _cell_name(c: paper.Cell) -> str:
+    cond = _fmt_cond(dict(c.condition))
+    return f"{NAMES.get(c.controller, c.controller)} {c.split}" + (f", {cond}" if cond else "")
+
+
+# ------------------------------------------------------------------------------- claims
+
+ClaimCheck = Callable[[dict[str, Any]], tuple[bool | None, str]]
+
+
+def _by(ms: list[Measured], *keys: str) -> dict[tuple, dict[str, Measured]]:
+    """{(split, condition values...): {controller: best measurement}}."""
+    groups: dict[tuple, dict[str, list[Measured]]] = {}
+    for m in ms:
+        k = (m.split,) + tuple(str(m.cond().get(x)) for x in keys)
+        groups.setdefault(k, {}).setdefault(m.controller, []).append(m)
+    return {k: {c: _best(v) for c, v in g.items()} for k, g in sorted(groups.items(),
+                                                                       key=lambda kv: str(kv[0]))}
+
+
+def _all(tests: list[tuple[bool, str]], none_msg: str) -> tuple[bool | None, str]:
+    if not tests:
+        return None, none_msg
+    bad = [t for ok, t in tests if not ok]
+    if bad:
+        return False, "; ".join(bad[:4]) + (f" (and {len(bad) - 4} more)" if len(bad) > 4
+                                             else "")  # fmt: skip
+    return True, f"holds in all {len(tests)} comparisons"
+
+
+def _nn_vs_cpg(ms: list[Measured], keys: tuple[str, ...]) -> tuple[bool | None, str]:
+    tests = []
+    for k, g in _by(ms, *keys).items():
+        if "cpg" not in g:
+            continue
+        for c in ("torque", "nn+pid", "nn+nn"):
+            if c in g:
+                tests.append((g[c].pct > g["cpg"].pct, f"{NAMES[c]} {g[c].pct:.2f} vs CPG "
+                              f"{g['cpg'].pct:.2f} % ({', '.join(map(str, k))})"))  # fmt: skip
+    return _all(tests, "needs the CPG and a network on the same grid")
+
+
+def _best_of(ms: list[Measured], keys, winner: str, splits: tuple[str, ...],
+             higher: bool = True) -> tuple[bool | None, str]:  # fmt: skip
+    tests = []
+    for k, g in _by(ms, *keys).items():
+        nns = {c: m for c, m in g.items() if c in ("torque", "nn+pid", "nn+nn")}
+        if k[0] not in splits or winner not in nns or len(nns) < 2:
+            continue
+        others = [m.pct for c, m in nns.items() if c != winner]
+        ok = nns[winner].pct >= max(others) if higher else nns[winner].pct <= min(others)
+        tests.append((ok, f"{NAMES[winner]} {nns[winner].pct:.2f} % vs others "
+                      f"{', '.join(f'{v:.2f}' for v in others)} % ({', '.join(map(str, k))})"))
+    return _all(tests, f"needs {NAMES[winner]} and another network on the same grid")
+
+
+def _ident(m: Measured) -> str:
+    c = m.cond()
+    return str(c.get("configuration", c.get("architecture", c.get("arch", "?"))))
+
+
+def _is_c1(ident: str) -> bool:
+    return re.fullmatch(r"(c|#|configuration\s*#?)?\s*1", ident.strip().lower()) is not None
+
+
+def _shares(rows: list[dict[str, Any]], key: str) -> dict[tuple[str, str], float]:
+    out = {}
+    for r in rows:
+        if r.get(key) is not None and r.get("controller"):
+            out[(str(split_of(str(r.get("grid", ""))) or r.get("grid")),
+                 str(r["controller"]))] = float(r[key])  # fmt: skip
+    return out
+
+
+def _moduli(row: dict[str, Any]) -> list[float]:
+    if row.get("moduli") is not None:
+        return [float(v) for v in row["moduli"]]
+    out = []
+    for e in row.get("eigenvalues") or []:
+        if isinstance(e, list | tuple) and len(e) == 2:
+            out.append(math.hypot(float(e[0]), float(e[1])))
+        elif isinstance(e, dict):
+            out.append(math.hypot(float(e.get("re", 0)), float(e.get("im", 0))))
+        elif isinstance(e, str):
+            out.append(abs(complex(e.replace(" ", "").replace("i", "j"))))
+        else:
+            out.append(abs(float(e)))
+    return out
+
+
+def _check(ctx: dict[str, Any], key: str) -> tuple[bool | None, str]:  # noqa: C901
+    """Evaluate one of the paper's claims on our rows (``ctx``: measurements and raw rows)."""
+    ms: list[Measured] = ctx.get("measured", [])
+    raw: list[dict[str, Any]] = ctx.get("rows", [])
+    if key in ("t3_c1_best_test", "t3_c1_worst_test_mse"):
+        test = [m for m in ms if m.split == "test"]
+        if key == "t3_c1_best_test":
+            if not test or not any(_is_c1(_ident(m)) for m in test):
+                return None, "needs test-grid rows with a configuration 1"
+            best = max(test, key=lambda m: m.pct)
+            return _is_c1(_ident(best)), f"best on test: {_ident(best)} ({best.pct:.2f} %)"
+        mse = [(r.get("mse", r.get("approximation_error")), r) for r in raw
+               if split_of(str(r.get("grid", ""))) == "test"]  # fmt: skip
+        mse = [(float(v), r) for v, r in mse if v is not None]
+        if not mse:
+            return None, "needs test-grid rows with an 'mse'"
+        v, r = max(mse, key=lambda t: t[0])
+        ident = str((r.get("condition") or {}).get("configuration", r.get("configuration",
+                                                                            r.get("architecture"))))
+        return _is_c1(ident), f"largest test MSE: {ident} ({v:.3g})"
+    if key in ("t4_lstm_lowest_error", "t4_lstm_walks_most"):
+        sels = [s for s in ctx.get("selections", []) if s.scenario == "pid"]
+        if len(sels) < 2 or not any(s.condition.get("architecture") == "c1" for s in sels):
+            return None, "needs the c1 and a feed-forward replacement record"
+        if key == "t4_lstm_lowest_error":
+            vals = {s.condition["architecture"]: s.record.get("val_loss") for s in sels}
+            if any(v is None for v in vals.values()):
+                return None, "a record has no val_loss"
+            low = min(vals, key=lambda a: vals[a])
+            return low == "c1", "val loss " + ", ".join(f"{a} {v:.3g}" for a, v in
+                                                        sorted(vals.items()))  # fmt: skip
+        walks = {s.condition["architecture"]: s.val_walks() for s in sels}
+        top = max(walks.values())
+        return walks["c1"] == top, "walks on the selection sets " + ", ".join(
+            f"{a} {w}" for a, w in sorted(walks.items()))
+    if key == "t9_nn_beat_cpg":
+        return _nn_vs_cpg(ms, ("mass_scale",))
+    if key == "t9_nnnn_best_train_val":
+        return _best_of(ms, ("mass_scale",), "nn+nn", ("train", "val"))
+    if key == "t9_nnpid_best_test":
+        return _best_of(ms, ("mass_scale",), "nn+pid", ("test",))
+    if key == "t9_torque_below_position":
+        return _best_of(ms, ("mass_scale",), "torque", SPLITS, higher=False)
+    if key.startswith("t11_"):
+        cog, zmp = _shares(raw, "cog_share_pct"), _shares(raw, "zmp_share_pct")
+        tests: list[tuple[bool, str]] = []
+        splits = sorted({s for s, _ in cog} | {s for s, _ in zmp})
+        for s in splits:
+            if key == "t11_cog_nn_below_cpg" and (s, "cpg") in cog:
+                tests += [(cog[(s, c)] < cog[(s, "cpg")], f"{s}: {NAMES[c]} {cog[(s, c)]:.1f} "
+                           f"vs CPG {cog[(s, 'cpg')]:.1f} %") for c in CONTROLLERS[1:]
+                          if (s, c) in cog]  # fmt: skip
+            if key == "t11_cog_position_below_torque" and (s, "torque") in cog:
+                tests += [(cog[(s, c)] < cog[(s, "torque")], f"{s}: {NAMES[c]} "
+                           f"{cog[(s, c)]:.1f} vs torque {cog[(s, 'torque')]:.1f} %")
+                          for c in ("nn+pid", "nn+nn") if (s, c) in cog]  # fmt: skip
+            if key == "t11_zmp_torque_highest" and (s, "torque") in zmp:
+                tests += [(zmp[(s, c)] < zmp[(s, "torque")], f"{s}: {NAMES[c]} "
+                           f"{zmp[(s, c)]:.1f} vs torque {zmp[(s, 'torque')]:.1f} %")
+                          for c in ("nn+pid", "nn+nn") if (s, c) in zmp]  # fmt: skip
+        if key == "t11_zmp_below_cog":
+            tests = [(zmp[k] < cog[k], f"{k[0]} {NAMES.get(k[1], k[1])}: ZMP {zmp[k]:.1f} vs "
+                      f"COG {cog[k]:.1f} %") for k in sorted(zmp) if k in cog]  # fmt: skip
+        return _all(tests, "needs cog_share_pct / zmp_share_pct rows of the controllers")
+    if key.startswith("t12_"):
+        mods = {str(r.get("controller")): _moduli(r) for r in raw if r.get("controller")}
+        mods = {c: v for c, v in mods.items() if v}
+        if not mods:
+            return None, "needs rows with eigenvalues or moduli"
+        top = {c: max(v) for c, v in mods.items()}
+        shown = ", ".join(f"{NAMES.get(c, c)} {v:.3f}" for c, v in sorted(top.items()))
+        if key == "t12_inside_unit_circle":
+            return all(v < 1 for v in top.values()), f"largest moduli: {shown}"
+        nns = {c: v for c, v in top.items() if c != "cpg"}
+        if key == "t12_cpg_smallest":
+            if "cpg" not in top or not nns:
+                return None, "needs the CPG and a network"
+            return top["cpg"] < min(nns.values()), f"largest moduli: {shown}"
+        if "torque" not in nns or len(nns) < 2:
+            return None, "needs the torque network and another network"
+        return top["torque"] >= max(nns.values()), f"largest moduli: {shown}"
+    if key == "t13_nn_beat_wide_cpg":
+        return _nn_vs_cpg(ms, ())
+    if key == "t13_wide_beats_taga":
+        tests = []
+        for s in SPLITS:
+            w, t = ctx.get("wide", {}).get(s), ctx.get("taga", {}).get(s)
+            if w is not None and t is not None:
+                tests.append((w.pct > t.pct, f"{s}: wide {w.pct:.2f} vs Taga's {t.pct:.2f} %"))
+        return _all(tests, "needs cpg_wide_* and cpg_mujoco_*")
+    if key in ("r1_torque_no_gain", "r1_position_some_gain"):
+        ctrl = "torque" if key == "r1_torque_no_gain" else "nn+pid"
+        tests = []
+        rows = [m for m in ms if m.controller == ctrl]
+        for s in SPLITS:
+            base = [m for m in rows if m.split == s and _close(m.cond().get("dropout", 0), 0)]
+            drop = [m for m in rows if m.split == s and not _close(m.cond().get("dropout", 0), 0)]
+            if not base or not drop:
+                continue
+            b = _best(base)
+            if key == "r1_torque_no_gain":
+                tests += [(d.pct <= b.pct + tolerance_pts(b.pct, b.configs),
+                           f"{s}: dropout {d.cond().get('dropout')} {d.pct:.2f} vs none "
+                           f"{b.pct:.2f} %") for d in drop]  # fmt: skip
+            else:
+                best = max(drop, key=lambda d: d.pct)
+                tests.append((best.pct > b.pct, f"{s}: best dropout {best.pct:.2f} vs none "
+                              f"{b.pct:.2f} %"))  # fmt: skip
+        if key == "r1_position_some_gain" and tests:
+            ok = any(t for t, _ in tests)
+            return ok, "; ".join(m for _, m in tests)
+        return _all(tests, f"needs {NAMES[ctrl]} rows with and without dropout on one grid")
+    return None, "no checker"
+
+
+def claims_status(item: paper.Item, ctx: dict[str, Any]) -> tuple[str, str, list]:
+    """(status, detail, [(claim, verdict, evidence)]) of an item judged by its claims."""
+    results = [(c, *_check(ctx, c.key)) for c in item.claims]
+    checked = [r for r in results if r[1] is not None]
+    if not checked:
+        return "not compared", "our rows lack the fields the paper's statements need", results
+    bad = [r for r in checked if not r[1]]
+    if bad:
+        return "differs", (f"{len(bad)} of {len(checked)} of the paper's statements do not "
+                           f"hold: {bad[0][0].text}"), results  # fmt: skip
+    part = "" if len(checked) == len(results) else f" ({len(checked)} of {len(results)} checked)"
+    return "reproduced", f"the paper's statements hold{part}", results
+
+
+# ------------------------------------------------------------------------------ the report
+
+
+@dataclass
+class Section:
+    item: str
+    status: str
+    detail: str
+    lines: list[str]
+    sources: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Report:
+    sections: list[Section]
+    headline: list[str]
+    figures: dict[str, Callable[[Path], None]]  #: file name -> draws it
+
+    def status(self) -> dict[str, str]:
+        return {s.item: s.status for s in self.sections}
+
+
+def _pct(v: float | None) -> str:
+    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.2f} %"
+
+
+def _compared_table(cmp: list[Compared], extra: list[Measured] = ()) -> list[str]:
+    """Rows: paper cell | ours | CPG same configs | ratio | paper ratio | delta | tol | ok."""
+    lines = ["| controller | grid | condition | ours | CPG, same configurations | ratio to CPG "
+             "| paper | paper's ratio to its CPG | difference | tolerance | within |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in cmp:
+        m = c.ours
+        cond = _fmt_cond(dict(c.cell.condition))
+        pcpg = _paper_cpg(c.cell)
+        pratio = "" if c.cell.controller == "cpg" or not pcpg else f"{c.cell.pct / pcpg:.2f}"
+        if m is None:
+            lines.append(f"| {NAMES.get(c.cell.controller, c.cell.controller)} | "
+                         f"{c.cell.split} | {cond} | not run | | | {c.cell.pct:g} % | "
+                         f"{pratio} | | | |")  # fmt: skip
+            continue
+        ours_cond = _fmt_cond(m.cond())
+        differ = [k for k, v in c.cell.condition if not _close(m.cond().get(k), v)]
+        if differ:
+            ours_cond += f" (paper: {cond})"
+        lines.append(
+            f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | {ours_cond} | {m.count()}"
+            f"{'' if m.spread is None else f' (+/- {m.spread:.2f})'} | "
+            f"{_cpg_cell(m)} | {_ratio(m)} | {c.cell.pct:g} % | {pratio} | "
+            f"{c.delta:+.2f} pts | {c.tol:.2f} | {'yes' if c.within else '**no**'} |")
+    for m in extra:
+        lines.append(f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | "
+                     f"{_fmt_cond(m.cond())} | {m.count()} | {_cpg_cell(m)} | {_ratio(m)} | "
+                     f"(no paper cell) | | | | |")  # fmt: skip
+    return lines
+
+
+def _cpg_cell(m: Measured) -> str:
+    if m.controller == "cpg":
+        return ""
+    if m.cpg_walks is not None and m.configs:
+        return f"{m.cpg_walks}/{m.configs} ({100 * m.cpg_walks / m.configs:.2f} %)"
+    return "not in the results"
+
+
+def _ratio(m: Measured) -> str:
+    return "" if m.cpg_ratio is None else f"{m.cpg_ratio:.2f}"
+
+
+def _paper_cpg(c: paper.Cell) -> float | None:
+    """The paper's CPG on the same split and condition (its tables' CPG column)."""
+    for cc in paper.ITEMS[c.item].cells if c.item in paper.ITEMS else ():
+        if cc.controller == "cpg" and cc.split == c.split and all(
+                k not in dict(c.condition) or _close(dict(c.condition)[k], v)
+                for k, v in cc.condition):  # fmt: skip
+            return cc.pct
+    return dict(zip(SPLITS, (x.pct for x in paper.TABLE2), strict=True)).get(c.split)
+
+
+def _protocol_json(src: Sources, name: str) -> list[str]:
+    doc = src.table(name)
+    if doc is None:
+        return [f"- `{src.rel(name)}`: not there (not run)."]
+    out = [f"- source: `{src.rel(name)}` (table {doc.get('table', '?')!r})"]
+    if doc.get("protocol") is not None:
+        out.append(f"- protocol: `{json.dumps(doc['protocol'], sort_keys=True)}`")
+    if doc.get("command"):
+        out.append(f"- command: `{doc['command']}`")
+    if doc.get("provenance") is not None:
+        out.append(f"- provenance: `{json.dumps(doc['provenance'], sort_keys=True)}`")
+    return out
+
+
+def _protocol_csv(src: Sources, name: str) -> list[str]:
+    got = src.csv(name)
+    if got is None:
+        return [f"- `{src.rel(name)}`: not there (not run)."]
+    h = got[0]
+    ck = ((h.get("job") or {}).get("controller") or {}).get("checkpoint") if isinstance(
+        h.get("job"), dict) else None  # fmt: skip
+    parts = [f"grid {_grid_name(h, name)} ({len(got[1])} configurations)",
+             f"engine {h.get('engine') or (h.get('job') or {}).get('engine', 'mujoco')}",
+             f"{h.get('seconds', (h.get('job') or {}).get('seconds', 10.0))} s per run",
+             f"physics {_physics(h)}"]  # fmt: skip
+    if isinstance(ck, dict):
+        parts.append(f"checkpoint {ck.get('path')} (epoch {ck.get('epoch')})")
+    out = [f"- `{src.rel(name)}`: " + "; ".join(parts)]
+    if h.get("command"):
+        out.append(f"  command: `{h['command']}`")
+    return out
+
+
+def _protocol_sel(s: Selection) -> list[str]:
+    r = s.record
+    eps = s.epochs()
+    return [f"- `{s.file}`: run {s.run}, {_fmt_cond(s.condition)}; "
+            f"{'' if eps is None else f'{eps} epochs trained, '}selected epoch {r.get('epoch')}"
+            f" ({r.get('criterion', '?')}; selection sets "
+            f"{', '.join(r.get('selection_sets') or [])})"
+            f"; {r.get('seconds', '?')} s per run, engine {r.get('engine', '?')}, physics "
+            f"exact (not recorded; the default); checkpoint `{r.get('checkpoint')}` "
+            f"(sha256 {str(r.get('sha256', ''))[:12]})",
+            "  command: `biped-mj eval --select` of the run (the command is not in the "
+            "record; see docs/results/README.md)"]  # fmt: skip
+
+
+def _section_numeric(item: str, ms: list[Measured], protocol: list[str], intro: str = "",
+                     ignore: tuple[str, ...] = (),
+                     extra: list[Measured] = ()) -> Section:  # fmt: skip
+    it = paper.ITEMS[item]
+    cmp = compare_cells(it.cells, ms, ignore)
+    status, detail = numeric_status(cmp)
+    lines = ([intro, ""] if intro else []) + _compared_table(cmp, list(extra)) + [""] + protocol
+    return Section(item, status, detail, lines)
+
+
+def _section_claims(item: str, ctx: dict[str, Any], protocol: list[str], have: bool,
+                    intro: str = "", table: list[str] = ()) -> Section:  # fmt: skip
+    it = paper.ITEMS[item]
+    if not have:
+        status, detail, results = "not run", "no result file", [(c, None, "") for c in
+                                                                 it.claims]  # fmt: skip
+    else:
+        status, detail, results = claims_status(it, ctx)
+    lines = [intro, ""] if intro else []
+    lines += ["The extracted text of the paper lost this table's body; it is judged by the "
+              "paper's statements about it:", "", "| the paper says | where | ours |",
+              "|---|---|---|"]  # fmt: skip
+    for c, verdict, evidence in results:
+        v = "not run" if not have else {True: "holds", False: "**does not hold**",
+                                        None: "not checked"}[verdict]  # fmt: skip
+        lines.append(f"| {c.text} | {c.where} | {v}{': ' + evidence if evidence else ''} |")
+    lines += [""] + list(table) + ([""] if table else []) + protocol
+    return Section(item, status, detail, lines)
+
+
+def _rows_table(ms: list[Measured]) -> list[str]:
+    if not ms:
+        return []
+    out = ["| controller | grid | condition | success | CPG, same configurations | ratio |",
+           "|---|---|---|---|---|---|"]
+    for m in sorted(ms, key=lambda m: (m.controller, str(m.split), _fmt_cond(m.cond()))):
+        out.append(f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | "
+                   f"{_fmt_cond(m.cond())} | {m.count()} | {_cpg_cell(m)} | {_ratio(m)} |")
+    return out
+
+
+def build(results: str | Path, figures: str | Path, figures_link: str) -> Report:
+    """Everything the report shows, from the files under ``results`` (no simulation).
+
+    ``figures``: where the figures go; ``figures_link``: that folder as the report links it.
+    """
+    src = Sources(results)
+    sels = selections(src)
+    chosen = {k: selected(sels, k) for k in ("torque", "position", "pid")}
+    figs: dict[str, Callable[[Path], None]] = {}
+    sections: list[Section] = []
+
+    def fig(name: str, draw: Callable[[Path], None], caption: str) -> list[str]:
+        figs[name] = draw
+        return [f"![{caption}]({figures_link}/{name})", ""]
+
+    cpg_full = {s: _grid_csv(src, f"cpg_mujoco_{s}.csv", "cpg") for s in SPLITS}
+    ref_full = {s: _grid_csv(src, f"cpg_reference_{s}.csv", "cpg", "reference engine")
+                for s in SPLITS}  # fmt: skip
+    wide_full = {s: _grid_csv(src, f"cpg_wide_{s}.csv", "cpg", "wide preset") for s in SPLITS}
+    full = {c: {s: _grid_csv(src, f"{c.replace('+', '_')}_{s}_full.csv", c) for s in SPLITS}
+            for c in ("torque", "nn+pid", "nn+nn")}  # fmt: skip
+    # the full-grid network files name their checkpoint; tie them to the selected record
+    for c, scen in (("torque", "torque"), ("nn+pid", "position"), ("nn+nn", "pid")):
+        if chosen[scen] is not None:
+            for m in full[c].values():
+                if m is not None:
+                    m.condition.update(chosen[scen].condition)
+                    m.note = f"selected run {chosen[scen].run}"
+    rough = src.table_rows("table6_8_rough.json")
+
+    # ---------------------------------------------------------------- Table 2
+    ms = [m for m in cpg_full.values() if m]
+    extra = [m for m in ref_full.values() if m]
+    for m in extra:
+        m.grid = f"{m.grid} (reference engine)"
+    prot = [line for s in SPLITS for line in _protocol_csv(src, f"cpg_mujoco_{s}.csv")]
+    sections.append(_section_numeric(
+        "Table 2", ms, prot, "The CPG with Taga's parameters on the paper's three grids, 10 s "
+        "per configuration, the paper's success test. The reference engine (an independent "
+        "implementation of the same equations) is shown below for comparison, not judged.",
+        extra=extra))  # fmt: skip
+
+    # ---------------------------------------------------------------- Table 3
+    t3 = src.table("table3_architectures.json")
+    t3m = src.table_rows("table3_architectures.json")
+    sections.append(_section_claims(
+        "Table 3", {"measured": t3m, "rows": (t3 or {}).get("rows", [])},
+        _protocol_json(src, "table3_architectures.json"), t3 is not None,
+        table=_rows_table(t3m)))  # fmt: skip
+
+    # ---------------------------------------------------------------- Table 4
+    pid_sels = [s for s in sels if s.scenario == "pid"]
+    t4 = ["| replacement | val loss (eq. 15) | MSE train / val / test (scaled) | walks (NN + NN, "
+          "selection sets) |", "|---|---|---|---|"]  # fmt: skip
+    for s in pid_sels:
+        mse = s.record.get("mse") or {}
+        vl = s.record.get("val_loss")
+        n_sel = sum(int(s.record["scores"][x]["n"]) for x in s.record.get("selection_sets") or []
+                    if x in s.record["scores"])  # fmt: skip
+        t4.append(f"| {s.condition.get('architecture')} | "
+                  f"{'' if vl is None else format(float(vl), '.3g')} | "
+                  + " / ".join(f"{mse[k]:.3g}" for k in SPLITS if k in mse)
+                  + f" | {s.val_walks()} of {n_sel} |")
+    sections.append(_section_claims(
+        "Table 4", {"selections": sels}, [p for s in pid_sels for p in _protocol_sel(s)],
+        bool(pid_sels), "PID replacements trained on the PID's own rollouts, each judged "
+        "with the selected position network (NN + NN).", t4 if pid_sels else []))  # fmt: skip
+
+    # ---------------------------------------------------------------- Table 5
+    tor = [s for s in sels if s.scenario == "torque"]
+    ms5 = [m for s in tor for m in s.measured(src)] + src.table_rows("table5_torque.json")
+    ms5 += [m for m in full["torque"].values() if m]
+    prot = [p for s in tor for p in _protocol_sel(s)] + _protocol_json(src, "table5_torque.json")
+    sections.append(_section_numeric(
+        "Table 5", ms5, prot, "Each (L2, M) run's checkpoint selected by its validation "
+        "success; a cell shows the largest grid we evaluated it on (the quarter grids `sub2_*` "
+        "unless `table5_torque.json` or a full-grid file has more)."))  # fmt: skip
+
+    # ---------------------------------------------------------------- Tables 6 and 8
+    def rough_rows(ctrls: tuple[str, ...]) -> list[Measured]:
+        out = [m for m in rough if m.controller in ctrls]
+        for c in ctrls:  # the roughness-0 row from the flat-ground results
+            if c == "cpg":
+                out += [m for m in cpg_full.values() if m]
+                continue
+            scen = {"torque": "torque", "nn+pid": "position", "nn+nn": "pid"}[c]
+            if chosen[scen] is not None:
+                out += chosen[scen].measured(src)
+            out += [m for m in full[c].values() if m]
+        return out
+
+    for item, ctrls in (("Table 6", ("cpg", "torque")), ("Table 8", ("cpg", "nn+pid", "nn+nn"))):
+        have = src.table("table6_8_rough.json") is not None
+        sections.append(_section_numeric(
+            item, rough_rows(ctrls), _protocol_json(src, "table6_8_rough.json"),
+            "Rough terrain: the selected controllers on terrains of rising roughness. The "
+            "roughness-0 row is the flat-ground result of the selected controllers (Tables 2, "
+            "5 and 7)" + ("." if have else "; the rough-terrain runs "
+                          "(`table6_8_rough.json`) are not there: not run.")))  # fmt: skip
+
+    # ---------------------------------------------------------------- Table 7
+    pos = [s for s in sels if s.scenario == "position"]
+    ms7 = [m for s in pos for m in s.measured(src)] + [m for m in full["nn+pid"].values() if m]
+    ms7 += src.table_rows("table7_position.json")
+    prot = [p for s in pos for p in _protocol_sel(s)] + [
+        line for s in SPLITS for line in _protocol_csv(src, f"nn_pid_{s}_full.csv")]
+    sections.append(_section_numeric(
+        "Table 7", ms7, prot, "Each (L2, M) run of the position network with the PID "
+        "(`checkpoints/pid.json`), its checkpoint selected by validation success; the "
+        "selected run was also evaluated on the full grids."))  # fmt: skip
+    sections.sort(key=lambda s: paper.ORDER.index(s.item))
+
+    # ---------------------------------------------------------------- Table 9
+    t9 = src.table_rows("table9_mass.json")
+    sections.append(_section_claims(
+        "Table 9", {"measured": t9}, _protocol_json(src, "table9_mass.json"),
+        src.table("table9_mass.json") is not None, table=_rows_table(t9)))  # fmt: skip
+
+    # ---------------------------------------------------------------- Table 10
+    t10 = src.table_rows("table10_torque_limit.json")
+    sections.append(_section_numeric("Table 10", t10,
+                                     _protocol_json(src, "table10_torque_limit.json"),
+                                     "Joint torques limited to 25 % of the CPG's largest "
+                                     "training torque; networks retrained on the truncated "
+                                     "data."))  # fmt: skip
+
+    # ---------------------------------------------------------------- Table 11, 12
+    for item, name in (("Table 11", "table11_cog_zmp.json"),
+                       ("Table 12", "table12_stability.json")):  # fmt: skip
+        doc = src.table(name)
+        rows = (doc or {}).get("rows", [])
+        tab = []
+        if item == "Table 11" and rows:
+            tab = ["| controller | grid | COG satisfied | ZMP satisfied |", "|---|---|---|---|"]
+            tab += [f"| {NAMES.get(str(r.get('controller')), r.get('controller'))} | "
+                    f"{r.get('grid', '')} | {_pct(r.get('cog_share_pct'))} | "
+                    f"{_pct(r.get('zmp_share_pct'))} |" for r in rows]  # fmt: skip
+        if item == "Table 12" and rows:
+            tab = ["| controller | eigenvalues | moduli |", "|---|---|---|"]
+            tab += [f"| {NAMES.get(str(r.get('controller')), r.get('controller'))} | "
+                    f"{json.dumps(r.get('eigenvalues'))} | "
+                    f"{', '.join(f'{v:.4f}' for v in _moduli(r))} |" for r in rows]
+            pts = _eig_points(rows)
+            if pts:
+                tab += [""] + fig("table12_eigenvalues.png", lambda p, pts=pts: _unit(p, pts),
+                                  "Table 12 eigenvalues")  # fmt: skip
+        sections.append(_section_claims(item, {"rows": rows}, _protocol_json(src, name),
+                                        doc is not None, table=tab))  # fmt: skip
+
+    # ---------------------------------------------------------------- Table 13
+    t13 = src.table_rows("table13_wide.json")
+    wide = {s: m for s, m in wide_full.items() if m}
+    taga = {s: m for s, m in cpg_full.items() if m}
+    t13_ms = t13 + ([] if any(m.controller == "cpg" for m in t13) else list(wide.values()))
+    facts = paper.ITEMS["Table 13"].facts
+    ramps = _walk_ramps(src)
+    tab = _rows_table(t13_ms) + [
+        "", f"Walkable ramp range on the training grid (the paper: {facts['ramp_range_before']} "
+        f"-> {facts['ramp_range_after']} deg, +{facts['ramp_range_increase_pct']} %): ours "
+        + ", ".join(f"{k} {v}" for k, v in ramps.items())
+        + " (the grid's own bounds are [-7, 7] deg)."]  # fmt: skip
+    sec = _section_claims(
+        "Table 13", {"measured": t13_ms, "wide": wide, "taga": taga},
+        _protocol_json(src, "table13_wide.json") + [
+            line for s in SPLITS for line in _protocol_csv(src, f"cpg_wide_{s}.csv")],
+        bool(t13) or bool(wide),
+        "Remark 2: a retuned CPG (ours: `--cpg-preset wide`, CMA-ES) and networks trained on "
+        "its data.", tab)  # fmt: skip
+    if not t13 and sec.status in ("reproduced", "differs"):
+        sec.detail += "; the networks on the wide CPG's data are not run"
+        sec.status = sec.status if sec.status == "differs" else "not run"
+        sec.detail = "CPG part only: " + sec.detail
+    sections.append(sec)
+
+    # ---------------------------------------------------------------- Remark 1
+    r1 = src.table_rows("remark1_dropout.json")
+    sections.append(_section_claims(
+        "Remark 1", {"measured": r1}, _protocol_json(src, "remark1_dropout.json"),
+        src.table("remark1_dropout.json") is not None, table=_rows_table(r1)))  # fmt: skip
+
+    # ---------------------------------------------------------------- Figs. 9 and 13
+    for item, scen in (("Fig. 9", "torque"), ("Fig. 13", "position")):
+        s = chosen[scen]
+        if s is None or s.curve is None:
+            sections.append(Section(item, "not run", "no selection record with its curve",
+                                    ["No `selection_<run>.csv` of a selected run."]))
+            continue
+        facts = paper.ITEMS[item].facts
+        sec = _section_numeric(
+            item, s.measured(src), _protocol_sel(s),
+            f"Walking success of the selected run ({s.run}) at each saved checkpoint. The "
+            f"paper's selected run is L2 = {facts['l2']:g}, M = {facts['M']}, selected at "
+            f"epoch {facts['selected_epoch']}; ours is {_fmt_cond(s.condition)}, selected at "
+            f"epoch {s.record.get('epoch')} of {s.epochs()}. The cells compare the selected "
+            "checkpoint with the paper's selected one.", ignore=("l2", "M"))  # fmt: skip
+        name = f"fig{int(item.split()[1]):02d}_{scen}_selection.png"
+        sec.lines[2:2] = fig(name, lambda p, s=s, item=item: _selection_fig(p, s, item),
+                             f"{item}: {s.run}")  # fmt: skip
+        sections.append(sec)
+
+    # ---------------------------------------------------------------- Fig. 10
+    sections.append(Section("Fig. 10", "not run", "no per-pattern torque MSE file", [
+        "The per-pattern MSE between the CPG's and the selected network's torques is not in "
+        "the results; only the mean MSE per set is (the selection records' `mse`)."]))
+
+    # ---------------------------------------------------------------- Figs. 11 and 14
+    for item, c, cpg_name in (("Fig. 11", "torque", "torque"), ("Fig. 14", "nn+pid", "nn_pid")):
+        have = {s: m for s, m in full[c].items() if m}
+        if not have:
+            sections.append(Section(item, "not run", f"no `{cpg_name}_<grid>_full.csv`", [
+                f"The map needs the selected {NAMES[c]}'s verdict on every configuration of a "
+                f"full grid (`{cpg_name}_{{train,val,test}}_full.csv`); not in the results."]))
+            continue
+        sec = _section_numeric(
+            item, list(have.values()),
+            [line for s in have for line in _protocol_csv(src, f"{cpg_name}_{s}_full.csv")],
+            f"The selected {NAMES[c]} against the CPG on every configuration of the full grids; "
+            "the cells compare with the paper's selected controller.",
+            ignore=("l2", "M"))  # fmt: skip
+        name = f"fig{int(item.split()[1]):02d}_{cpg_name}_maps.png"
+        sec.lines[2:2] = fig(name, lambda p, c=c, item=item, cn=cpg_name: _maps_fig(
+            p, src, cn, c, item), f"{item} maps")  # fmt: skip
+        sections.append(sec)
+
+    # ---------------------------------------------------------------- Fig. 12
+    t6 = [m for m in rough if m.controller in ("cpg", "torque")]
+    if not t6:
+        sections.append(Section("Fig. 12", "not run", "no `table6_8_rough.json`", [
+            "Success against the roughness multiplier needs the rough-terrain runs."]))
+    else:
+        sec = _section_numeric("Fig. 12", t6, _protocol_json(src, "table6_8_rough.json"),
+                               "Success against the roughness multiplier (Table 6's "
+                               "rows).")  # fmt: skip
+        sec.lines[2:2] = fig("fig12_roughness.png", lambda p: _rough_fig(p, t6), "Fig. 12")
+        sections.append(sec)
+
+    # ---------------------------------------------------------------- Fig. 15
+    doc = src.table("table12_stability.json")
+    traj = [r for r in (doc or {}).get("rows", []) if isinstance(r.get("trajectory"), dict)]
+    if not traj:
+        sections.append(Section("Fig. 15", "not run", "no limit-cycle trajectories", [
+            "Needs `table12_stability.json` rows with a `trajectory` "
+            "(`{\"x2\": [...], \"x1_dot\": [...], \"x2_dot\": [...]}`)."]))
+    else:
+        lines = fig("fig15_limit_cycles.png", lambda p: _cycles_fig(p, traj), "Fig. 15")
+        sections.append(Section("Fig. 15", "reproduced" if all(
+            _moduli(r) and max(_moduli(r)) < 1 for r in traj) else "differs",
+            "drawn from the stability runs (judged as Table 12: moduli inside the unit circle)",
+            lines + _protocol_json(src, "table12_stability.json")))  # fmt: skip
+
+    sections.sort(key=lambda s: paper.ORDER.index(s.item))
+    headline, head_fig = _headline(src, cpg_full, full, chosen, rough)
+    figs["headline.png"] = head_fig
+    return Report(sections, headline, figs)
+
+
+def _eig_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    out = []
+    for r in rows:
+        re_, im = [], []
+        for e in r.get("eigenvalues") or []:
+            try:
+                if isinstance(e, list | tuple) and len(e) == 2:
+                    z = complex(float(e[0]), float(e[1]))
+                elif isinstance(e, dict):
+                    z = complex(float(e.get("re", 0)), float(e.get("im", 0)))
+                elif isinstance(e, str):
+                    z = complex(e.replace(" ", "").replace("i", "j"))
+                else:
+                    z = complex(float(e))
+            except (TypeError, ValueError):
+                continue
+            re_.append(z.real)
+            im.append(z.imag)
+        if re_:
+            c = str(r.get("controller"))
+            out.append({"label": NAMES.get(c, c), "re": re_, "im": im})
+    return out
+
+
+def _walk_ramps(src: Sources) -> dict[str, str]:
+    out = {}
+    for name, label in (("cpg_mujoco_train.csv", "Taga's"), ("cpg_wide_train.csv", "wide")):
+        got = src.csv(name)
+        if got:
+            r = [float(x["ramp_deg"]) for x in got[1] if x["success"]]
+            out[label] = f"[{min(r):.2f}, {max(r):.2f}]" if r else "none"
+    return out
+
+
+# --------------------------------------------------------------------------- headline
+
+
+def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[Path], None]]:
+    best: dict[tuple[str, str], Measured | None] = {}
+    for s in SPLITS:
+        best[("cpg", s)] = cpg_full[s]
+        for c, scen in (("torque", "torque"), ("nn+pid", "position"), ("nn+nn", "pid")):
+            cands = [m for m in rough if m.controller == c and m.split == s
+                     and _close(m.cond().get("roughness", 0), 0)]  # fmt: skip
+            if chosen[scen] is not None:
+                cands += [m for m in chosen[scen].measured(src) if m.split == s]
+            if full[c][s] is not None:
+                cands.append(full[c][s])
+            best[(c, s)] = _best(cands)
+    lines = ["| controller | " + " | ".join(f"{s}: ours | {s}: paper" for s in SPLITS) + " |",
+             "|---|" + "---|---|" * len(SPLITS)]  # fmt: skip
+    for c in CONTROLLERS:
+        cells = []
+        for s in SPLITS:
+            m = best[(c, s)]
+            p, cell = paper.selected_pct(c, s)
+            ours = "not run" if m is None else (
+                f"{m.pct:.2f} % ({m.grid}{'' if m.cpg_ratio is None else f', x{m.cpg_ratio:.2f} CPG'})")  # noqa: E501
+            pc = _paper_cpg(cell)
+            pr = "" if c == "cpg" or not pc else f", x{p / pc:.2f}"
+            cells.append(f"{ours} | {p:g} %{pr}")
+        lines.append(f"| {NAMES[c]} | " + " | ".join(cells) + " |")
+
+    def draw(path: Path) -> None:
+        from biped_mj.viz.report_plots import COLOURS, grouped_bars
+
+        series = []
+        for c in CONTROLLERS:
+            series.append({"label": f"{NAMES[c]} (ours)", "colour": COLOURS[c], "values": [
+                math.nan if best[(c, s)] is None else best[(c, s)].pct for s in SPLITS]})
+            series.append({"label": f"{NAMES[c]} (paper)", "colour": COLOURS[c], "hatch": "//",
+                           "values": [paper.selected_pct(c, s)[0] for s in SPLITS]})
+        grouped_bars(list(SPLITS), series, path, "Headline: selected controllers vs the paper "
+                     "(Tables 2, 5, 7, 8)", "walking success (% of configurations)",
+                     "grid (the paper's data sets; ours: full or quarter grid, see the table)")
+
+    return lines, draw
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _selection_fig(path: Path, s: Selection, item: str) -> None:
+    from biped_mj.viz.report_plots import curves
+
+    head, rows = s.curve
+    sets = [c[: -len("_rate")] for c in (rows[0] if rows else {}) if c.endswith("_rate")]
+    series = []
+    for name in sets:
+        pts = [(r["epoch"], 100 * r[f"{name}_rate"]) for r in rows
+               if r.get(f"{name}_rate") is not None]  # fmt: skip
+        if len(pts) >= 1:
+            series.append({"label": name, "x": [p[0] for p in pts], "y": [p[1] for p in pts]})
+    facts = paper.ITEMS[item].facts
+    curves(series, path, f"{item} (paper p. {paper.ITEMS[item].page}): walking success during "
+           f"training, {s.run}", "training epoch (1)", "walking success (% of configurations)",
+           [(float(s.record.get("epoch")), f"selected: {s.record.get('epoch')}")],
+           note=f"paper: L2 = {facts['l2']:g}, M = {facts['M']}, selected at epoch "
+           f"{facts['selected_epoch']}")  # fmt: skip
+
+
+def _maps_fig(path: Path, src: Sources, name: str, controller: str, item: str) -> None:
+    from biped_mj.viz.report_plots import outcome_maps
+
+    panels = []
+    for s in SPLITS:
+        got, cpg = src.csv(f"{name}_{s}_full.csv"), src.csv(f"cpg_mujoco_{s}.csv")
+        if got is None or cpg is None:
+            continue
+        verdict = {_pt(r): bool(r["success"]) for r in cpg[1]}
+        rows = [r for r in got[1] if _pt(r) in verdict]
+        net = [bool(r["success"]) for r in rows]
+        panels.append({"title": f"{s}: {NAMES[controller]} {sum(net)}/{len(rows)}, CPG "
+                       f"{sum(verdict[_pt(r)] for r in rows)}/{len(rows)}",
+                       "u0": [r["u0"] for r in rows], "ramp_deg": [r["ramp_deg"] for r in rows],
+                       "net": net, "cpg": [verdict[_pt(r)] for r in rows]})  # fmt: skip
+    outcome_maps(panels, path, f"{item} (paper p. {paper.ITEMS[item].page}): selected "
+                 f"{NAMES[controller]} vs CPG, full grids")  # fmt: skip
+
+
+def _rough_fig(path: Path, ms: list[Measured]) -> None:
+    from biped_mj.viz.report_plots import COLOURS, curves
+
+    series = []
+    for c in ("cpg", "torque"):
+        for s, marker in zip(SPLITS, ("o", "s", "^"), strict=True):
+            pts = sorted((float(m.cond().get("roughness", 0)), m.pct) for m in ms
+                         if m.controller == c and m.split == s)  # fmt: skip
+            if pts:
+                series.append({"label": f"{NAMES[c]} {s} (ours)", "x": [p[0] for p in pts],
+                               "y": [p[1] for p in pts], "colour": COLOURS[c],
+                               "marker": marker})  # fmt: skip
+            pp = sorted((x.cond()["roughness"], x.pct) for x in paper.TABLE6
+                        if x.controller == c and x.split == s)  # fmt: skip
+            series.append({"label": f"{NAMES[c]} {s} (paper)", "x": [p[0] for p in pp],
+                           "y": [p[1] for p in pp], "colour": COLOURS[c], "marker": marker,
+                           "dashed": True})  # fmt: skip
+    curves(series, path, "Fig. 12 (paper p. 19): walking success vs terrain roughness",
+           "roughness multiplier (m per unit normal deviate)",
+           "walking success (% of configurations)")  # fmt: skip
+
+
+def _unit(path: Path, pts: list[dict[str, Any]]) -> None:
+    from biped_mj.viz.report_plots import unit_circle
+
+    unit_circle(pts, path, "Table 12: Poincaré-map eigenvalues, u0 = 6.41, ramp 0")
+
+
+def _cycles_fig(path: Path, rows: list[dict[str, Any]]) -> None:
+    from biped_mj.viz.report_plots import phase_portraits
+
+    panels = [{"title": NAMES.get(str(r.get("controller")), str(r.get("controller"))),
+               "x2": r["trajectory"].get("x2", []), "x1_dot": r["trajectory"].get("x1_dot", []),
+               "x2_dot": r["trajectory"].get("x2_dot", [])} for r in rows]  # fmt: skip
+    phase_portraits(panels, path, "Fig. 15 (paper p. 24): limit cycles of the hip states, "
+                    "u0 = 6.41, ramp 0")  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- rendering
+
+
+def markdown(rep: Report, results_label: str, figures_link: str) -> str:
+    """The report as Markdown (no time stamps: the same files give the same bytes)."""
+    counts = {k: sum(s.status == k for s in rep.sections) for k in
+              ("reproduced", "differs", "not compared", "not run")}  # fmt: skip
+    out = [
+        "# The paper's tables and figures beside ours",
+        "",
+        "Generated by `biped-mj report --results " + results_label + "` from the committed "
+        "result files alone (no simulation); do not edit by hand. The paper: Çatalbaş & "
+        "Morgül, *Two-Legged Robot Motion Control With Recurrent Neural Networks*; its numbers "
+        "are kept in `biped_mj/experiments/paper.py` with their table and page (PDF pages, "
+        "counted from 1).",
+        "",
+        "**Status.** *reproduced*: every cell we ran is within the tolerance of the paper's "
+        "(or, for a table whose body the paper's extracted text lost, every statement the "
+        "paper makes about it holds on our rows); *differs*: at least one cell is outside the "
+        "tolerance (by how much is shown) or a statement does not hold; *not run*: no result "
+        "file; *not compared*: a result exists but lacks the fields a comparison needs.",
+        "",
+        f"**Tolerance.** A success rate is reproduced when |ours - paper| <= max({TOL_PTS:g} "
+        f"points, {TOL_SE:g} x the binomial standard error of our rate on our number of "
+        "configurations). 3 points is about two standard errors of a ~30 % rate on a full "
+        "grid (1.3 points at 1240 configurations) and the size of the verdicts' own step-size "
+        "noise (`docs/results/fast_mode.md`: halving the exact step flips up to 2.5 % of "
+        "them); on a quarter grid of 225 configurations two standard errors are 5.3 points at "
+        "20 %, so a sub-grid result is allowed that much. Ratios to the CPG are always on the "
+        "same configurations; the paper's ratio is to its own CPG (Table 2 or the table's CPG "
+        "column).",
+        "",
+        f"Today: {counts['reproduced']} reproduced, {counts['differs']} differ, "
+        f"{counts['not compared']} not compared, {counts['not run']} not run.",
+        "",
+        "| paper | what | page | status | detail |",
+        "|---|---|---|---|---|",
+    ]
+    for s in rep.sections:
+        it = paper.ITEMS[s.item]
+        anchor = s.item.lower().replace(".", "").replace(" ", "-")
+        out.append(f"| [{s.item}](#{anchor}) | {it.title} | "
+                   f"{'' if it.page is None else it.page} | **{s.status}** | {s.detail} |")
+    out += ["", "## Headline", "",
+            "The selected controllers on the three grids (the largest grid each was evaluated "
+            "on; `sub2_*` is the quarter grid), against the paper's selected controllers "
+            "(Table 2; Table 5 L2 = 0.5, M = 199; Table 7 L2 = 0.05, M = 199; Table 8 "
+            "roughness 0). xN: ratio to the CPG on the same configurations.", ""]
+    out += rep.headline
+    out += ["", f"![headline]({figures_link}/headline.png)", ""]
+    for s in rep.sections:
+        it = paper.ITEMS[s.item]
+        page = "" if it.page is None else f", p. {it.page}"
+        out += [f"## {s.item}", "", f"*{it.title}* (paper: {it.where}{page}). "
+                f"**Status: {s.status}** ({s.detail}).", ""]  # fmt: skip
+        out += s.lines
+        out.append("")
+    text = "\n".join(out)
+    return re.sub(r"\n{3,}", "\n\n", text).rstrip("\n") + "\n"
+
+
+def readme_block(rep: Report, report_link: str) -> str:
+    """The README's generated results block (between the markers)."""
+    return "\n".join([
+        BEGIN,
+        "<!-- generated by `biped-mj report --readme README.md`; do not edit by hand -->",
+        "",
+        "The selected controllers against the paper's (largest grid each was evaluated on; "
+        "`sub2_*` = quarter grid; xN = ratio to the CPG on the same configurations). Every "
+        f"table and figure of the paper, with protocols and statuses: [{report_link}]"
+        f"({report_link}).",
+        "",
+        *rep.headline,
+        "",
+        "Status of the paper's items: " + ", ".join(
+            f"{s.item} {s.status}" for s in rep.sections) + ".",
+        END,
+    ])  # fmt: skip
+
+
+def replace_block(text: str, block: str, name: str = "README") -> str:
+    """``text`` with the part between the markers (inclusive) replaced by ``block``."""
+    i, j = text.find(BEGIN), text.find(END)
+    if i < 0 or j < 0 or j < i:
+        raise BipedError(f"{name} has no {BEGIN} ... {END} block (add the two markers where "
+                         "the generated results belong)")  # fmt: skip
+    return text[:i] + block + text[j + len(END):]
+
+
+def write(results: str | Path, out: str | Path, figures: str | Path | None = None,
+          readme: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
+    """Build the report and write it, its figures (and the README block), atomically.
+
+    Returns {"report": path, "figures": [paths], "readme": path or None, "status": {...}}.
+    """
+    from biped_mj.files import atomic_write_text
+
+    out = Path(out)
+    figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
+    link = Path(os.path.relpath(figures, out.parent)).as_posix()
+    rep = build(results, figures, link)
+    text = markdown(rep, Path(results).as_posix(), link)
+    new_readme = None
+    if readme is not None:
+        readme = Path(readme)
+        if not readme.is_file():
+            raise BipedError(f"README {readme} does not exist")
+        rlink = Path(os.path.relpath(out, readme.parent)).as_posix()
+        new_readme = replace_block(readme.read_text(), readme_block(rep, rlink), str(readme))
+    figures.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, draw in sorted(rep.figures.items()):
+        draw(figures / name)
+        paths.append(str(figures / name))
+    atomic_write_text(out, text)
+    if new_readme is not None:
+        atomic_write_text(readme, new_readme)
+    return {"report": str(out), "figures": paths, "readme": None if readme is None else
+            str(readme), "status": rep.status()}  # fmt: skip
+
+
+def check(results: str | Path, out: str | Path, figures: str | Path | None = None,
+          readme: str | Path | None = None) -> list[str]:  # fmt: skip
+    """What a fresh build would change: the report, its figures, the README block (empty
+    list: up to date). Builds into a temporary folder; writes nothing in place."""
+    import tempfile
+
+    out = Path(out)
+    figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
+    link = Path(os.path.relpath(figures, out.parent)).as_posix()
+    stale = []
+    rep = build(results, figures, link)
+    if not out.is_file() or out.read_text() != markdown(rep, Path(results).as_posix(), link):
+        stale.append(str(out))
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, draw in sorted(rep.figures.items()):
+            draw(Path(tmp) / name)
+            old = figures / name
+            if not old.is_file() or old.read_bytes() != (Path(tmp) / name).read_bytes():
+                stale.append(str(old))
+    if readme is not None:
+        readme = Path(readme)
+        if not readme.is_file():
+            raise BipedError(f"README {readme} does not exist")
+        text = readme.read_text()
+        rlink = Path(os.path.relpath(out, readme.parent)).as_posix()
+        if replace_block(text, readme_block(rep, rlink), str(readme)) != text:
+            stale.append(str(readme))
+    return stale
