@@ -150,15 +150,17 @@ class Sources:
     """The result files under one folder, read once; a missing file is None, a malformed one
     a BipedError naming it."""
 
-    def __init__(self, root: str | Path) -> None:
+    def __init__(self, root: str | Path, label: str | None = None) -> None:
         self.root = Path(root)
+        self.label = Path(label if label is not None else root).as_posix()
         if not self.root.is_dir():
             raise BipedError(f"results folder {self.root} does not exist" if not
                              self.root.exists() else f"{self.root} is not a folder")  # fmt: skip
         self._cache: dict[str, Any] = {}
 
     def rel(self, name: str) -> str:
-        return (self.root / name).as_posix()
+        """A file as the report shows it (under the folder's label, not its absolute path)."""
+        return f"{self.label}/{name}"
 
     def csv(self, name: str) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
         """(header, rows) of a grid results CSV, or None."""
@@ -850,12 +852,14 @@ def _rows_table(ms: list[Measured]) -> list[str]:
     return out
 
 
-def build(results: str | Path, figures: str | Path, figures_link: str) -> Report:
+def build(results: str | Path, figures: str | Path, figures_link: str,
+          label: str | None = None) -> Report:  # fmt: skip
     """Everything the report shows, from the files under ``results`` (no simulation).
 
-    ``figures``: where the figures go; ``figures_link``: that folder as the report links it.
+    ``figures``: where the figures go; ``figures_link``: that folder as the report links it;
+    ``label``: the results folder as the report names it (default: as given).
     """
-    src = Sources(results)
+    src = Sources(results, label)
     sels = selections(src)
     chosen = {k: selected(sels, k) for k in ("torque", "position", "pid")}
     figs: dict[str, Callable[[Path], None]] = {}
@@ -931,14 +935,17 @@ def build(results: str | Path, figures: str | Path, figures_link: str) -> Report
     # ---------------------------------------------------------------- Tables 6 and 8
     def rough_rows(ctrls: tuple[str, ...]) -> list[Measured]:
         out = [m for m in rough if m.controller in ctrls]
-        for c in ctrls:  # the roughness-0 row from the flat-ground results
+        own = {(m.controller, m.split) for m in out if _close(m.cond()["roughness"], 0.0)}
+        for c in ctrls:  # the roughness-0 row from the flat-ground results, where the
+            flat: list[Measured] = []  # rough-terrain file has none of its own
             if c == "cpg":
-                out += [m for m in cpg_full.values() if m]
-                continue
-            scen = {"torque": "torque", "nn+pid": "position", "nn+nn": "pid"}[c]
-            if chosen[scen] is not None:
-                out += chosen[scen].measured(src)
-            out += [m for m in full[c].values() if m]
+                flat = [m for m in cpg_full.values() if m]
+            else:
+                scen = {"torque": "torque", "nn+pid": "position", "nn+nn": "pid"}[c]
+                if chosen[scen] is not None:
+                    flat = chosen[scen].measured(src)
+                flat += [m for m in full[c].values() if m]
+            out += [m for m in flat if (m.controller, m.split) not in own]
         return out
 
     for item, ctrls in (("Table 6", ("cpg", "torque")), ("Table 8", ("cpg", "nn+pid", "nn+nn"))):
@@ -1353,6 +1360,12 @@ def replace_block(text: str, block: str, name: str = "README") -> str:
     return text[:i] + block + text[j + len(END):]
 
 
+def _label(results: str | Path, out: Path) -> str:
+    """The results folder relative to the folder above the report's (the repository root for
+    ``docs/report.md``), so the report reads the same wherever it is built from."""
+    return Path(os.path.relpath(Path(results).resolve(), out.resolve().parent.parent)).as_posix()
+
+
 def write(results: str | Path, out: str | Path, figures: str | Path | None = None,
           readme: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
     """Build the report and write it, its figures (and the README block), atomically.
@@ -1364,8 +1377,9 @@ def write(results: str | Path, out: str | Path, figures: str | Path | None = Non
     out = Path(out)
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
-    rep = build(results, figures, link)
-    text = markdown(rep, Path(results).as_posix(), link)
+    label = _label(results, out)
+    rep = build(results, figures, link, label)
+    text = markdown(rep, label, link)
     new_readme = None
     if readme is not None:
         readme = Path(readme)
@@ -1395,8 +1409,9 @@ def check(results: str | Path, out: str | Path, figures: str | Path | None = Non
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
     stale = []
-    rep = build(results, figures, link)
-    if not out.is_file() or out.read_text() != markdown(rep, Path(results).as_posix(), link):
+    label = _label(results, out)
+    rep = build(results, figures, link, label)
+    if not out.is_file() or out.read_text() != markdown(rep, label, link):
         stale.append(str(out))
     with tempfile.TemporaryDirectory() as tmp:
         for name, draw in sorted(rep.figures.items()):

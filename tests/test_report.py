@@ -1,0 +1,309 @@
+"""``biped-mj report``: built from the committed results alone, deterministic, tolerant of
+missing results ("not run"), strict about malformed ones; the README's numbers match the files."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from biped_mj.errors import BipedError
+from biped_mj.experiments import paper, report, results
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+STATUSES = {"reproduced", "differs", "not run", "not compared"}
+
+
+def _build(res: Path, tmp: Path) -> tuple[str, dict[str, bytes], dict[str, str]]:
+    out = tmp / "report.md"
+    done = report.write(res, out, tmp / "figs")
+    figs = {Path(p).name: Path(p).read_bytes() for p in done["figures"]}
+    return out.read_text(), figs, done["status"]
+
+
+def _copy_results(tmp: Path, pattern: str = "*") -> Path:
+    dst = tmp / "results"
+    dst.mkdir()
+    for p in RESULTS.glob(pattern):
+        if p.is_file():
+            shutil.copy(p, dst / p.name)
+    return dst
+
+
+def test_committed_report_is_up_to_date():
+    """docs/report.md, its figures and the README block are what the committed results give."""
+    stale = report.check(RESULTS, ROOT / "docs" / "report.md", ROOT / "docs" / "figures" /
+                         "report", ROOT / "README.md")  # fmt: skip
+    assert stale == [], f"run `biped-mj report --readme README.md`: stale {stale}"
+
+
+def test_builds_deterministically(tmp_path):
+    a = _build(RESULTS, tmp_path / "a")
+    b = _build(RESULTS, tmp_path / "b")
+    assert a[0] == b[0]
+    assert a[1] == b[1] and len(a[1]) >= 4
+    text, _, status = a
+    assert set(status) == set(paper.ORDER)
+    assert set(status.values()) <= STATUSES
+    assert "Today:" in text and "Tolerance" in text
+    for item in paper.ORDER:  # every item in the top table, with a status that is not blank
+        assert re.search(rf"\| \[{re.escape(item)}\]\(#[^)]*\) \|.*\| \*\*[a-z ]+\*\* \|", text)
+    # today's statuses of the committed results
+    assert status["Table 2"] == "differs" and status["Table 4"] == "reproduced"
+    assert status["Table 10"] == "not run" and status["Fig. 14"] == "differs"
+
+
+def test_missing_results_show_as_not_run(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    text, figs, status = _build(empty, tmp_path / "e")
+    assert set(status.values()) == {"not run"}
+    assert "not run" in text and list(figs) == ["headline.png"]
+    assert text.count("| not run |") >= 4  # the headline table's cells
+    # only the CPG: the networks are not run, the CPG's table is judged
+    part = _copy_results(tmp_path, "cpg_mujoco_*.csv")
+    _, _, status = _build(part, tmp_path / "p")
+    assert status["Table 2"] == "differs"
+    assert status["Table 5"] == "not run" and status["Fig. 14"] == "not run"
+
+
+def test_a_changed_result_changes_the_report(tmp_path):
+    res = _copy_results(tmp_path)
+    before, _, _ = _build(res, tmp_path / "a")
+    path = res / "cpg_mujoco_val.csv"
+    lines = path.read_text().splitlines(keepends=True)
+    i = next(i for i, ln in enumerate(lines) if not ln.startswith("#") and ",0,low_hip," in ln)
+    lines[i] = lines[i].replace(",0,low_hip,", ",1,ok,")
+    path.write_text("".join(lines))
+    after, _, _ = _build(res, tmp_path / "b")
+    assert before != after
+    assert "193/900 (21.44 %)" in before and "194/900 (21.56 %)" in after
+
+
+def _table(res: Path, name: str, rows: list[dict], **extra) -> None:
+    doc = {"table": name.split("_")[0], "paper": {}, "protocol": {
+        "grid": "train", "physics": "exact", "seconds": 10, "seeds": [0],
+        "checkpoints": {"torque": "checkpoints/torque.pt"}},
+        "command": f"biped-mj make {name}", "provenance": {"git": "abc"}, "rows": rows}
+    doc.update(extra)
+    (res / name).write_text(json.dumps(doc))
+
+
+def _rows(controller: str, values, **cond) -> list[dict]:
+    return [{"controller": controller, "grid": s, "condition": dict(cond), "success_pct": v,
+             "walks": round(v * 10), "configs": 1000} for s, v in zip(paper.SPLITS, values,
+                                                                      strict=True)]  # fmt: skip
+
+
+def test_fixture_tables_of_the_new_shape(tmp_path):
+    res = _copy_results(tmp_path, "cpg_mujoco_*.csv")
+    # Table 10: the paper's own numbers (within tolerance) except one cell far off
+    rows = _rows("cpg", (26.0, 18.78, 15.59)) + _rows("nn+pid", (92.26, 83.11, 40.0), l2=0.05)
+    _table(res, "table10_torque_limit.json", rows)
+    # Tables 6 and 8 / Fig. 12: two roughness levels
+    rows = []
+    for r, i in ((0.0, 0), (0.01, 4)):
+        rows += _rows("cpg", paper._CPG_ROUGH[i], roughness=r)
+        rows += _rows("torque", paper._T6_NN[i], roughness=r)
+        rows += _rows("nn+pid", paper._T8_PID[i], roughness=r)
+        rows += _rows("nn+nn", paper._T8_NN[i], roughness=r)
+    _table(res, "table6_8_rough.json", rows)
+    # Table 9: a network below the CPG -> differs
+    rows = (_rows("cpg", (20, 15, 10), mass_scale=1.1) + _rows("torque", (19, 16, 11),
+            mass_scale=1.1) + _rows("nn+pid", (50, 40, 35), mass_scale=1.1)
+            + _rows("nn+nn", (55, 45, 30), mass_scale=1.1))  # fmt: skip
+    _table(res, "table9_mass.json", rows)
+    # Table 11: statements hold; Table 12: statements hold, with a trajectory for Fig. 15
+    shares = {"cpg": (80, 70), "torque": (60, 55), "nn+pid": (58, 40), "nn+nn": (57, 41)}
+    _table(res, "table11_cog_zmp.json", [
+        {"controller": c, "grid": s, "cog_share_pct": v[0], "zmp_share_pct": v[1]}
+        for c, v in shares.items() for s in paper.SPLITS])
+    traj = {"x2": [1.0, 1.02, 1.01, 1.0], "x1_dot": [1.0, 1.1, 0.9, 1.0],
+            "x2_dot": [0.0, 0.1, -0.1, 0.0]}  # fmt: skip
+    _table(res, "table12_stability.json", [
+        {"controller": "cpg", "eigenvalues": [[0.1, 0.05], [0.2, 0]], "trajectory": traj},
+        {"controller": "torque", "eigenvalues": ["0.7+0.1j", "0.5"]},
+        {"controller": "nn+pid", "moduli": [0.4, 0.3]}])
+    # Table 13 and Remark 1: keys partly missing (no walks/configs, no condition)
+    _table(res, "table13_wide.json", [{"controller": "cpg", "grid": "train", "success_pct": 40},
+                                      {"controller": "torque", "grid": "train",
+                                       "success_pct": 45}])  # fmt: skip
+    _table(res, "remark1_dropout.json", [
+        {"controller": "torque", "grid": "val", "success_pct": 30.0, "dropout": 0.0},
+        {"controller": "torque", "grid": "val", "success_pct": 29.0, "dropout": 0.1},
+        {"controller": "nn+pid", "grid": "val", "success_pct": 60.0, "dropout": 0.0},
+        {"controller": "nn+pid", "grid": "val", "success_pct": 62.0, "dropout": 0.2}])
+    _table(res, "table3_architectures.json", [
+        {"controller": "torque", "grid": "test", "configuration": 1, "success_pct": 30,
+         "mse": 0.01},
+        {"controller": "torque", "grid": "test", "configuration": 2, "success_pct": 20,
+         "mse": 0.005}])
+    text, figs, status = _build(res, tmp_path / "o")
+    assert status["Table 10"] == "differs"
+    assert "-28.39 pts" in text  # NN + PID test: 40 vs 68.39 %
+    assert status["Table 6"] == "reproduced" and status["Table 8"] == "reproduced"
+    assert status["Fig. 12"] == "reproduced" and "fig12_roughness.png" in figs
+    assert status["Table 9"] == "differs" and "does not hold" in text
+    assert status["Table 11"] == "reproduced"
+    assert status["Table 12"] == "reproduced" and "table12_eigenvalues.png" in figs
+    assert status["Fig. 15"] == "reproduced" and "fig15_limit_cycles.png" in figs
+    assert status["Table 13"] == "reproduced"
+    assert status["Remark 1"] == "reproduced"
+    assert status["Table 3"] == "reproduced"
+    assert "biped-mj make table10_torque_limit.json" in text  # the command
+    assert '"physics": "exact"' in text  # the protocol
+
+
+def test_malformed_results_name_the_file(tmp_path):
+    res = tmp_path / "r"
+    res.mkdir()
+    (res / "table9_mass.json").write_text("{not json")
+    with pytest.raises(BipedError, match="table9_mass.json"):
+        report.build(res, tmp_path / "f", "f")
+    (res / "table9_mass.json").write_text(json.dumps({"rows": {"a": 1}}))
+    with pytest.raises(BipedError, match="table9_mass.json.*'rows' list"):
+        report.build(res, tmp_path / "f", "f")
+    (res / "table9_mass.json").write_text(json.dumps({"rows": [{"success_pct": "many"}]}))
+    with pytest.raises(BipedError, match="table9_mass.json: row 0"):
+        report.build(res, tmp_path / "f", "f")
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    from biped_mj.cli import main
+
+    res = tmp_path / "r"
+    res.mkdir()
+    (res / "table5_torque.json").write_text("[1, 2]")
+    rc = main(["report", "--results", str(res), "--out", str(tmp_path / "o.md")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "table5_torque.json" in err
+    rc = main(["report", "--results", str(tmp_path / "nope"), "--out", str(tmp_path / "o.md")])
+    assert rc == 2 and "does not exist" in capsys.readouterr().err
+    readme = tmp_path / "README.md"
+    readme.write_text("# no markers\n")
+    rc = main(["report", "--results", str(tmp_path / "r2"), "--out", str(tmp_path / "o.md"),
+               "--readme", str(readme)])  # fmt: skip
+    assert rc == 2
+    assert not (tmp_path / "o.md").exists()
+
+
+def test_readme_block_replaces_only_the_block():
+    text = "head\n" + report.BEGIN + "\nold\n" + report.END + "\ntail\n"
+    new = report.replace_block(text, report.BEGIN + "\nnew\n" + report.END)
+    assert new == "head\n" + report.BEGIN + "\nnew\n" + report.END + "\ntail\n"
+    with pytest.raises(BipedError, match="results:begin"):
+        report.replace_block("no markers", "x")
+
+
+def test_tolerance():
+    assert report.tolerance_pts(30.0, 1240) == 3.0
+    assert report.tolerance_pts(20.0, 225) == pytest.approx(5.333, abs=1e-3)
+    assert report.tolerance_pts(50.0, None) == 3.0
+
+
+def test_paper_data_agrees_with_the_results_module():
+    """experiments/results.py keeps its own copy of the paper's Tables 2, 5, 7, 8."""
+    t5 = {(c.cond()["l2"], int(c.cond()["M"])): c for c in paper.TABLE5 if c.split == "val"}
+    assert {k: v.pct for k, v in t5.items()} == {k: v[1] for k, v in
+                                                 results.PAPER_TABLE5.items()}  # fmt: skip
+    for table, ref in ((paper.TABLE5, results.PAPER_TABLE5), (paper.TABLE7, results.PAPER_TABLE7)):
+        for c in table:
+            assert ref[(c.cond()["l2"], int(c.cond()["M"]))][paper.SPLITS.index(c.split)] == c.pct
+    assert tuple(paper.selected_pct("nn+nn", s)[0] for s in paper.SPLITS) == results.PAPER_NN_NN
+    assert {c.split: c.pct for c in paper.TABLE2} == results.PAPER_CPG
+    for s, (w, n) in paper.TABLE2_COUNTS.items():  # Table 2's counts give its percentages
+        assert round(100 * w / n, 2) == pytest.approx(results.PAPER_CPG[s], abs=0.006)
+
+
+# ------------------------------------------------------------ hand-written numbers in the docs
+
+DOCS = [ROOT / "README.md", ROOT / "checkpoints" / "README.md", *sorted(RESULTS.glob("*.md"))]
+
+
+def _counts(path: str) -> tuple[int, int]:
+    from biped_mj.experiments.grid import read_results
+
+    rows = read_results(RESULTS / path)
+    return sum(bool(r["success"]) for r in rows), len(rows)
+
+
+def test_hand_written_counts_are_consistent():
+    """Every 'walks/n (rate %)' written in the docs has the rate its counts give."""
+    bad = []
+    for doc in DOCS:
+        for m in re.finditer(r"\b(\d+)/(\d+) \((\d+(?:\.\d+)?) %\)", doc.read_text()):
+            w, n, p = int(m[1]), int(m[2]), float(m[3])
+            if n and abs(100 * w / n - p) > 0.006:
+                bad.append(f"{doc.name}: {m[0]}")
+    assert bad == []
+
+
+def test_hand_written_readme_numbers_match_the_result_files():
+    text = (ROOT / "README.md").read_text()
+    src = report.Sources(RESULTS)
+    # the CPG on the three grids (Table 2 section): configurations, MuJoCo and reference walks
+    rows = re.findall(r"^\| (train|val|test) \[[^|]*\| (\d+) \| (\d+) \([\d.]+ %\) \| (\d+) "
+                      r"\([\d.]+ %\) \|.*\| (\d+) \(([\d.]+) %\) \|$", text, re.M)  # fmt: skip
+    assert len(rows) == 3
+    for s, n, mj, ref, pw, pp in rows:
+        assert float(pp) == next(c.pct for c in paper.TABLE2 if c.split == s)
+        assert (int(mj), int(n)) == _counts(f"cpg_mujoco_{s}.csv")
+        assert (int(ref), int(n)) == _counts(f"cpg_reference_{s}.csv")
+        assert (int(pw), int(n)) == paper.TABLE2_COUNTS[s]
+    # Taga's CPG and the wide preset
+    rows = re.findall(r"^\| (train|val|test) \| (\d+)/(\d+) \([\d.]+ %\) \| (\d+)/(\d+) "
+                      r"\([\d.]+ %\) \|$", text, re.M)  # fmt: skip
+    assert len(rows) == 3
+    for s, tw, tn, ww, wn in rows:
+        assert (int(tw), int(tn)) == _counts(f"cpg_mujoco_{s}.csv")
+        assert (int(ww), int(wn)) == _counts(f"cpg_wide_{s}.csv")
+    # NN + PID on the full grids against the CPG
+    rows = re.findall(r"^\| (train|val|test) \| (\d+)/(\d+) \([\d.]+ %\) \| (\d+)/(\d+) "
+                      r"\([\d.]+ %\) \| ([\d.]+) \| (\d+) / (\d+) \|", text, re.M)  # fmt: skip
+    assert len(rows) == 3
+    for s, w, n, cw, cn, ratio, only_net, only_cpg in rows:
+        assert (int(w), int(n)) == _counts(f"nn_pid_{s}_full.csv")
+        assert (int(cw), int(cn)) == _counts(f"cpg_mujoco_{s}.csv")
+        assert float(ratio) == pytest.approx(int(w) / int(cw), abs=0.006)
+        from biped_mj.experiments.grid import read_results
+
+        cpg = {(r["u0"], r["ramp_deg"]): r["success"] for r in
+               read_results(RESULTS / f"cpg_mujoco_{s}.csv")}  # fmt: skip
+        net = [(r["success"], cpg[(r["u0"], r["ramp_deg"])]) for r in
+               read_results(RESULTS / f"nn_pid_{s}_full.csv")]  # fmt: skip
+        assert int(only_net) == sum(a and not b for a, b in net)
+        assert int(only_cpg) == sum(b and not a for a, b in net)
+    # the selected controllers on the quarter grids: torque, NN + PID, NN + NN, in this order
+    recs = [json.loads((RESULTS / f"selected_{r}.json").read_text()) for r in
+            ("torque_l2-0.5_m199", "position_l2-0.05_m40", "pid_c1")]  # fmt: skip
+    rows = re.findall(r"^\| (sub2_\w+) \| (\d+)/(\d+) \([\d.]+ %\) \|(.*)$", text, re.M)
+    assert len(rows) == 9
+    for i, (s, w, n, rest) in enumerate(rows):
+        assert (int(w), int(n)) == (recs[i // 3]["scores"][s]["walks"],
+                                    recs[i // 3]["scores"][s]["n"])  # fmt: skip
+        cpg = src.cpg_on(s)
+        assert f"{cpg[0]}/{cpg[1]} (" in rest  # the CPG on the same configurations
+    # every 'paper X %' typed in the README is one of the paper's numbers
+    known = {c.pct for item in paper.ITEMS.values() for c in item.cells}
+    typed = [float(x) for x in re.findall(r"paper (\d+(?:\.\d+)?) %", text)]
+    assert typed and all(v in known for v in typed)
+
+
+def test_checkpoint_readme_matches_the_selection_records():
+    text = (ROOT / "checkpoints" / "README.md").read_text()
+    rows = re.findall(r"^\| `(\w+)\.pt` \|.*\| (\d+) \| ([\d.]+) / ([\d.]+) / ([\d.]+) % \| "
+                      r"([\d.]+) / ([\d.]+) / ([\d.]+) % \|$", text, re.M)  # fmt: skip
+    assert len(rows) == 3
+    src = report.Sources(RESULTS)
+    for name, epoch, *rates in rows:
+        rec = json.loads((ROOT / "checkpoints" / f"{name}.json").read_text())
+        assert int(epoch) == rec["epoch"]
+        for s, v in zip(("sub2_train", "sub2_val", "sub2_test"), rates[:3], strict=True):
+            assert float(v) == pytest.approx(100 * rec["scores"][s]["rate"], abs=0.006)
+        for s, v in zip(("sub2_train", "sub2_val", "sub2_test"), rates[3:], strict=True):
+            w, n = src.cpg_on(s)
+            assert float(v) == pytest.approx(100 * w / n, abs=0.006)
