@@ -1313,7 +1313,8 @@ def markdown(rep: Report, results_label: str, figures_link: str) -> str:
         it = paper.ITEMS[s.item]
         anchor = s.item.lower().replace(".", "").replace(" ", "-")
         out.append(f"| [{s.item}](#{anchor}) | {it.title} | "
-                   f"{'' if it.page is None else it.page} | **{s.status}** | {s.detail} |")
+                   f"{'no anchor' if it.page is None else it.page} | **{s.status}** | "
+                   f"{s.detail} |")
     out += ["", "## Headline", "",
             "The selected controllers on the three grids (the largest grid each was evaluated "
             "on; `sub2_*` is the quarter grid), against the paper's selected controllers "
