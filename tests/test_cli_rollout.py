@@ -84,7 +84,8 @@ def test_rollout_cpg(workdir, engine, capsys):
     assert meta["u0"] == 6.0 and meta["cpg"]["u0"] == 6.0
     assert meta["body"] == {k: float(v) for k, v in BodyParams().__dict__.items()}
     assert meta["options"] == {"ground_moment": True, "knee": "spring", "ankle_gate": "step",
-                               "feedback": "symmetric", "stabilization": 500.0}  # fmt: skip
+                               "ankle_flight": "removed", "feedback": "symmetric",
+                               "stabilization": 500.0}  # fmt: skip
     assert meta["torques"] is None
     assert meta["integrator"] == ("RK4" if engine == "mujoco" else "RK4 (reference)")
     out = capsys.readouterr().out
