@@ -12,6 +12,10 @@
 #   shell-quoted, as one line "+ CMD ARGS..." on stdout instead of running it; nothing is
 #   installed, simulated or written. Every command that writes (biped-mj, mkdir, cp) goes
 #   through `run`.
+# - Physics mode: PHYSICS=exact (the default, the paper's model: RK4 at 1e-4 s) or PHYSICS=fast
+#   (implicitfast at 5e-4 s, docs/results/fast_mode.md) in the environment; the scripts pass
+#   "${PHYSICS_ARGS[@]}" to every simulating command. SELECT_PHYSICS (default fast) is the mode
+#   of the checkpoint-selection scans in train/*.sh, whose final evaluations use PHYSICS.
 
 BIPED_REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
@@ -39,6 +43,20 @@ if [ "$DRY_RUN" = 0 ] && ! command -v biped-mj >/dev/null 2>&1; then
     "DRY_RUN=1 only prints the commands)" >&2
   exit 2
 fi
+
+PHYSICS=${PHYSICS:-exact}
+SELECT_PHYSICS=${SELECT_PHYSICS:-fast}
+for _mode in "$PHYSICS" "$SELECT_PHYSICS"; do
+  case "$_mode" in
+    exact | fast) ;;
+    *)
+      echo "$(basename "$0"): PHYSICS and SELECT_PHYSICS must be exact or fast, got '$_mode'" >&2
+      exit 2
+      ;;
+  esac
+done
+PHYSICS_ARGS=(--physics "$PHYSICS")
+export PHYSICS SELECT_PHYSICS
 
 # _quote ARG: ARG as one shell word (bare when it is made of safe characters, else in '...').
 _quote() {

@@ -24,6 +24,6 @@ run biped-mj tune-cpg --out out/tune/wide.json --generations "${GENERATIONS:-8}"
   --seconds 5 --u0 3.5,5,6.5,8 --ramps=-7,-4.6667,-2.3333,0,2.3333,4.6667,7 --seed 1
 run cp out/tune/wide.json "$presets/wide.json"
 for g in $grids; do
-  run biped-mj grid --grid "$g" --cpg-preset wide --out "out/grids/cpg_wide_${g}.csv" \
+  run biped-mj grid "${PHYSICS_ARGS[@]}" --grid "$g" --cpg-preset wide --out "out/grids/cpg_wide_${g}.csv" \
     --map "out/grids/cpg_wide_${g}.png"
 done

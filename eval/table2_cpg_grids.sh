@@ -24,6 +24,6 @@ engine=${1:-mujoco}
 grids=${GRIDS:-"train val test"}
 run mkdir -p out/grids
 for g in $grids; do
-  run biped-mj grid --grid "$g" --engine "$engine" \
+  run biped-mj grid "${PHYSICS_ARGS[@]}" --grid "$g" --engine "$engine" \
     --out "out/grids/cpg_${engine}_${g}.csv" --map "out/grids/cpg_${engine}_${g}.png"
 done

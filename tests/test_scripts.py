@@ -193,6 +193,21 @@ def test_dry_run_quotes_arguments(sandbox):
     assert grid[grid.index("--torque-limit") + 1] == "3 'x'"
 
 
+def test_physics_mode_reaches_every_simulating_command(sandbox):
+    repo, env = sandbox
+    for mode in ("exact", "fast"):
+        proc = _bash(repo, {**env, "DRY_RUN": "1", "PHYSICS": mode}, "eval/table2_cpg_grids.sh")
+        assert proc.returncode == 0, proc.stderr
+        grids = [c for c in _commands(proc.stdout) if c[:2] == ["biped-mj", "grid"]]
+        assert grids and all(c[c.index("--physics") + 1] == mode for c in grids)
+    proc = _bash(repo, {**env, "DRY_RUN": "1"}, "train/table5_torque.sh")
+    scans = [c for c in _commands(proc.stdout) if "--select" in c]
+    assert scans and all(c[c.index("--physics") + 1] == "fast" for c in scans)
+    proc = _bash(repo, {**env, "DRY_RUN": "1", "PHYSICS": "slow"}, "eval/table2_cpg_grids.sh")
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert len(proc.stderr.splitlines()) == 1 and "'slow'" in proc.stderr
+
+
 def test_not_found_fails_in_one_line(sandbox):
     repo, env = sandbox
     before = _snapshot(repo)

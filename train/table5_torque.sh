@@ -21,6 +21,9 @@
 #   (NN + PID took 1530 + 974 + 1134 s), i.e. 10-20 h of evaluation per cell.
 #   reduced: 1-3 h (400 epochs: 7-17 min per cell; one checkpoint on sub2_val 120-520 s, the
 #   recorded selections took 160-2640 s a run, docs/results/selected_torque_*.json).
+# Physics:  the selection scans (and their --final sets) run in SELECT_PHYSICS (default fast,
+#           docs/results/fast_mode.md); confirm a selected checkpoint in the exact mode with
+#           `biped-mj eval --physics exact --checkpoint runs/<cell>/selected.pt --grid G`.
 # Dry run:  DRY_RUN=1 train/table5_torque.sh   (or --dry-run first): prints the commands only.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"
@@ -33,7 +36,8 @@ for cell in $cells; do
   dir="runs/torque_l2-${l2}_m${m}"
   run biped-mj train --scenario torque --data data/torque.h5 --arch c1 --l2 "$l2" \
     --batch-size "$m" --epochs "$epochs" --save-every "$every" --out "$dir"
-  run biped-mj eval --pipeline torque --checkpoint "$dir" --select --grids "$select" \
+  run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline torque --checkpoint "$dir" \
+    --select --grids "$select" \
     --track "$track" --final "$final"
   runs+=("$dir")
 done

@@ -24,6 +24,9 @@
 #   about 1 h for the final three grids: about 7 h.
 #   reduced (2 cells, 3 replacements, 400 epochs, quarter grids): 2-7 h; recorded selections on
 #   sub2_val took 200-2600 s a run (docs/results/selected_{position,pid}_*.json).
+# Physics:  the selection scans (and their --final sets) run in SELECT_PHYSICS (default fast,
+#           docs/results/fast_mode.md); confirm a selected checkpoint in the exact mode with
+#           `biped-mj eval --physics exact --checkpoint runs/<cell>/selected.pt --grid G`.
 # Dry run:  DRY_RUN=1 train/table7_position.sh   (or --dry-run first): prints the commands only.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"
@@ -38,7 +41,8 @@ for cell in $cells; do
   dir="runs/position_l2-${l2}_m${m}"
   run biped-mj train --scenario position --data data/position.h5 --arch c1 --l2 "$l2" \
     --batch-size "$m" --epochs "$epochs" --save-every "$every" --out "$dir"
-  run biped-mj eval --pipeline nn+pid --checkpoint "$dir" --select --grids "$select" \
+  run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline nn+pid --checkpoint "$dir" \
+    --select --grids "$select" \
     --final "$final" "${pid[@]}"
   runs+=("$dir")
 done
@@ -51,8 +55,8 @@ for arch in $archs; do
   dir="runs/pid_${arch}"
   run biped-mj train --scenario pid --data data/pid.h5 --arch "$arch" --l2 0 \
     --batch-size 199 --epochs "$epochs" --save-every "$every" --out "$dir"
-  run biped-mj eval --pipeline nn+nn --checkpoint "$position" --replacement "$dir" \
-    --select replacement --grids "$select" --final "$final"
+  run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline nn+nn --checkpoint "$position" \
+    --replacement "$dir" --select replacement --grids "$select" --final "$final"
   reps+=("$dir")
 done
 run biped-mj results "${reps[@]}" --cpg out/grids --out out/table4_replacement.md --maps out/maps
