@@ -110,7 +110,7 @@ def test_fixture_tables_of_the_new_shape(tmp_path):
         rows += _rows("cpg", paper._CPG_ROUGH[i], roughness=r)
         rows += _rows("torque", paper._T6_NN[i], roughness=r)
         rows += _rows("nn+pid", paper._T8_PID[i], roughness=r)
-        rows += _rows("nn+nn", paper._T8_NN[i], roughness=r)
+        rows += _rows("nn+nn", paper.TABLE8_NN_VALUES[i], roughness=r)
     _table(res, "table6_8_rough.json", rows)
     # Table 9: a network below the CPG -> differs
     rows = (_rows("cpg", (20, 15, 10), mass_scale=1.1) + _rows("torque", (19, 16, 11),

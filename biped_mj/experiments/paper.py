@@ -76,7 +76,8 @@ TABLE2 = _cells("Table 2", 9, "cpg", (32.1, 21.67, 15.91))
 TABLE2_COUNTS = {"train": (398, 1240), "val": (195, 900), "test": (148, 930)}
 
 # ---------------------------------------------------------------------------- Table 5 (p. 15)
-_T5 = {
+#: Table 5 by cell: (L2, M) -> (train, val, test) %; cells missing here are not in the paper
+TABLE5_VALUES = {
     (0.0, 1): (29.03, 24.44, 11.51), (0.0, 40): (27.9, 14.11, 10.32),
     (0.0, 199): (30.4, 18.44, 9.68), (0.0005, 1): (28.06, 19.44, 12.04),
     (0.005, 1): (28.55, 28.11, 17.96), (0.005, 40): (30.73, 18.56, 15.16),
@@ -85,17 +86,18 @@ _T5 = {
     (0.5, 1): (4.19, 10.89, 2.69), (0.5, 40): (44.35, 30.44, 25.91),
     (0.5, 199): (53.06, 31.22, 33.55),
 }  # fmt: skip
-TABLE5 = tuple(c for (l2, m), v in _T5.items() for c in _cells("Table 5", 15, "torque", v,
+TABLE5 = tuple(c for (l2, m), v in TABLE5_VALUES.items() for c in _cells("Table 5", 15, "torque", v,
                                                                  l2=l2, M=m))
 
 # ---------------------------------------------------------------------------- Table 7 (p. 19)
-_T7 = {
+#: Table 7 by cell: (L2, M) -> (train, val, test) %
+TABLE7_VALUES = {
     (0.0, 40): (59.76, 46.0, 41.61), (0.0, 199): (49.03, 45.56, 34.84),
     (0.005, 40): (62.1, 53.0, 37.96), (0.005, 199): (53.15, 44.56, 40.75),
     (0.05, 40): (68.87, 56.22, 38.39), (0.05, 199): (71.69, 64.67, 55.16),
     (0.5, 40): (39.35, 22.67, 14.62), (0.5, 199): (69.84, 39.56, 31.08),
 }  # fmt: skip
-TABLE7 = tuple(c for (l2, m), v in _T7.items() for c in _cells("Table 7", 19, "nn+pid", v,
+TABLE7 = tuple(c for (l2, m), v in TABLE7_VALUES.items() for c in _cells("Table 7", 19, "nn+pid", v,
                                                                  l2=l2, M=m))
 
 # ------------------------------------------------------------------ Tables 6 and 8 (pp. 19, 22)
@@ -116,7 +118,7 @@ _T8_PID = (
     (62.98, 57.78, 49.78), (56.05, 52.0, 41.94), (49.6, 41.11, 35.91), (25.24, 22.0, 11.61),
     (0.0, 0.0, 0.0),
 )  # fmt: skip
-_T8_NN = (
+TABLE8_NN_VALUES = (
     (75.4, 68.0, 55.48), (75.4, 67.89, 55.38), (74.76, 67.33, 54.09), (73.06, 65.78, 52.26),
     (67.26, 58.89, 47.1), (58.06, 48.11, 40.0), (44.35, 37.89, 31.94), (23.31, 19.67, 17.2),
     (0.0, 0.0, 0.0),
@@ -127,7 +129,7 @@ TABLE6 = tuple(
                                                                       nn, roughness=r)
 )  # fmt: skip
 TABLE8 = tuple(
-    c for r, cpg, pid, nn in zip(ROUGHNESS, _CPG_ROUGH, _T8_PID, _T8_NN, strict=True)
+    c for r, cpg, pid, nn in zip(ROUGHNESS, _CPG_ROUGH, _T8_PID, TABLE8_NN_VALUES, strict=True)
     for c in (_cells("Table 8", 22, "cpg", cpg, roughness=r)
               + _cells("Table 8", 22, "nn+pid", pid, roughness=r)
               + _cells("Table 8", 22, "nn+nn", nn, roughness=r))

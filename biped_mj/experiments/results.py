@@ -25,30 +25,16 @@ from pathlib import Path
 from typing import Any
 
 from biped_mj.errors import BipedError
+from biped_mj.experiments import paper
 
-SPLITS = ("train", "val", "test")
+SPLITS = paper.SPLITS
 
-#: the paper's CPG success (%), Table 2
-PAPER_CPG = {"train": 32.1, "val": 21.67, "test": 15.91}
-#: Table 5, torque scenario: (L2, M) -> (train, val, test) %; missing cells are not in the paper
-PAPER_TABLE5 = {
-    (0.0, 1): (29.03, 24.44, 11.51), (0.0, 40): (27.9, 14.11, 10.32),
-    (0.0, 199): (30.4, 18.44, 9.68), (0.0005, 1): (28.06, 19.44, 12.04),
-    (0.005, 1): (28.55, 28.11, 17.96), (0.005, 40): (30.73, 18.56, 15.16),
-    (0.005, 199): (24.44, 17.67, 11.29), (0.05, 1): (14.76, 35.0, 24.41),
-    (0.05, 40): (35.65, 13.44, 15.81), (0.05, 199): (48.47, 22.33, 23.66),
-    (0.5, 1): (4.19, 10.89, 2.69), (0.5, 40): (44.35, 30.44, 25.91),
-    (0.5, 199): (53.06, 31.22, 33.55),
-}  # fmt: skip
-#: Table 7, position scenario (NN + PID)
-PAPER_TABLE7 = {
-    (0.0, 40): (59.76, 46.0, 41.61), (0.0, 199): (49.03, 45.56, 34.84),
-    (0.005, 40): (62.1, 53.0, 37.96), (0.005, 199): (53.15, 44.56, 40.75),
-    (0.05, 40): (68.87, 56.22, 38.39), (0.05, 199): (71.69, 64.67, 55.16),
-    (0.5, 40): (39.35, 22.67, 14.62), (0.5, 199): (69.84, 39.56, 31.08),
-}  # fmt: skip
-#: the NN + NN pipeline with the selected position network (Table 8, roughness 0)
-PAPER_NN_NN = (75.4, 68.0, 55.48)
+#: the paper's numbers, from their one home (:mod:`biped_mj.experiments.paper`): the CPG's
+#: success (%) in Table 2, Tables 5 and 7 by (L2, M) cell, NN + NN at roughness 0 (Table 8)
+PAPER_CPG = {c.split: c.pct for c in paper.TABLE2}
+PAPER_TABLE5 = paper.TABLE5_VALUES
+PAPER_TABLE7 = paper.TABLE7_VALUES
+PAPER_NN_NN = paper.TABLE8_NN_VALUES[0]
 
 
 def split_of(label: str) -> str | None:
