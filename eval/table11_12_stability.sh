@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Section 4.6: Table 11 (share of walking time the COG and the ZMP lie between the feet), Table
 # 12 (eigenvalues of the apex return map's Jacobian) and Fig. 15 (the limit cycles), for the
-# CPG and the three selected network pipelines (checkpoints/), in the exact physics mode.
+# CPG and the three selected network pipelines (checkpoints/), in the physics mode PHYSICS
+# (default exact, the paper's model; eval/_lib.sh).
 #
 # Outputs:  RESULTS/table11_cog_zmp.{json,md}, RESULTS/table12_stability.{json,md},
 #           FIGURES/fig15_limit_cycles.png; per controller OUT/stab_<c>.json and
@@ -37,14 +38,14 @@ stab=() shares=()
 for c in cpg torque nn_pid nn_nn; do
   # shellcheck disable=SC2086  # the options are words
   run biped-mj stability --controller "${name[$c]}" ${opts[$c]} --u0 "$u0" --ramp 0 \
-    --max-strides 30 --validate-strides 8 --out "$out/stab_$c.json"
+    --max-strides 30 --validate-strides 8 "${PHYSICS_ARGS[@]}" --out "$out/stab_$c.json"
   # shellcheck disable=SC2086
   run biped-mj cog-zmp --controller "${name[$c]}" ${opts[$c]} --grids "$grids" \
-    --out "$out/cog_zmp_$c.json"
+    "${PHYSICS_ARGS[@]}" --out "$out/cog_zmp_$c.json"
   stab+=("$out/stab_$c.json")
   shares+=("$out/cog_zmp_$c.json")
 done
 run biped-mj stability-table --table 12 "${stab[@]}" --out "$res/table12_stability.json" \
   --plot "$fig/fig15_limit_cycles.png" --note "u0 = $u0 on level ground"
 run biped-mj stability-table --table 11 "${shares[@]}" --out "$res/table11_cog_zmp.json" \
-  --note "grids $grids, exact mode"
+  --note "grids $grids, $PHYSICS mode"

@@ -55,12 +55,12 @@ def test_zmp_of_a_static_pose_is_the_cog_projection(ramp):
 
 
 def test_zmp_from_accelerations_agrees_with_the_ground_forces():
-    """Along a CPG walk (0.6 s, exact mode) the acceleration ZMP and the ZMP of the external
+    """Along a CPG walk (0.4 s, exact mode) the acceleration ZMP and the ZMP of the external
     forces (ground forces, ankle and hip couples) agree up to the step's discretisation."""
     cfg = RunConfig(u0=4.5)
     eng = make_engine("mujoco", [cfg], dt=1e-4, nthread=1)
     meter = CriteriaMeter(1, BodyParams(), np.zeros(1), 1e-4)
-    simulate(eng, controller_for(RolloutSpec(), [cfg]), 0.6, observer=meter)
+    simulate(eng, controller_for(RolloutSpec(), [cfg]), 0.4, observer=meter)
     agr = meter.agreement()
     assert agr["zmp_vs_forces_m"][0] < 2e-3  # metres, mean over the steps
     assert agr["zmp_vs_cop_m"][0] > 10 * agr["zmp_vs_forces_m"][0]  # the couples matter

@@ -203,8 +203,10 @@ class CriteriaMeter:
     def __call__(self, step: int, obs: Observation, torque: np.ndarray, engine: Any) -> None:
         ids = engine.ids
         x, xd = obs.x, obs.xd
-        cur = {"x": x, "xd": xd, "feet": obs.feet, "fg": obs.ground_force,
-               "tau": np.asarray(torque, dtype=float)}  # fmt: skip
+        # what acted over the step: the MuJoCo engine's clipped, ankle-gated torque (Decision
+        # D4), else the controller's
+        tau = np.asarray(getattr(engine, "last_applied", torque), dtype=float)
+        cur = {"x": x, "xd": xd, "feet": obs.feet, "fg": obs.ground_force, "tau": tau}
         if not self._prev:
             self._prev = {k: np.zeros((self.n,) + v.shape[1:]) for k, v in cur.items()}
         has = self._has_prev[ids]
