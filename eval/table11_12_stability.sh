@@ -11,19 +11,19 @@
 # Needs:    checkpoints/{torque.pt, position.pt, pid_replacement.pt, pid.json}.
 # Usage:    eval/table11_12_stability.sh [RESULTS] [FIGURES] [OUT]
 #           U0 (default 4.794871794871795, the train grid's point nearest 6.41 where all four
-#           walk on level ground) and GRIDS (default sub4_train,sub4_val,sub4_test) from the
+#           walk on level ground) and GRIDS (default sub8_train,sub8_val,sub8_test) from the
 #           environment.
-# Reduced:  the grids are already sub4 (every 4th u0 and ramp: 208 configurations); GRIDS=
+# Reduced:  the grids are already sub8 (every 8th u0 and ramp: 52 configurations); GRIDS=
 #           sub2_train,sub2_val,sub2_test (785) or train,val,test for the paper's size.
 # Time here (2 CPU cores, shared with other jobs, no GPU): about 4 to 8 minutes per
-#   stability run and several minutes per controller for the sub4 COG/ZMP shares (measured
+#   stability run and several minutes per controller for the sub8 COG/ZMP shares (measured
 #   while writing docs/results/table1{1,2}_*; a full-grid Table 11 would take hours).
 # Dry run:  DRY_RUN=1 eval/table11_12_stability.sh   (or --dry-run first): prints the commands.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
 res=${1:-docs/results}; fig=${2:-docs/figures}; out=${3:-out/stability}
 u0=${U0:-4.794871794871795}
-grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
+grids=${GRIDS:-sub8_train,sub8_val,sub8_test}
 ck=checkpoints
 run mkdir -p "$res" "$fig" "$out"
 # controller name -> its pipeline options
@@ -41,7 +41,7 @@ for c in cpg torque nn_pid nn_nn; do
     --max-strides 30 --validate-strides 8 "${PHYSICS_ARGS[@]}" --out "$out/stab_$c.json"
   # shellcheck disable=SC2086
   run biped-mj cog-zmp --controller "${name[$c]}" ${opts[$c]} --grids "$grids" \
-    "${PHYSICS_ARGS[@]}" --out "$out/cog_zmp_$c.json"
+    --threads 2 "${PHYSICS_ARGS[@]}" --out "$out/cog_zmp_$c.json"
   stab+=("$out/stab_$c.json")
   shares+=("$out/cog_zmp_$c.json")
 done

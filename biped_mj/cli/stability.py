@@ -329,7 +329,7 @@ def _table12(docs, args):
         jit = jitter(d["settle"]["apex_h"], d["settings"]["confirm"])
         val = d["validation"]
         size = max(abs(v) for v in val["direction"])
-        dec = fit_decay(size, val["deviation_per_apex"], jit)
+        dec = fit_decay(size, val["deviation_per_apex"], d["settings"]["tol"])
         row = {"controller": d["controller"], "u0": c["u0"], "ramp_deg": c["ramp_deg"],
                "settled": d["settle"]["settled"], "strides": d["settle"]["strides"],
                "apexes": d["settle"]["apexes"], "fixed_point": d["fixed_point"],

@@ -667,10 +667,10 @@ def fit_decay(initial: float, norms: Sequence[float], floor: float = 0.0,
     """Decay factor per stride of a perturbation: least squares on log deviation against the
     stride, over the initial size (stride 0) and the deviations at the following apexes
     (strides 1, 2, ...), from stride ``skip`` on and up to the first that is not above
-    ``2 * floor`` (the map's noise floor). NaN with fewer than two points."""
+    ``floor`` (the map's noise level). NaN with fewer than two points."""
     seq = np.concatenate([[initial], np.asarray(norms, dtype=float)])
     k = np.arange(len(seq))
-    above = np.isfinite(seq) & (seq > max(2.0 * floor, 0.0))
+    above = np.isfinite(seq) & (seq > max(floor, 0.0))
     low = np.flatnonzero(~above & (k >= skip))
     end = low[0] if len(low) else len(seq)
     use = (k >= skip) & (k < end)
@@ -811,7 +811,7 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     direction = spec.validate_delta * v / np.max(np.abs(v))
     floor = jitter(st.h, spec.confirm)
     dec = decay(make, snapshot_of, direction, spec.validate_strides, gap, spec.max_time,
-                st.t[-1], floor=floor)  # fmt: skip
+                st.t[-1], floor=spec.tol)  # fmt: skip
     log(f"{rs.controller}: moduli {np.round(mod, 4)} (delta {jac.deltas[main]:g}); direct "
         f"simulation decays by {dec.factor:.4f} per stride")  # fmt: skip
     trace = dec.trace if dec.trace is not None else np.zeros((0, 1, 3))
@@ -845,8 +845,8 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
                        "largest_modulus": float(mod[0]),
                        "fit": "least squares of log(max |h - h_base|) against the stride, "
                               "from the perturbation (stride 0) over the apexes while above "
-                              "2 x jitter; perturbation along the dominant eigenvector's real "
-                              "part, max norm validate_delta"},
+                              "tol (the exact mode's apex noise level); perturbation along the "
+                              "dominant eigenvector's real part, max norm validate_delta"},
         "cycle": {"t": (dec.trace_t - dec.trace_t[0]).tolist() if dec.trace_t is not None
                   else [], "x2": trace[:, 0, 0].tolist(), "x1_dot": trace[:, 0, 1].tolist(),
                   "x2_dot": trace[:, 0, 2].tolist()},
