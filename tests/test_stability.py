@@ -152,6 +152,10 @@ def test_return_map_of_a_driven_oscillator_has_the_analytic_multipliers():
         np.testing.assert_allclose(mod[:2], abs(mu), atol=5e-4)
         assert np.all(np.abs(jac.matrices[i][1]) < 1e-8)  # x' at the section is 0
     assert np.max(np.abs(jac.base_next - st.h_star)) < 1e-9  # on the cycle
+    two = jacobian(make, snap, [1e-4], 0.5, 5.0, st.t[-1], period=2)  # the second return
+    ev, _ = two.eigen(0)
+    want = sorted([mu**2, mu.conjugate() ** 2, 0], key=lambda z: z.imag)
+    np.testing.assert_allclose(sorted(ev, key=lambda z: z.imag), want, atol=5e-4)
 
 
 def test_direct_simulation_decays_as_the_largest_multiplier():

@@ -77,6 +77,9 @@ def _stability_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--validate-strides", type=int, default=8, help="apexes the direct-simulation check follows"
     )
+    p.add_argument("--period", type=int, default=1,
+                   help="apexes per cycle: analyse the K-th return map of a gait that repeats "
+                        "every K apexes (default 1, the paper's stride map)")  # fmt: skip
     p.add_argument("--validate-delta", type=positive_float, default=3e-2,
                    help="size (max norm) of its perturbation along the dominant eigenvector")
     p.add_argument("--out", "-o", required=True, help="result JSON")
@@ -101,7 +104,7 @@ def cmd_stability(args) -> int:
     spec = StabilitySpec(_spec(args), deltas=_floats(args.deltas, "--deltas"), tol=args.tol,
                          max_strides=args.max_strides,
                          validate_strides=args.validate_strides,
-                         validate_delta=args.validate_delta)  # fmt: skip
+                         validate_delta=args.validate_delta, period=args.period)  # fmt: skip
     line = pipeline_line(spec.rollout)
     if line:
         print(line, flush=True)
@@ -333,6 +336,7 @@ def _table12(docs, args):
         row = {"controller": d["controller"], "u0": c["u0"], "ramp_deg": c["ramp_deg"],
                "settled": d["settle"]["settled"], "strides": d["settle"]["strides"],
                "apexes": d["settle"]["apexes"], "fixed_point": d["fixed_point"],
+               "period_apexes": d["settings"].get("period", 1),
                "fixed_point_residual_norm": d["fixed_point_residual_norm"],
                "delta": d["delta"], "jacobian": d["jacobian"], "eigenvalues": d["eigenvalues"],
                "moduli": d["moduli"], "largest_modulus_per_delta": sens,
@@ -343,7 +347,9 @@ def _table12(docs, args):
                "stride_period_s": d["settle"]["stride_period_s"]}  # fmt: skip
         rows.append(row)
         st = f"yes ({row['strides']})" if row["settled"] else f"no ({row['apexes']} apexes)"
-        lines.append(f"| {row['controller']} | {c['u0']:.3g} | {c['ramp_deg']:g} | {st} | "
+        per = row["period_apexes"]
+        name = row["controller"] + (f" ({per}-apex return)" if per > 1 else "")
+        lines.append(f"| {name} | {c['u0']:.3g} | {c['ramp_deg']:g} | {st} | "
                      f"{row['fixed_point_residual_norm']:.2e} | "
                      f"{'; '.join(_fmt_ev(z) for z in row['eigenvalues'])} | "
                      f"{', '.join(f'{m:.4f}' for m in row['moduli'])} | "

@@ -557,10 +557,12 @@ class Settled:
 
 
 def settle(system: SectionSystem, tol: float, max_strides: int, min_gap: float,
-           max_time: float, confirm: int = 3, snapshot_rows: int = 1) -> Settled:  # fmt: skip
+           max_time: float, confirm: int = 3, snapshot_rows: int = 1,
+           period: int = 1) -> Settled:  # fmt: skip
     """Run a one-row system from its present state until ``confirm`` successive apexes differ
-    by less than ``tol`` (max norm of h) or ``max_strides`` apexes have passed, then snapshot
-    it (``snapshot_rows`` copies of the row) just after the last apex."""
+    by less than ``tol`` (max norm of h) from the apex ``period`` before them, or
+    ``max_strides`` apexes have passed, then snapshot it (``snapshot_rows`` copies of the row)
+    just after the last apex."""
     if system.n != 1:
         raise BipedError(f"settle runs one simulation, got {system.n}")
     ts, hs = [], []
@@ -574,8 +576,8 @@ def settle(system: SectionSystem, tol: float, max_strides: int, min_gap: float,
         last = sec.t[0, 0]
         ts.append(last)
         hs.append(sec.h[0, 0])
-        if len(hs) > confirm:
-            diffs = [np.max(np.abs(hs[-j] - hs[-j - 1])) for j in range(1, confirm + 1)]
+        if len(hs) > confirm + period - 1:
+            diffs = [np.max(np.abs(hs[-j] - hs[-j - period])) for j in range(1, confirm + 1)]
             if max(diffs) < tol:
                 strides = len(hs) - confirm
                 break
@@ -606,7 +608,7 @@ class Jacobian:
 
 def jacobian(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], Any],
              deltas: Sequence[float], min_gap: float, max_time: float, last_t: float,
-             trace_every: int = 10) -> Jacobian:  # fmt: skip
+             trace_every: int = 10, period: int = 1) -> Jacobian:  # fmt: skip
     """D of eq. 30 by central differences, every perturbation in one batch.
 
     Args:
@@ -617,6 +619,8 @@ def jacobian(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], 
             back before the section does not count the same apex.
         max_time: time limit (s).
         last_t: the time (s) of the apex the snapshot follows.
+        period: apexes per cycle: the map is the ``period``-th return (S composed
+            ``period`` times), for a gait that repeats only every ``period`` apexes.
 
     Row 0 is the unperturbed continuation (S(h*)); then for each delta and each component j
     the rows +delta e_j and -delta e_j.
@@ -633,9 +637,9 @@ def jacobian(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], 
             dh[1 + 2 * (a * d + j), j] = delta
             dh[2 + 2 * (a * d + j), j] = -delta
     sysm.perturb(dh)
-    sec = collect_sections(sysm, 1, min_gap, max_time, last_t=last_t, trace_rows=(0,),
+    sec = collect_sections(sysm, period, min_gap, max_time, last_t=last_t, trace_rows=(0,),
                            trace_every=trace_every)  # fmt: skip
-    h = sec.h[:, 0]
+    h = sec.h[:, period - 1]
     if not np.all(np.isfinite(h)):
         bad = np.flatnonzero(~np.isfinite(h[:, 0]))
         raise BipedError(f"rows {bad.tolist()} found no next apex within {max_time:g} s")
@@ -646,7 +650,8 @@ def jacobian(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], 
             plus, minus = h[1 + 2 * (a * d + j)], h[2 + 2 * (a * d + j)]
             dmat[:, j] = (plus - minus) / (2.0 * delta)
         mats.append(dmat)
-    return Jacobian(list(deltas), mats, h[0], float(sec.t[0, 0]), sec.trace, sec.trace_t)
+    return Jacobian(list(deltas), mats, h[0], float(sec.t[0, period - 1]), sec.trace,
+                    sec.trace_t)  # fmt: skip
 
 
 @dataclass
@@ -690,7 +695,8 @@ def jitter(apex_h: np.ndarray, last: int = 3) -> float:
 
 def decay(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], Any],
           direction: np.ndarray, strides: int, min_gap: float, max_time: float, last_t: float,
-          skip: int = 0, trace_every: int = 10, floor: float = 0.0) -> Decay:  # fmt: skip
+          skip: int = 0, trace_every: int = 10, floor: float = 0.0,
+          period: int = 1) -> Decay:  # fmt: skip
     """Validate the linearisation by direct simulation: rows (unperturbed, perturbed by
     ``direction``) run ``strides`` apexes; the deviation's decay factor per stride is
     :func:`fit_decay` of the perturbation's size and the deviations (max norm of h)."""
@@ -699,9 +705,9 @@ def decay(make: Callable[[int], SectionSystem], snapshot_of: Callable[[int], Any
     dh = np.zeros((2, len(direction)))
     dh[1] = direction
     sysm.perturb(dh)
-    sec = collect_sections(sysm, strides, min_gap, max_time, last_t=last_t, trace_rows=(0,),
-                           trace_every=trace_every)  # fmt: skip
-    dev = np.max(np.abs(sec.h[1] - sec.h[0]), axis=1)
+    sec = collect_sections(sysm, strides * period, min_gap, max_time, last_t=last_t,
+                           trace_rows=(0,), trace_every=trace_every)  # fmt: skip
+    dev = np.max(np.abs(sec.h[1] - sec.h[0]), axis=1)[period - 1 :: period]
     factor = fit_decay(float(np.max(np.abs(direction))), dev, floor, skip)
     return Decay(np.asarray(direction, dtype=float), dev, factor, sec.h[0], sec.trace,
                  sec.trace_t)  # fmt: skip
@@ -729,6 +735,8 @@ class StabilitySpec:
         max_time: time limit (s) for each search of apexes.
         validate_strides: apexes the direct-simulation check follows.
         validate_delta: size of its perturbation (along the dominant eigenvector).
+        period: apexes per cycle (1: the paper's stride map; K: the K-th return, for a gait
+            that repeats every K apexes; strides then count cycles of K apexes).
     """
 
     rollout: RolloutSpec
@@ -740,6 +748,7 @@ class StabilitySpec:
     max_time: float = 60.0
     validate_strides: int = 8
     validate_delta: float = 3e-2
+    period: int = 1
 
     def __post_init__(self) -> None:
         if not self.deltas or any(not (math.isfinite(d) and d > 0) for d in self.deltas):
@@ -748,6 +757,8 @@ class StabilitySpec:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise BipedError(f"{name} must be a positive number, got {v!r}")
+        if int(self.period) < 1:
+            raise BipedError(f"period must be an integer >= 1, got {self.period!r}")
         for name in ("max_strides", "confirm", "validate_strides"):
             if int(getattr(self, name)) < 2:
                 raise BipedError(f"{name} must be an integer >= 2, got {getattr(self, name)!r}")
@@ -779,7 +790,8 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     log = log or (lambda s: None)
     t0 = time.perf_counter()
     base = biped_system(rs, 1)
-    st = settle(base, spec.tol, spec.max_strides, spec.min_gap, spec.max_time, spec.confirm)
+    st = settle(base, spec.tol, spec.max_strides, spec.min_gap, spec.max_time, spec.confirm,
+                period=spec.period)  # fmt: skip
     log(f"{rs.controller}: {'settled after ' + str(st.strides) if st.settled else 'not settled in'}"
         f" {len(st.h) if not st.settled else ''} strides; apex h* = {np.round(st.h_star, 5)}, "
         f"stride {st.period:.4f} s, t = {st.t[-1]:.2f} s")  # fmt: skip
@@ -794,7 +806,8 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     def make(m: int) -> BipedSection:
         return biped_system(rs, m)
 
-    jac = jacobian(make, snapshot_of, spec.deltas, gap, spec.max_time, st.t[-1])
+    jac = jacobian(make, snapshot_of, spec.deltas, gap, spec.max_time, st.t[-1],
+                   period=spec.period)  # fmt: skip
     residual = jac.base_next - st.h_star
     per_delta = []
     for i, delta in enumerate(jac.deltas):
@@ -811,7 +824,7 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     direction = spec.validate_delta * v / np.max(np.abs(v))
     floor = jitter(st.h, spec.confirm)
     dec = decay(make, snapshot_of, direction, spec.validate_strides, gap, spec.max_time,
-                st.t[-1], floor=spec.tol)  # fmt: skip
+                st.t[-1], floor=spec.tol, period=spec.period)  # fmt: skip
     log(f"{rs.controller}: moduli {np.round(mod, 4)} (delta {jac.deltas[main]:g}); direct "
         f"simulation decays by {dec.factor:.4f} per stride")  # fmt: skip
     trace = dec.trace if dec.trace is not None else np.zeros((0, 1, 3))
