@@ -157,6 +157,9 @@ def support_interval(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return fx.min(-1), fx.max(-1)
 
 
+#: the vertical force (share of the weight) above which the ZMP's two forms are compared
+SUPPORTED = 0.05
+
 #: the shares :class:`CriteriaMeter` reports, in the order of its ``shares``' columns
 SHARE_NAMES = ("cog", "zmp", "zmp_forces", "cop", "zmp_100hz")
 
@@ -195,6 +198,7 @@ class CriteriaMeter:
         self.diff_forces = np.zeros(n)
         self.diff_cop = np.zeros(n)
         self.cop_count = np.zeros(n)
+        self.sup_count = np.zeros(n)
         self.zmp_cog_sq = np.zeros(n)
         self._prev: dict[str, np.ndarray] = {}
         self._has_prev = np.zeros(n, dtype=bool)
@@ -229,7 +233,7 @@ class CriteriaMeter:
         fg = 0.5 * (cur["fg"] + prev["fg"])
         lo, hi = support_interval(feet)
         p_cog = cog_projection(xm, b, gx, gy)
-        p_zmp, _ = zmp(xm, xdd, b, gx, gy)
+        p_zmp, den = zmp(xm, xdd, b, gx, gy)
         theta, omega = xm[:, [4, 7, 10, 13]], xdm[:, [4, 7, 10, 13]]
         p_force = zmp_from_forces(feet, fg, prev["tau"], theta, omega, b)
         p_cop = centre_of_pressure(feet, fg)
@@ -239,12 +243,16 @@ class CriteriaMeter:
         self.inside[r, :4] += inside
         self.count[r] += 1
         self.undefined[r] += np.isnan(p_zmp)
-        ok = np.isfinite(p_zmp) & np.isfinite(p_force)
+        # the comparisons only where the robot is supported (vertical force > 5 % of its
+        # weight): near zero force both forms of the ZMP run off to infinity together
+        sup = np.isfinite(p_zmp) & (den > SUPPORTED * b.total_mass * b.g)
+        ok = sup & np.isfinite(p_force)
         self.diff_forces[r] += np.where(ok, np.abs(p_zmp - p_force), 0.0)
-        okc = np.isfinite(p_zmp) & np.isfinite(p_cop)
+        okc = sup & np.isfinite(p_cop)
         self.diff_cop[r] += np.where(okc, np.abs(p_zmp - p_cop), 0.0)
         self.cop_count[r] += okc
-        self.zmp_cog_sq[r] += np.where(np.isfinite(p_zmp), (p_zmp - p_cog) ** 2, 0.0)
+        self.sup_count[r] += sup
+        self.zmp_cog_sq[r] += np.where(sup, (p_zmp - p_cog) ** 2, 0.0)
 
     def _coarse_sample(self, ids: np.ndarray, x, xd, feet) -> None:
         """Central differences on the 10 ms samples: the ZMP of the previous sample."""
@@ -274,12 +282,13 @@ class CriteriaMeter:
         return out
 
     def agreement(self) -> dict[str, np.ndarray]:
-        """Per simulation: mean |zmp - zmp_forces| and |zmp - cop| (m), RMS(zmp - cog) (m),
-        and the share of steps with an undefined ZMP."""
+        """Per simulation: mean |zmp - zmp_forces| and |zmp - cop| (m) and RMS(zmp - cog) (m)
+        over the supported steps (vertical force above :data:`SUPPORTED` of the weight), and
+        the share of steps with an undefined ZMP."""
         with np.errstate(invalid="ignore", divide="ignore"):
-            return {"zmp_vs_forces_m": self.diff_forces / self.count,
+            return {"zmp_vs_forces_m": self.diff_forces / self.sup_count,
                     "zmp_vs_cop_m": self.diff_cop / self.cop_count,
-                    "zmp_minus_cog_rms_m": np.sqrt(self.zmp_cog_sq / self.count),
+                    "zmp_minus_cog_rms_m": np.sqrt(self.zmp_cog_sq / self.sup_count),
                     "zmp_undefined_share": self.undefined / self.count}  # fmt: skip
 
 
