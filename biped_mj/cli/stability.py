@@ -203,6 +203,9 @@ def _table_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", "-o", required=True, help="table JSON (the .md is written beside)")
     p.add_argument("--plot", default=None, help="Table 12: Fig. 15, the limit cycles (PNG)")
     p.add_argument("--note", default="", help="a sentence added to the protocol")
+    p.add_argument("--no-agreement", default="", metavar="CONTROLLERS",
+                   help="Table 11: leave out the ZMP-agreement columns of these controllers "
+                        "(comma-separated; e.g. inputs made before a fix of those columns)")
 
 
 @register("stability-table", _table_args)
@@ -274,10 +277,14 @@ def _table11(docs, args):
     order = ("cpg", "torque", "nn+pid", "nn+nn")
     docs = sorted(docs, key=lambda d: order.index(d["controller"]) if d["controller"] in order
                   else 9)  # fmt: skip
+    drop = {c.strip() for c in args.no_agreement.split(",") if c.strip()}
     for d in docs:
         for r in d["rows"]:
-            rows.append({k: r[k] for k in ("controller", "grid", "n", "walks", "shares", "std",
-                                           "agreement")})  # fmt: skip
+            row = {k: r[k] for k in ("controller", "grid", "n", "walks", "shares", "std",
+                                     "agreement")}  # fmt: skip
+            if r["controller"] in drop:
+                row["agreement"] = {k: None for k in row["agreement"]}
+            rows.append(row)
     lines.append("# Table 11: share of walking time the COG and the ZMP lie between the feet\n")
     lines.append("| controller | grid | walks | COG | ZMP (1e-4 s accel.) | ZMP (forces) | "
                  "ZMP (100 Hz accel.) | COP (ground forces only) | mean abs ZMP accel. - "
@@ -295,6 +302,7 @@ def _table11(docs, args):
                 phys], "seconds": sorted({d["seconds"] for d in docs}),
                 "pipelines": {d["controller"]: d.get("pipeline") for d in docs},
                 "inputs": list(args.inputs), "note": args.note,
+                "agreement_left_out_for": sorted(drop),
                 "shares": "mean over the walking configurations of the share of physics steps "
                           "(from t = 0 to the end) in which the point lies in [min, max] of "
                           "the feet's x; COG projected along gravity"}  # fmt: skip
