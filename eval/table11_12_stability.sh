@@ -15,9 +15,9 @@
 #           environment.
 # Reduced:  the grids are already sub8 (every 8th u0 and ramp: 52 configurations); GRIDS=
 #           sub2_train,sub2_val,sub2_test (785) or train,val,test for the paper's size.
-# Time here (2 CPU cores, shared with other jobs, no GPU): about 4 to 8 minutes per
-#   stability run and several minutes per controller for the sub8 COG/ZMP shares (measured
-#   while writing docs/results/table1{1,2}_*; a full-grid Table 11 would take hours).
+# Time here (2 CPU cores, shared with other jobs, no GPU): 1 to 7 minutes per stability run
+#   (CPG 1, networks 5 to 7) and 4 to 12 minutes per controller for the sub8 COG/ZMP shares
+#   (measured while writing docs/results/table1{1,2}_*; a full-grid Table 11 would take hours).
 # Dry run:  DRY_RUN=1 eval/table11_12_stability.sh   (or --dry-run first): prints the commands.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
@@ -49,3 +49,5 @@ run biped-mj stability-table --table 12 "${stab[@]}" --out "$res/table12_stabili
   --plot "$fig/fig15_limit_cycles.png" --note "u0 = $u0 on level ground"
 run biped-mj stability-table --table 11 "${shares[@]}" --out "$res/table11_cog_zmp.json" \
   --note "grids $grids, $PHYSICS mode"
+# the committed Table 11 also passed --no-agreement cpg (its CPG run predates the filter of the
+# agreement columns) and a longer --note; the committed Table 12 a longer --note
