@@ -192,13 +192,21 @@ class Kernel:
             return 0.0
         return height_scalar(self.row, x)
 
-    def run(self, m: mj.MjModel, d: mj.MjData, nstep: int) -> None:
-        """Advance ``d`` by ``nstep`` physics steps (``mj_step``), refreshing gates first.
+    def run(self, m: mj.MjModel, d: mj.MjData, nstep: int, step=mj.mj_step) -> None:
+        """Advance ``d`` by ``nstep`` physics steps (``step``, default ``mj_step``), refreshing
+        gates first.
 
         Each step is :meth:`MujocoEngine.step` (or ``step_cpg`` with a CPG) for one simulation;
         the fall criteria are checked every :data:`CHECK_EVERY` steps of the episode (and at
         the end state), the first failure recorded in ``userdata``.
+
+        ``step=None`` only *prepares* one step (``nstep`` must be 1): fall check, anchors,
+        gates and, with a CPG, its torques written to ``d``, but no ``mj_step``; MuJoCo's own
+        physics loop then takes the step (the control callback of
+        :mod:`biped_mj.suite.native`).
         """
+        if step is None and nstep != 1:
+            raise ValueError(f"step=None prepares exactly one step, got nstep={nstep}")
         qpos, qvel, ctrl, mocap, ud = d.qpos, d.qvel, d.ctrl, d.mocap_pos, d.userdata
         b = self.body
         l1, l2, kg, bg, kk, bk = b.l1, b.l2, b.kg, b.bg, b.kk, b.bk
@@ -280,7 +288,9 @@ class Kernel:
                     t = tr[j] + residual[j]
                     tr[j] = (lim if t > lim else (-lim if t < -lim else t)) if clip else t
                 ctrl[torque_at] = tr
-            mj.mj_step(m, d)
+            if step is None:  # prepared: the caller's physics loop takes the step
+                break
+            step(m, d)
         if cpg is not None:
             ud[:24] = z
 

@@ -1,0 +1,184 @@
+"""The biped's step logic as MuJoCo's control callback, for MuJoCo's own viewer (one simulation).
+
+``python -m mujoco.viewer`` and :func:`mujoco.viewer.launch` run the physics loop themselves
+(``mj_step`` per step), so the per-step work that :func:`biped_mj.experiments.simulate.simulate`
+does around each step (controller, gates, anchors, ground) must happen inside ``mj_step``:
+:class:`NativeControl` installs ``mjcb_control`` and, at the start of every physics step, runs
+:meth:`biped_mj.suite.kernel.Kernel.run` with ``step=None`` (the suite kernel's own step
+preparation: fall check, touchdown anchors, hip-damping, knee-stop and ground gates at the
+step's predicted midpoint and, with the CPG, its torques; the same code as ``Physics.step``,
+held by ``tests/test_suite_kernel.py`` to :class:`~biped_mj.physics.mujoco_engine.MujocoEngine`).
+A discrete controller (the trained pipelines of :mod:`biped_mj.control.pipelines`, or any
+``control_dt`` controller) is called every ``control_dt`` on the step-start
+:class:`~biped_mj.physics.observation.Observation`, built with the engines' functions
+(:mod:`biped_mj.physics.geometry`, :mod:`biped_mj.physics.ground`), and its torques held.
+
+Which calls are step starts. MuJoCo calls ``mjcb_control`` in every ``mj_forward``, and RK4
+calls it again at each of its three later stages (times t + dt/2, t + dt/2, t + dt). The gates
+of a step are decided once, from the step-start state, and held over the stages (as the
+engines do), so a call is a step start when its time is on the step grid and the previous call
+was not a half-step stage; a repeated call at an already prepared time (the viewer's
+``mj_forward`` while paused) changes nothing. ``mj_forward`` computes positions and velocities
+before it calls the callback, so after writing the anchors (mocap bodies) the callback redoes
+those two stages (``mj_fwdPosition``, ``mj_fwdVelocity``) for the step's first RK4 stage.
+
+Why the batches keep their step loop: ``mjcb_control`` is process-global (one callback for
+every MjModel of the process) and ``mujoco.batch.Batch`` refuses Python callbacks, so
+:class:`~biped_mj.physics.mujoco_engine.MujocoEngine` and the sweeps drive controllers from
+:func:`~biped_mj.experiments.simulate.simulate`; this module is for the single-simulation case
+of an interactive viewer.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from biped_mj.errors import BipedError
+from biped_mj.physics import ground
+from biped_mj.physics.geometry import feet_from_q, qpos_to_q
+from biped_mj.physics.observation import Observation
+from biped_mj.physics.terrain import terrain_table
+from biped_mj.suite import kernel as _kernel
+from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, make_physics
+
+__all__ = ["KEYS", "NativeControl", "launch", "observation", "ready_physics"]
+
+#: the keys of MuJoCo's viewer that a first-time user needs
+KEYS = (
+    "MuJoCo viewer: Space pause/run, Backspace reset (then load key 'home' in the Simulation "
+    "panel), [ ] cycle cameras (the 'side' camera follows the robot), Tab/Shift+Tab hide panels, "
+    "Ctrl+A zoom to the scene, double-click select a body, F1 help"
+)
+
+
+def observation(physics: Physics) -> Observation:
+    """The step-start observation of ``physics`` (one row), as ``MujocoEngine.observe`` builds
+    it: q, qd (absolute angles), feet, ground forces with the anchors refreshed, contact."""
+    d, config = physics.data, physics.config
+    body = config.body
+    q = qpos_to_q(np.array(d.qpos))[None]
+    qd = qpos_to_q(np.array(d.qvel))[None]
+    p, v = feet_from_q(q, qd, body)
+    table = None if config.terrain.flat else terrain_table([config.terrain])
+    is_below = ground.below(p, table)
+    anchor = np.array(d.mocap_pos[:, [0, 2]])[None]
+    ground.refresh_anchors(anchor, p, is_below)
+    fg = ground.forces(p, v, anchor, is_below, body.kg, body.bg)
+    return Observation(float(d.time), q, qd, p, v, fg.reshape(1, 4), is_below, body)
+
+
+class NativeControl:
+    """``mjcb_control`` for one :class:`~biped_mj.suite.taga_biped.Physics` (see the module
+    docstring). Use as a context manager, or :meth:`install` / :meth:`uninstall`.
+
+    Args:
+        physics: the suite Physics whose model and data MuJoCo steps (its configuration's
+            ``cpg`` runs inside the step, else ``controller`` drives).
+        controller: a discrete controller (``control_dt``, ``__call__(obs) -> (1, 6)`` N m),
+            e.g. a trained pipeline; None with a CPG configuration (or for zero torque).
+    """
+
+    def __init__(self, physics: Physics, controller: Any = None) -> None:
+        config = physics.config
+        if controller is not None and config.cpg is not None:
+            raise BipedError("this physics runs the CPG itself: give no controller, or build "
+                             "it with cpg=False")  # fmt: skip
+        if controller is not None and getattr(controller, "physics_rate", False):
+            raise BipedError("a physics-rate controller runs in the kernel: configure the "
+                             "physics with its CPG parameters instead")  # fmt: skip
+        self.physics = physics
+        self.model, self.data = physics.model.ptr, physics.data.ptr
+        self.kernel = _kernel.Kernel(config.body, config.options, config.terrain,
+                                     config.torque_limit, config.cpg, config.criteria)  # fmt: skip
+        self.controller = controller
+        self.dt = float(self.model.opt.timestep)
+        self.every = (1 if controller is None else
+                      max(1, int(round(controller.control_dt / self.dt))))  # fmt: skip
+        self._last_call: float | None = None
+        self._prepared: float | None = None
+        self._previous = None
+        self.steps = 0  #: physics steps prepared so far
+
+    # ------------------------------------------------------------------ the callback
+    def _on_grid(self, t: float) -> bool:
+        r = t / self.dt
+        return abs(r - round(r)) < 0.25
+
+    def is_step_start(self, t: float) -> bool:
+        """Whether a call at time ``t`` (s) starts a physics step (updates the call history)."""
+        last, self._last_call = self._last_call, t
+        if not self._on_grid(t):
+            return False  # an RK4 mid-step stage
+        if last is not None and not self._on_grid(last) and abs(t - last - 0.5 * self.dt) < (
+            0.25 * self.dt
+        ):
+            return False  # RK4's last stage, at t + dt, right after a mid-step stage
+        return True
+
+    def __call__(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        if m is not self.model or d is not self.data:
+            return  # the callback is process-global: leave other models alone
+        t = float(d.time)
+        if not self.is_step_start(t) or t == self._prepared:
+            return
+        self._prepared = t
+        if self.controller is not None:
+            k = int(round(t / self.dt))
+            if k % self.every == 0:
+                tr = np.asarray(self.controller(observation(self.physics)), dtype=float)
+                lim = self.kernel.torque_limit
+                tr = tr.reshape(6) if math.isinf(lim) else np.clip(tr.reshape(6), -lim, lim)
+                d.userdata[_kernel.ACTION] = tr
+                d.ctrl[_kernel.TORQUE] = tr
+        self.kernel.run(m, d, 1, step=None)
+        # this mj_forward computed the positions before calling us: redo them with the
+        # anchors (mocap) just written, or the step's first RK4 stage would see the old ones
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        self.steps += 1
+
+    # ------------------------------------------------------------------ installation
+    def install(self) -> NativeControl:
+        """Make this the process's ``mjcb_control`` (the previous one is restored later)."""
+        self._previous = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(self)
+        return self
+
+    def uninstall(self) -> None:
+        mujoco.set_mjcb_control(self._previous)
+        self._previous = None
+
+    def __enter__(self) -> NativeControl:
+        return self.install()
+
+    def __exit__(self, *exc: object) -> None:
+        self.uninstall()
+
+
+def ready_physics(config: BipedConfig) -> Physics:
+    """A Physics of ``config`` at the paper's initial state (the task's episode start)."""
+    physics = make_physics(config)
+    Walk(config).initialize_episode(physics)
+    return physics
+
+
+def launch(config: BipedConfig, controller: Any = None, camera: str = "side") -> None:
+    """Open MuJoCo's viewer (:func:`mujoco.viewer.launch`, blocking; needs a display) on the
+    biped of ``config``, walking with its CPG or ``controller``, on the tracking camera."""
+    import mujoco.viewer
+
+    physics = ready_physics(config)
+    m, d = physics.model.ptr, physics.data.ptr
+    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    if cam < 0:
+        raise BipedError(f"the model has no camera {camera!r}")
+    m.vis.global_.azimuth, m.vis.global_.elevation = 90.0, -10.0
+    print(KEYS, flush=True)
+    with NativeControl(physics, controller):
+        # the viewer starts on the free camera; its loader hook cannot pick one, so the
+        # camera is named in KEYS ("[ ]") and the model's default view looks from the side
+        mujoco.viewer.launch(m, d)

@@ -1,0 +1,119 @@
+"""MuJoCo's own physics loop with the biped's control callback (biped_mj.suite.native) against
+the engine: the CPG and a trained pipeline walk the same path as simulate(MujocoEngine).
+
+Tolerances: those the suite kernel already holds against the engine (tests/test_suite_kernel.py:
+q to 1e-10, qd to 1e-8; the kernel's scalar math against the engine's NumPy), over 1 s.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from biped_mj import suite
+from biped_mj.control.cpg import CPG, CPGParams
+from biped_mj.control.pipelines import make_factory
+from biped_mj.experiments.simulate import ConstantController, simulate
+from biped_mj.physics.config import RunConfig
+from biped_mj.physics.mujoco_engine import MujocoEngine
+from biped_mj.physics.params import DT
+from biped_mj.suite import native
+
+SECONDS = 1.0
+STEPS = int(round(SECONDS / DT))
+SAMPLE = 100  # physics steps between compared samples (10 ms)
+TORQUE_NET = Path(__file__).resolve().parents[1] / "checkpoints" / "torque.pt"
+
+
+def native_run(config, controller=None):
+    """mj_step by hand (as MuJoCo's viewer does) with the callback installed: q, qd samples."""
+    physics = native.ready_physics(config)
+    m, d = physics.model.ptr, physics.data.ptr
+    qs, qds = [], []
+    with native.NativeControl(physics, controller) as cb:
+        for k in range(1, STEPS + 1):
+            mujoco.mj_step(m, d)
+            if k % SAMPLE == 0:
+                q, qd = physics.generalized()
+                qs.append(q)
+                qds.append(qd)
+    assert mujoco.get_mjcb_control() is None  # uninstalled
+    assert cb.steps == STEPS  # one preparation per physics step, none per RK4 stage
+    return np.array(qs), np.array(qds), physics
+
+
+def engine_run(run: RunConfig, controller):
+    engine = MujocoEngine(1, nthread=1, ramp_deg=run.ramp_deg, torque_limit=run.torque_limit)
+    res = simulate(engine, controller, SECONDS, record_every=SAMPLE, stop_failed=False)
+    arr = res.recording.arrays()
+    return arr["q"][1:, 0], arr["qd"][1:, 0], res.success
+
+
+def test_cpg_callback_walks_like_the_engine():
+    env = suite.load("taga_biped", "walk",
+                     task_kwargs={"cpg": True, "u0": 4.5, "torque_limit": math.inf})  # fmt: skip
+    q, qd, physics = native_run(env.task.config)
+    cpg = CPG(CPGParams(u0=4.5), n=1)
+    cpg.physics_rate = True
+    q_eng, qd_eng, success = engine_run(RunConfig(u0=4.5), cpg)
+    assert q.shape == q_eng.shape == (STEPS // SAMPLE, 6)
+    assert q[-1, 0] > 0.5  # it walked, more than half a metre in 1 s
+    np.testing.assert_allclose(q, q_eng, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(qd, qd_eng, rtol=0, atol=1e-8)
+    assert physics.fall_reason() is None and bool(success.success[0])
+
+
+def test_discrete_controller_on_a_ramp():
+    """A held-torque controller at 100 Hz, on a 3 degree ramp: the control-period path."""
+    env = suite.load("taga_biped", "ramp", task_kwargs={"ramp_deg": 3.0, "torque_limit": 40.0})
+    torques = np.array([30.0, -30.0, 10.0, -10.0, 50.0, 0.0])  # Tr5 clipped to 40 N m
+    q, qd, _ = native_run(env.task.config, ConstantController(torques))
+    q_eng, qd_eng, _ = engine_run(RunConfig(ramp_deg=3.0, torque_limit=40.0),
+                                  ConstantController(torques))  # fmt: skip
+    np.testing.assert_allclose(q, q_eng, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(qd, qd_eng, rtol=0, atol=1e-8)
+
+
+@pytest.mark.skipif(not TORQUE_NET.is_file(), reason="no trained torque network")
+def test_trained_pipeline_callback_walks_like_the_engine():
+    run = RunConfig(u0=4.5)
+    make = make_factory("torque", TORQUE_NET)
+    env = suite.load("taga_biped", "walk", task_kwargs={"u0": 4.5, "torque_limit": math.inf})
+    q, qd, _ = native_run(env.task.config, make([run]))
+    q_eng, qd_eng, _ = engine_run(run, make([run]))
+    assert q[-1, 0] > 0.3
+    np.testing.assert_allclose(q, q_eng, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(qd, qd_eng, rtol=0, atol=1e-7)
+
+
+def test_step_starts_and_repeated_forward():
+    """RK4 calls the callback 4 times per step; a paused viewer's mj_forward changes nothing."""
+    env = suite.load("taga_biped", "walk", task_kwargs={"cpg": True, "u0": 4.5})
+    physics = native.ready_physics(env.task.config)
+    m, d = physics.model.ptr, physics.data.ptr
+    cb = native.NativeControl(physics)
+    calls = []
+    with cb:
+        original = cb.is_step_start
+        cb.is_step_start = lambda t: calls.append(t) or original(t)  # type: ignore[method-assign]
+        for _ in range(3):
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)  # paused: the first forward prepares the next step
+        u = physics.cpg_state()[0].copy()
+        for _ in range(4):  # ... and the viewer's further forwards on that state change nothing
+            mujoco.mj_forward(m, d)
+        np.testing.assert_array_equal(physics.cpg_state()[0], u)
+        mujoco.mj_step(m, d)  # running again: that step is not prepared twice
+    assert len(calls) == 3 * 4 + 5 + 4 and cb.steps == 4
+    np.testing.assert_allclose(calls[:4], [0.0, DT / 2, DT / 2, DT], atol=1e-15)
+
+
+def test_refuses_a_controller_beside_the_cpg():
+    env = suite.load("taga_biped", "walk", task_kwargs={"cpg": True})
+    physics = native.ready_physics(env.task.config)
+    with pytest.raises(ValueError, match="runs the CPG itself"):
+        native.NativeControl(physics, ConstantController(np.zeros(6)))
