@@ -1,40 +1,55 @@
-"""Log a biped rollout (``traj.npz``) to Rerun: the walking robot in 2D and its time series.
+"""Log biped rollouts (``traj.npz``) to Rerun: the robot in 2D and 3D, and its time series.
 
 A rollout is a dict of named arrays (see :func:`load_traj`): ``t`` (T,) s, ``x``/``xd`` (T, 14)
 maximal coordinates and their velocities (:data:`biped_mj.physics.params.X_NAMES`), ``torque``
 (T, 6) Tr1..Tr6, ``ground_force`` (T, 4) Fg1..Fg4, optionally ``cpg_u``/``cpg_v`` (T, 12) Matsuoka
-neuron states, and ``meta`` (JSON: body, ramp, terrain, ...).
+neuron states, and ``meta`` (JSON: controller, body, ramp, terrain, ...).
 
 Everything is logged *batched*: one :func:`rerun.send_columns` call per entity on the
-``sim_time`` timeline (a duration timeline, seconds), no per-frame Python loop.
+``sim_time`` timeline (a duration timeline, seconds), no per-frame Python loop. Several
+rollouts go into one recording side by side (:func:`save_rrd` with a list), each under its own
+root ``/<run>`` named for its controller (``/cpg``, ``/nn_pid``; :func:`run_labels`), on the
+same timeline.
 
-Entities (the robot drawing is in metres in the walking plane):
+Entities of a run ``/<run>`` (the drawing is in metres in the walking plane):
 
-* ``robot/legs``: 2 line strips per frame, hip -> knee -> foot, right leg red, left leg blue.
-* ``robot/feet``: the 2 feet per frame (right, left), orange while in contact (Fg2 / Fg4 > 0),
+* ``scene``: a per-frame translation that keeps the surface point under the hip at x = 0 (the
+  follow view looks at ``/<run>``, the whole-walk overview at ``/<run>/scene``);
+  ``scene/world``: a static ``scale = (1, -1, 1)``, because Rerun's 2D view is y-down: the
+  logged data keep the physical y-up coordinates (heights positive) and the viewer shows them
+  y-up.
+* ``scene/world/robot/legs``: 2 line strips per frame, hip -> knee -> foot, right leg red,
+  left leg blue; ``scene/world/robot/feet``: the 2 feet, orange in contact (Fg2 / Fg4 > 0),
   grey in the air.
-* ``world/terrain`` (static): the piecewise-constant surface of ``Terrain(roughness, seed)``
-  over the walked x range.
-* ``world/hip_path`` (static): the whole hip trajectory.
-* ``plots/angles/theta1..theta4`` (rad), ``plots/torques/Tr1..Tr6`` (N m),
-  ``plots/ground/Fg1..Fg4`` (N), ``plots/contact/right|left`` (0/1),
-  ``plots/cpg/y1..y12`` (neuron outputs max(0, u), only if ``cpg_u`` is present),
-  ``plots/hip/height`` (x2, slope frame, m), ``plots/hip/speed`` (x1 velocity, m/s).
+* ``scene/world/terrain`` (static): the surface of ``Terrain(roughness, seed)`` over the walked
+  range; ``scene/world/hip_path``: one segment per :data:`HIP_PATH_PERIOD`, each at its end
+  time, shown up to the time cursor by the blueprint (a visible time range).
+* ``model``: the MuJoCo model's geoms posed over time (:mod:`biped_mj.viz.rerun_model`).
+* ``plots/...``: one entity per signal, named for what it is
+  (:mod:`biped_mj.physics.signals`): ``angles/thighs/theta1``, ``angles/shanks/theta3``,
+  ``torques/{hips,knees,ankles}/Tr1..Tr6``, ``ground/{horizontal,vertical}/Fg1..Fg4``,
+  ``ground/contact/{right,left}``, ``cpg/{hips,knees,ankles}/y1..y12`` (neuron outputs
+  max(0, u), flexor/extensor pairs, only with ``cpg_u``), ``hip/height/x2`` (slope frame, m)
+  and ``hip/speed/x1_dot`` (m/s).
 
 Frames: the model lives in the slope frame (a ramp is tilted gravity). With
 ``world_frame=True`` the drawing is rotated to the world view: a ramp of ``ramp_deg`` > 0
-(uphill) turns every point counter-clockwise by ``ramp_deg``. Rerun's 2D view is y-down, so
-``robot`` and ``world`` carry a static transform ``scale = (1, -1, 1)``: the logged data keep
-the physical y-up coordinates and the viewer shows them y-up.
+(uphill) turns every point counter-clockwise by ``ramp_deg``.
+
+The blueprint (:func:`blueprint`) opens paused at the start, with the 2D follow view, the
+overview and the 3D model beside tabs of plots (one panel per joint or force, right and left
+leg in each); it fits 1600 x 1000 pixels.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
-import uuid
-from dataclasses import fields
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -51,14 +66,27 @@ from biped_mj.physics.params import (
     TORQUE_NAMES,
     BodyParams,
 )
+from biped_mj.physics.signals import (
+    ANGLE_LABELS,
+    CPG_JOINTS,
+    CPG_LABELS,
+    GROUND_LABELS,
+    SIDES,
+    TORQUE_LABELS,
+)
 from biped_mj.physics.terrain import DEFAULT_SEED, Terrain, height, terrain_table
+from biped_mj.viz.rerun_model import log_model
 
 __all__ = [
     "APP_ID",
+    "FOLLOW_WINDOW_M",
+    "HIP_PATH_PERIOD",
     "TIMELINE",
+    "Run",
     "blueprint",
     "load_traj",
     "log_rollout",
+    "run_labels",
     "save_rrd",
     "spawn",
     "traj_geometry",
@@ -67,6 +95,10 @@ __all__ = [
 
 APP_ID = "biped-mj"
 TIMELINE = "sim_time"
+#: width (m) of the 2D follow view's window around the hip
+FOLLOW_WINDOW_M = 3.0
+#: time (s) between the hip path's segments
+HIP_PATH_PERIOD = 0.01
 
 #: name -> number of columns (None: 1-D) of the required arrays.
 REQUIRED = {"t": None, "x": 14, "xd": 14, "torque": 6, "ground_force": 4}
@@ -91,12 +123,6 @@ AIR = 0xA0A0A0FF
 TERRAIN = 0x6B4F2AFF
 HIP_PATH = 0x2CA02CFF
 _LEG_COLORS = np.array([RIGHT, LEFT], dtype=np.uint32)
-_ANGLE_COLORS = [[214, 39, 40], [31, 119, 180], [255, 152, 150], [174, 199, 232]]
-_TAB10 = [
-    [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
-    [140, 86, 75], [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207],
-    [57, 59, 121], [140, 162, 82],
-]  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------
@@ -259,28 +285,160 @@ def traj_geometry(traj: dict[str, Any], world_frame: bool = True) -> dict[str, n
 
 
 # --------------------------------------------------------------------------------------
+# Runs: several rollouts in one recording
+
+
+def _entity_name(label: str) -> str:
+    """An entity-path part for a display label (``"nn+pid"`` -> ``"nn_pid"``)."""
+    name = re.sub(r"[^A-Za-z0-9_-]+", "_", label).strip("_")
+    return name or "rollout"
+
+
+def run_labels(trajs: Sequence[dict[str, Any]], stems: Sequence[str] | None = None) -> list[str]:
+    """Display labels of rollouts: the controller of each (``meta["controller"]``), with the
+    file stem added where two rollouts share a controller (``"cpg (a)"``, ``"cpg (b)"``)."""
+    ctrl = [str(validate_traj(t)["meta"].get("controller") or "rollout") for t in trajs]
+    stems = list(stems) if stems is not None else [str(i + 1) for i in range(len(trajs))]
+    out = []
+    for c, s in zip(ctrl, stems, strict=True):
+        out.append(f"{c} ({s})" if ctrl.count(c) > 1 else c)
+    if len({_entity_name(x) for x in out}) < len(out):  # still equal: number them
+        out = [f"{x} #{i + 1}" for i, x in enumerate(out)]
+    return out
+
+
+@dataclass(frozen=True)
+class Run:
+    """One rollout's place in a recording: its display ``label`` and entity root ``/<name>``."""
+
+    label: str
+    has_cpg: bool = True
+
+    @property
+    def name(self) -> str:
+        return _entity_name(self.label)
+
+    @property
+    def root(self) -> str:
+        return f"/{self.name}"
+
+
+# --------------------------------------------------------------------------------------
+# Plot panels: (tab, [(panel, entity subpath, [(leaf, Signal or name, colour index)])])
+
+_RIGHT_RGB, _LEFT_RGB = [214, 39, 40], [31, 119, 180]
+_RIGHT_LIGHT, _LEFT_LIGHT = [255, 152, 150], [158, 202, 225]
+
+
+#: a series: (entity leaf, name, RGB); a panel: (title, entity subpath, series); a tab: (name,
+#: panels)
+Series = tuple[str, str, list[int]]
+Panel = tuple[str, str, list[Series]]
+
+
+def _panels(has_cpg: bool) -> list[tuple[str, list[Panel]]]:
+    """The plot tabs and their panels (one per joint or force, right and left leg in each)."""
+    a, tq, g = ANGLE_LABELS, TORQUE_LABELS, GROUND_LABELS
+    tabs = [
+        ("angles", [
+            ("thighs", "angles/thighs",
+             [("theta1", a[0].title, _RIGHT_RGB), ("theta2", a[1].title, _LEFT_RGB)]),
+            ("shanks", "angles/shanks",
+             [("theta3", a[2].title, _RIGHT_RGB), ("theta4", a[3].title, _LEFT_RGB)]),
+        ]),
+        ("torques", [
+            (joint, f"torques/{joint}",
+             [(tq[2 * i].symbol, tq[2 * i].title, _RIGHT_RGB),
+              (tq[2 * i + 1].symbol, tq[2 * i + 1].title, _LEFT_RGB)])
+            for i, joint in enumerate(("hips", "knees", "ankles"))
+        ]),
+        ("ground", [
+            ("horizontal forces", "ground/horizontal",
+             [("Fg1", g[0].title, _RIGHT_RGB), ("Fg3", g[2].title, _LEFT_RGB)]),
+            ("vertical forces", "ground/vertical",
+             [("Fg2", g[1].title, _RIGHT_RGB), ("Fg4", g[3].title, _LEFT_RGB)]),
+            ("contact", "ground/contact",
+             [("right", "right foot on the ground (0/1)", _RIGHT_RGB),
+              ("left", "left foot on the ground (0/1)", _LEFT_RGB)]),
+        ]),
+    ]  # fmt: skip
+    if has_cpg:
+        cpg = []
+        for joint, pairs in CPG_JOINTS.items():
+            series = []
+            for side, flexor, extensor in pairs:
+                right = side == "right"
+                dark, light = (_RIGHT_RGB, _RIGHT_LIGHT) if right else (_LEFT_RGB, _LEFT_LIGHT)
+                series.append((f"y{flexor}", CPG_LABELS[flexor - 1].title, dark))
+                series.append((f"y{extensor}", CPG_LABELS[extensor - 1].title, light))
+            cpg.append((f"CPG {joint}", f"cpg/{joint}", series))
+        tabs.append(("CPG", cpg))
+    tabs.append(("hip", [
+        ("hip height", "hip/height",
+         [("x2", "hip height x2 (m, slope frame)", [44, 160, 44])]),
+        ("hip speed", "hip/speed",
+         [("x1_dot", "hip speed x1' (m/s, along the slope)", [148, 103, 189])]),
+    ]))  # fmt: skip
+    return tabs
+
+
+def _series_values(traj: dict[str, Any], contact: np.ndarray) -> dict[str, np.ndarray]:
+    x, xd = traj["x"], traj["xd"]
+    out: dict[str, np.ndarray] = {}
+    for i, j in enumerate(ANGLE_IDX):
+        out[f"angles/{('thighs', 'shanks')[i // 2]}/theta{i + 1}"] = x[:, j]
+    for i, name in enumerate(TORQUE_NAMES):
+        out[f"torques/{('hips', 'knees', 'ankles')[i // 2]}/{name}"] = traj["torque"][:, i]
+    for i, name in enumerate(GROUND_NAMES):
+        out[f"ground/{('horizontal', 'vertical')[i % 2]}/{name}"] = traj["ground_force"][:, i]
+    for i, side in enumerate(SIDES):
+        out[f"ground/contact/{side}"] = contact[:, i].astype(np.float64)
+    if "cpg_u" in traj:
+        y = np.maximum(traj["cpg_u"], 0.0)
+        for joint, pairs in CPG_JOINTS.items():
+            for _, flexor, extensor in pairs:
+                for k in (flexor, extensor):
+                    out[f"cpg/{joint}/y{k}"] = y[:, k - 1]
+    out["hip/height/x2"] = x[:, 1]
+    out["hip/speed/x1_dot"] = xd[:, 0]
+    return out
+
+
+def _shade(rgb: list[int], index: int) -> list[int]:
+    """The colour of series ``rgb`` for the ``index``-th run of a recording (darker each)."""
+    f = 0.6**index
+    return [int(round(c * f)) for c in rgb]
+
+
+# --------------------------------------------------------------------------------------
 # Logging
 
 
-def _scalars(
-    path: str,
-    times: rr.TimeColumn,
-    values: np.ndarray,
-    rec: rr.RecordingStream | None,
-    name: str,
-    color: list[int] | int,
-) -> None:
-    rr.log(path, rr.SeriesLines(names=name, colors=color), static=True, recording=rec)
-    rr.send_columns(
-        path, indexes=[times], columns=rr.Scalars.columns(scalars=values), recording=rec
-    )
+def _follow_origin(traj: dict[str, Any], world_frame: bool) -> np.ndarray:
+    """(T, 2) the point the follow view centres on: the surface point under the hip (the
+    slope-frame point (x1, 0), in the drawing's frame), m."""
+    base = np.stack([traj["x"][:, 0], np.zeros_like(traj["x"][:, 0])], -1)
+    if world_frame and traj["meta"]["ramp_deg"] != 0.0:
+        base = base @ _rotation(traj["meta"]["ramp_deg"]).T
+    # a failed simulation (NaN) keeps the last finite centre
+    good = np.all(np.isfinite(base), axis=1)
+    if not good.any():
+        return np.zeros_like(base)
+    idx = np.maximum.accumulate(np.where(good, np.arange(len(base)), 0))
+    out = base[idx]
+    out[: int(np.argmax(good))] = base[int(np.argmax(good))]
+    return out
 
 
 def log_rollout(
     traj: dict[str, Any],
     recording: rr.RecordingStream | None = None,
     world_frame: bool = True,
-) -> None:
+    label: str | None = None,
+    index: int = 0,
+    model3d: bool = True,
+    name_prefix: str = "",
+) -> Run:
     """Log one rollout (batched, one ``send_columns`` per entity) on the ``sim_time`` timeline.
 
     Args:
@@ -288,39 +446,67 @@ def log_rollout(
         recording: the stream to log to; ``None`` uses the current global/thread recording.
         world_frame: rotate the drawing by the ramp angle into the world view (default);
             ``False`` draws the slope frame (the model's own coordinates).
+        label: the rollout's display label (default: its controller); its entity root is
+            ``/<label with + and spaces as _>``.
+        index: the rollout's position in a recording of several (shades its plot colours).
+        name_prefix: put before every series name (``"cpg: "`` when several are compared).
+        model3d: also log the MuJoCo model's geoms (:mod:`biped_mj.viz.rerun_model`).
+
+    Returns:
+        The :class:`Run` (label, entity root) for :func:`blueprint`.
     """
     traj = validate_traj(traj)
     rec = recording
+    if label is None:
+        label = run_labels([traj])[0]
+    run = Run(label, has_cpg="cpg_u" in traj)
+    r = run.root
     n = traj["t"].shape[0]
     geo = traj_geometry(traj, world_frame=world_frame)
     times = rr.TimeColumn(TIMELINE, duration=traj["t"])
 
-    # Display y up in rerun's y-down 2D view.
-    for root in ("robot", "world"):
-        rr.log(root, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True, recording=rec)
-
-    # Static scenery.
+    # The drawing: <r>/scene moves so that the surface under the hip stays at x = 0 (the
+    # follow view); <r>/scene/world turns the physical y-up data into Rerun's y-down 2D view.
+    centre = _follow_origin(traj, world_frame)
+    shift = np.zeros((n, 3))
+    shift[:, 0], shift[:, 1] = -centre[:, 0], centre[:, 1]
+    rr.send_columns(f"{r}/scene", indexes=[times],
+                    columns=rr.Transform3D.columns(translation=shift), recording=rec)  # fmt: skip
+    w = f"{r}/scene/world"
+    rr.log(w, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True, recording=rec)
     rr.log(
-        "world/terrain",
+        f"{w}/terrain",
         rr.LineStrips2D(
             [geo["terrain"].astype(np.float32)], colors=TERRAIN, radii=0.006, draw_order=10.0
         ),
         static=True,
         recording=rec,
     )
-    hip = geo["hip"][np.all(np.isfinite(geo["hip"]), axis=1)].astype(np.float32)
-    rr.log(
-        "world/hip_path",
-        rr.LineStrips2D([hip], colors=HIP_PATH, radii=0.004, draw_order=15.0),
-        static=True,
+    # hip path: one segment per ~10 ms, each at its end time; the blueprint shows those up to
+    # the time cursor (a visible time range on this entity)
+    hip = geo["hip"]
+    t = traj["t"]
+    frame_dt = float(np.median(np.diff(t))) if n > 1 else 1.0
+    stride = max(1, int(round(HIP_PATH_PERIOD / frame_dt))) if frame_dt > 0 else 1
+    ends = np.arange(stride, n, stride) if n > stride else np.array([n - 1])
+    starts = np.maximum(ends - stride, 0)
+    segs = np.stack([hip[starts], hip[ends]], 1).astype(np.float32)
+    segs = np.nan_to_num(segs, nan=0.0)
+    rr.send_columns(
+        f"{w}/hip_path",
+        indexes=[rr.TimeColumn(TIMELINE, duration=t[ends])],
+        columns=rr.LineStrips2D.columns(strips=segs),
         recording=rec,
     )
+    rr.log(f"{w}/hip_path", rr.LineStrips2D.from_fields(colors=HIP_PATH, radii=0.004,
+                                                        draw_order=15.0),
+           static=True, recording=rec)  # fmt: skip
 
     # Robot, per frame: 2 strips of 3 points, 2 feet.
     two = np.full(n, 2, dtype=np.int32)
     legs = np.ascontiguousarray(geo["legs"].reshape(2 * n, 3, 2), dtype=np.float32)
     rr.send_columns(
-        "robot/legs",
+        f"{w}/robot/legs",
         indexes=[times],
         columns=rr.LineStrips2D.columns(
             strips=legs,
@@ -329,10 +515,11 @@ def log_rollout(
         ).partition(two),
         recording=rec,
     )
-    rr.log("robot/legs", rr.LineStrips2D.from_fields(draw_order=30.0), static=True, recording=rec)
+    rr.log(f"{w}/robot/legs", rr.LineStrips2D.from_fields(draw_order=30.0), static=True,
+           recording=rec)  # fmt: skip
     contact = geo["contact"].reshape(-1)
     rr.send_columns(
-        "robot/feet",
+        f"{w}/robot/feet",
         indexes=[times],
         columns=rr.Points2D.columns(
             positions=np.ascontiguousarray(geo["feet"].reshape(2 * n, 2), dtype=np.float32),
@@ -341,101 +528,174 @@ def log_rollout(
         ).partition(two),
         recording=rec,
     )
-    rr.log("robot/feet", rr.Points2D.from_fields(draw_order=40.0), static=True, recording=rec)
+    rr.log(f"{w}/robot/feet", rr.Points2D.from_fields(draw_order=40.0), static=True,
+           recording=rec)  # fmt: skip
 
-    # Time series.
-    x, xd = traj["x"], traj["xd"]
-    for i, j in enumerate(ANGLE_IDX):
-        _scalars(
-            f"plots/angles/theta{i + 1}",
-            times,
-            x[:, j],
-            rec,
-            f"theta{i + 1} (rad)",
-            _ANGLE_COLORS[i],
-        )
-    for i, name in enumerate(TORQUE_NAMES):
-        _scalars(
-            f"plots/torques/{name}", times, traj["torque"][:, i], rec, f"{name} (N m)", _TAB10[i]
-        )
-    for i, name in enumerate(GROUND_NAMES):
-        _scalars(
-            f"plots/ground/{name}", times, traj["ground_force"][:, i], rec, f"{name} (N)", _TAB10[i]
-        )
-    for i, side in enumerate(("right", "left")):
-        _scalars(
-            f"plots/contact/{side}",
-            times,
-            geo["contact"][:, i].astype(np.float64),
-            rec,
-            f"{side} foot contact",
-            _ANGLE_COLORS[i],
-        )
-    if "cpg_u" in traj:
-        y = np.maximum(traj["cpg_u"], 0.0)
-        for i in range(12):
-            _scalars(f"plots/cpg/y{i + 1}", times, y[:, i], rec, f"y{i + 1}", _TAB10[i])
-    _scalars("plots/hip/height", times, x[:, 1], rec, "hip height x2 (m, slope frame)", _TAB10[2])
-    _scalars("plots/hip/speed", times, xd[:, 0], rec, "hip speed x1' (m/s)", _TAB10[4])
+    # The MuJoCo model in 3D (terrain profile back in the slope frame).
+    if model3d:
+        profile = geo["terrain"]
+        if world_frame and traj["meta"]["ramp_deg"] != 0.0:
+            profile = profile @ _rotation(traj["meta"]["ramp_deg"])
+        log_model(f"{r}/model", traj, profile, times, recording=rec, world_frame=world_frame)
+
+    # Time series, one entity per signal, named for what it is.
+    values = _series_values(traj, geo["contact"])
+    prefix = name_prefix
+    for _, panels in _panels(run.has_cpg):
+        for _, sub, series in panels:
+            for leaf, title, rgb in series:
+                path = f"{r}/plots/{sub}/{leaf}"
+                rr.log(path, rr.SeriesLines(names=prefix + title, colors=_shade(rgb, index)),
+                       static=True, recording=rec)  # fmt: skip
+                rr.send_columns(path, indexes=[times],
+                                columns=rr.Scalars.columns(scalars=values[f"{sub}/{leaf}"]),
+                                recording=rec)  # fmt: skip
+    return run
 
 
-def blueprint(visual_bounds: tuple[float, float, float, float] | None = None) -> rrb.Blueprint:
-    """The layout: the 2D robot/world view beside tabs of time-series plots.
+def _up_to_cursor() -> rrb.VisibleTimeRanges:
+    return rrb.VisibleTimeRanges(
+        rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                             end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0))
+    )  # fmt: skip
+
+
+def blueprint(
+    runs: Sequence[Run] | None = None,
+    window_m: float = FOLLOW_WINDOW_M,
+) -> rrb.Blueprint:
+    """The layout: per rollout a 2D view following the robot, a whole-walk overview and the
+    3D model (side by side for several rollouts), beside tabs of time-series plots in which
+    every rollout's signal of a panel is overlaid.
 
     Args:
-        visual_bounds: optional (x_min, x_max, y_min, y_max) of the 2D view in the viewer's
-            y-down coordinates (i.e. y_min = -top); auto-fit when ``None``.
+        runs: the logged rollouts (:func:`log_rollout`'s return values); default one run of
+            the CPG.
+        window_m: width (m) of the follow view's window around the hip.
     """
-    vb = None
-    if visual_bounds is not None:
-        x0, x1, y0, y1 = visual_bounds
-        vb = rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1])
-    scene = rrb.Spatial2DView(
-        name="biped", origin="/", contents=["+ /robot/**", "+ /world/**"], visual_bounds=vb
+    runs = list(runs) if runs else [Run("cpg")]
+    hw = 0.5 * window_m
+    follow, overview, model = [], [], []
+    for run in runs:
+        r = run.root
+        path = {f"{r}/scene/world/hip_path": _up_to_cursor()}
+        follow.append(rrb.Spatial2DView(
+            name=f"{run.label}: following the hip", origin=r, contents=[f"+ {r}/scene/**"],
+            visual_bounds=rrb.VisualBounds2D(x_range=[-hw, hw], y_range=[-1.55, 0.25]),
+            overrides=path))  # fmt: skip
+        overview.append(rrb.Spatial2DView(
+            name=f"{run.label}: whole walk", origin=f"{r}/scene",
+            contents=[f"+ {r}/scene/**"], overrides=path))  # fmt: skip
+        model.append(rrb.Spatial3DView(
+            name=f"{run.label}: MuJoCo model", origin=f"{r}/model", contents=[f"+ {r}/model/**"],
+            eye_controls=rrb.EyeControls3D(
+                kind=rrb.Eye3DKind.Orbital, position=[0.9, -2.4, 1.3], look_target=[0.0, 0.0, 0.6],
+                eye_up=[0.0, 0.0, 1.0], tracking_entity=f"{r}/model/geoms/hip"),
+            line_grid=rrb.LineGrid3D(visible=False)))  # fmt: skip
+    scene = rrb.Vertical(rrb.Horizontal(*follow), rrb.Horizontal(*overview),
+                         rrb.Horizontal(*model), row_shares=[5, 2, 5])  # fmt: skip
+    tabs = []
+    has_cpg = any(run.has_cpg for run in runs)
+    for tab, panels in _panels(has_cpg):
+        views = []
+        for panel, sub, _ in panels:
+            views.append(rrb.TimeSeriesView(
+                name=panel, origin="/",
+                contents=[f"+ {run.root}/plots/{sub}/**" for run in runs],
+                plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True)))  # fmt: skip
+        tabs.append(rrb.Vertical(*views, name=tab))
+    plots = rrb.Tabs(*tabs, active_tab=0)
+    return rrb.Blueprint(
+        rrb.Horizontal(scene, plots, column_shares=[1, 1]),
+        rrb.TimePanel(timeline=TIMELINE, play_state="paused", state="collapsed"),
+        collapse_panels=True,
     )
-    plots = rrb.Tabs(
-        rrb.TimeSeriesView(name="angles", origin="/plots/angles"),
-        rrb.TimeSeriesView(name="torques", origin="/plots/torques"),
-        rrb.TimeSeriesView(name="ground forces", origin="/plots/ground"),
-        rrb.TimeSeriesView(name="contact", origin="/plots/contact"),
-        rrb.TimeSeriesView(name="CPG", origin="/plots/cpg"),
-        rrb.TimeSeriesView(name="hip", origin="/plots/hip"),
-        active_tab=0,
-    )
-    return rrb.Blueprint(rrb.Horizontal(scene, plots, column_shares=[3, 2]), collapse_panels=False)
+
+
+def _recording_name(labels: Sequence[str], trajs: Sequence[dict[str, Any]]) -> str:
+    m = trajs[0]["meta"]
+    where = f"u0 {m['u0']:g}" if m.get("u0") is not None else ""
+    where += f", ramp {m['ramp_deg']:g} deg" if m["ramp_deg"] else ", level"
+    if m["roughness"]:
+        where += f", rough {m['roughness']:g} m"
+    return f"{' vs '.join(labels)} ({where.strip(', ')})"
+
+
+def _recording_id(name: str, trajs: Sequence[dict[str, Any]]) -> str:
+    """A readable id that changes with the data: the name and a digest of the arrays."""
+    h = hashlib.sha1()
+    for t in trajs:
+        for k in ("t", "x", "torque"):
+            h.update(np.ascontiguousarray(t[k]).tobytes())
+    return f"{_entity_name(name)}-{h.hexdigest()[:8]}"
+
+
+def _log_all(rec: rr.RecordingStream, trajs: Sequence[dict[str, Any]], labels: Sequence[str],
+             world_frame: bool) -> list[Run]:  # fmt: skip
+    single = len(trajs) == 1
+    return [log_rollout(t, recording=rec, world_frame=world_frame, label=lab, index=i,
+                        name_prefix="" if single else f"{lab}: ")
+            for i, (t, lab) in enumerate(zip(trajs, labels, strict=True))]  # fmt: skip
+
+
+def _prepare(traj: dict[str, Any] | Sequence[dict[str, Any]], labels: Sequence[str] | None):
+    trajs = [traj] if hasattr(traj, "keys") else list(traj)  # type: ignore[arg-type]
+    if not trajs:
+        raise BipedError("no rollout to log")
+    trajs = [validate_traj(t) for t in trajs]
+    labels = list(labels) if labels is not None else run_labels(trajs)
+    if len(labels) != len(trajs):
+        raise BipedError(f"{len(labels)} labels for {len(trajs)} rollouts")
+    return trajs, labels
 
 
 def save_rrd(
-    traj: dict[str, Any],
+    traj: dict[str, Any] | Sequence[dict[str, Any]],
     path: str | os.PathLike[str],
     *,
     world_frame: bool = True,
+    labels: Sequence[str] | None = None,
     recording_id: str | None = None,
     application_id: str = APP_ID,
 ) -> Path:
-    """Log ``traj`` into a new recording and write it atomically to ``path`` (.rrd).
+    """Log one rollout, or several side by side, into a new recording written atomically.
 
-    The file holds the recording and :func:`blueprint` as its default blueprint. It is written
-    to a temporary file in the same directory and moved into place with :func:`os.replace`.
+    The file holds the recording (named e.g. ``"cpg vs nn+pid (u0 4.5, level)"``, its id that
+    name plus a digest of the data) and :func:`blueprint` as its default blueprint. It is
+    written to a temporary file in the same directory and moved into place.
+
+    Args:
+        traj: a rollout dict, or a sequence of them (aligned on the same ``sim_time``).
+        path: the ``.rrd`` to write.
+        world_frame: draw in the world view (see :func:`log_rollout`).
+        labels: display labels (default :func:`run_labels`: the controllers).
+        recording_id: override the recording id.
+        application_id: Rerun's application id.
     """
-    traj = validate_traj(traj)  # fail before touching the file system
+    trajs, labels = _prepare(traj, labels)  # fail before touching the file system
     path = Path(path)
-    # A fresh id per file (rerun's default id is fixed per process).
-    rid = recording_id if recording_id is not None else str(uuid.uuid4())
+    name = _recording_name(labels, trajs)
+    rid = recording_id if recording_id is not None else _recording_id(name, trajs)
     with atomic_path(path, suffix=".rrd") as tmp:
         rec = rr.RecordingStream(application_id, recording_id=rid)
-        rec.save(tmp, default_blueprint=blueprint())
-        log_rollout(traj, recording=rec, world_frame=world_frame)
+        runs = [Run(lab, "cpg_u" in t) for t, lab in zip(trajs, labels, strict=True)]
+        rec.save(tmp, default_blueprint=blueprint(runs))
+        rr.send_recording_name(name, recording=rec)
+        _log_all(rec, trajs, labels, world_frame)
         rec.flush()
         rec.disconnect()  # closes the file sink (writes the footer)
     return path
 
 
-def spawn(traj: dict[str, Any], *, world_frame: bool = True) -> rr.RecordingStream:
-    """Open a live Rerun viewer (``rr.spawn``) and log ``traj`` to it."""
-    traj = validate_traj(traj)
-    rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
-    rec.spawn(default_blueprint=blueprint())
-    log_rollout(traj, recording=rec, world_frame=world_frame)
+def spawn(traj: dict[str, Any] | Sequence[dict[str, Any]], *, world_frame: bool = True,
+          labels: Sequence[str] | None = None) -> rr.RecordingStream:  # fmt: skip
+    """Open a live Rerun viewer (``rr.spawn``) and log the rollout(s) to it."""
+    trajs, labels = _prepare(traj, labels)
+    name = _recording_name(labels, trajs)
+    rec = rr.RecordingStream(APP_ID, recording_id=_recording_id(name, trajs))
+    runs = [Run(lab, "cpg_u" in t) for t, lab in zip(trajs, labels, strict=True)]
+    rec.spawn(default_blueprint=blueprint(runs))
+    rr.send_recording_name(name, recording=rec)
+    _log_all(rec, trajs, labels, world_frame)
     rec.flush()
     return rec
