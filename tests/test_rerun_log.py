@@ -15,6 +15,7 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
+from biped_mj.physics import signals as sig
 from biped_mj.physics.geometry import feet_from_x, q_to_x
 from biped_mj.physics.params import BodyParams, initial_q
 from biped_mj.physics.terrain import Terrain
@@ -43,6 +44,7 @@ def make_traj(n: int = T, ramp_deg: float = RAMP, cpg: bool = True, roughness: f
     rng = np.random.default_rng(1)
     meta = {
         "engine": "test",
+        "controller": "cpg",
         "body": {"l1": body.l1, "l2": body.l2, "unknown_field": 3.0},
         "ramp_deg": ramp_deg,
         "roughness": roughness,
@@ -94,14 +96,21 @@ def column(chunks: list, name: str, static: bool = False) -> list:
     return out
 
 
+R = "/cpg"  # the run's entity root: its controller
+W = f"{R}/scene/world"
 EXPECTED_SERIES = (
-    [f"/plots/angles/theta{i}" for i in range(1, 5)]
-    + [f"/plots/torques/Tr{i}" for i in range(1, 7)]
-    + [f"/plots/ground/Fg{i}" for i in range(1, 5)]
-    + ["/plots/contact/right", "/plots/contact/left"]
-    + [f"/plots/cpg/y{i}" for i in range(1, 13)]
-    + ["/plots/hip/height", "/plots/hip/speed"]
-)
+    [f"{R}/plots/angles/thighs/theta{i}" for i in (1, 2)]
+    + [f"{R}/plots/angles/shanks/theta{i}" for i in (3, 4)]
+    + [f"{R}/plots/torques/{j}/Tr{2 * k + i}" for k, j in enumerate(("hips", "knees", "ankles"))
+       for i in (1, 2)]
+    + [f"{R}/plots/ground/horizontal/Fg{i}" for i in (1, 3)]
+    + [f"{R}/plots/ground/vertical/Fg{i}" for i in (2, 4)]
+    + [f"{R}/plots/ground/contact/right", f"{R}/plots/ground/contact/left"]
+    + [f"{R}/plots/cpg/{j}/y{4 * k + i}" for k, j in enumerate(("hips", "knees", "ankles"))
+       for i in (1, 2, 3, 4)]
+    + [f"{R}/plots/hip/height/x2", f"{R}/plots/hip/speed/x1_dot"]
+)  # fmt: skip
+GEOMS = [f"{R}/model/world/geoms/{g}" for g in ("hip", "r_thigh", "r_shank", "l_thigh", "l_shank")]
 
 
 def rerun_cli() -> str:
@@ -119,24 +128,29 @@ def test_save_rrd_roundtrip(tmp_path):
     assert len(reader.blueprints()) == 1
 
     rows, static, chunks = read_rrd(path)
-    for e in ["/robot/legs", "/robot/feet", *EXPECTED_SERIES]:
+    for e in [f"{W}/robot/legs", f"{W}/robot/feet", f"{R}/scene", f"{R}/model",
+              *EXPECTED_SERIES, *GEOMS]:  # fmt: skip
         assert rows[e] == T, e
-    assert set(rows) == {"/robot/legs", "/robot/feet", *EXPECTED_SERIES}
-    assert {"/world/terrain", "/world/hip_path", "/robot", "/world"} <= static
+    assert 0 < rows[f"{W}/hip_path"] < T
+    assert set(rows) == {f"{W}/robot/legs", f"{W}/robot/feet", f"{R}/scene", f"{W}/hip_path",
+                         f"{R}/model", *EXPECTED_SERIES, *GEOMS}  # fmt: skip
+    assert {f"{W}/terrain", W, f"{R}/model/world", f"{R}/model/world/floor", *GEOMS} <= static
+    assert len(EXPECTED_SERIES) == len(set(EXPECTED_SERIES)) == 4 + 6 + 4 + 2 + 12 + 2
 
     # Time column: seconds as a duration.
-    times = column(chunks["/plots/hip/speed"], rl.TIMELINE)
+    times = column(chunks[f"{R}/plots/hip/speed/x1_dot"], rl.TIMELINE)
     np.testing.assert_allclose(np.array(times) * 1e-9, traj["t"], atol=1e-8)
     np.testing.assert_allclose(
-        np.concatenate(column(chunks["/plots/hip/speed"], "Scalars:scalars")), traj["xd"][:, 0]
+        np.concatenate(column(chunks[f"{R}/plots/hip/speed/x1_dot"], "Scalars:scalars")),
+        traj["xd"][:, 0],
     )
-    y = np.array(column(chunks["/plots/cpg/y3"], "Scalars:scalars"))[:, 0]
+    y = np.array(column(chunks[f"{R}/plots/cpg/hips/y3"], "Scalars:scalars"))[:, 0]
     np.testing.assert_allclose(y, np.maximum(traj["cpg_u"][:, 2], 0.0))
-    contact = np.array(column(chunks["/plots/contact/left"], "Scalars:scalars"))[:, 0]
+    contact = np.array(column(chunks[f"{R}/plots/ground/contact/left"], "Scalars:scalars"))[:, 0]
     np.testing.assert_array_equal(contact, (traj["ground_force"][:, 3] > 0).astype(float))
 
     # Robot: 2 strips x 3 points per row, 2 feet per row, in the world frame (rotated by ramp).
-    strips = column(chunks["/robot/legs"], "LineStrips2D:strips")
+    strips = column(chunks[f"{W}/robot/legs"], "LineStrips2D:strips")
     assert len(strips) == T and all(len(s) == 2 and all(len(p) == 3 for p in s) for s in strips)
     a = math.radians(RAMP)
     rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
@@ -146,14 +160,14 @@ def test_save_rrd_roundtrip(tmp_path):
     np.testing.assert_allclose(legs[:, 1, 0], hip_world, atol=1e-5)
     feet, _ = feet_from_x(traj["x"], traj["xd"], BodyParams())
     np.testing.assert_allclose(legs[:, :, 2], feet @ rot.T, atol=1e-5)
-    pos = np.array(column(chunks["/robot/feet"], "Points2D:positions"))
+    pos = np.array(column(chunks[f"{W}/robot/feet"], "Points2D:positions"))
     assert pos.shape == (T, 2, 2)
     np.testing.assert_allclose(pos, feet @ rot.T, atol=1e-5)
-    colors = np.array(column(chunks["/robot/feet"], "Points2D:colors"))
+    colors = np.array(column(chunks[f"{W}/robot/feet"], "Points2D:colors"))
     np.testing.assert_array_equal(colors == rl.CONTACT, traj["ground_force"][:, [1, 3]] > 0)
 
     # Terrain: a step profile covering the walked x range.
-    terr = np.array(column(chunks["/world/terrain"], "LineStrips2D:strips", static=True)[0][0])
+    terr = np.array(column(chunks[f"{W}/terrain"], "LineStrips2D:strips", static=True)[0][0])
     slope = terr @ rot  # back to the slope frame
     assert slope[0, 0] < feet[..., 0].min() and slope[-1, 0] > feet[..., 0].max()
     assert np.all(np.diff(slope[:, 0]) >= -1e-5)
@@ -171,11 +185,11 @@ def test_slope_frame_and_no_cpg(tmp_path):
     traj = make_traj(n=50, cpg=False, roughness=0.0)
     path = rl.save_rrd(traj, tmp_path / "slope.rrd", world_frame=False)
     rows, _, chunks = read_rrd(path)
-    assert not any(e.startswith("/plots/cpg") for e in rows)
-    assert rows["/robot/legs"] == 50 and rows["/plots/angles/theta4"] == 50
-    legs = np.array(column(chunks["/robot/legs"], "LineStrips2D:strips"))
+    assert not any(e.startswith(f"{R}/plots/cpg") for e in rows)
+    assert rows[f"{W}/robot/legs"] == 50 and rows[f"{R}/plots/angles/shanks/theta4"] == 50
+    legs = np.array(column(chunks[f"{W}/robot/legs"], "LineStrips2D:strips"))
     np.testing.assert_allclose(legs[:, 0, 0], traj["x"][:, 0:2], atol=1e-5)
-    terr = np.array(column(chunks["/world/terrain"], "LineStrips2D:strips", static=True)[0][0])
+    terr = np.array(column(chunks[f"{W}/terrain"], "LineStrips2D:strips", static=True)[0][0])
     np.testing.assert_allclose(terr[:, 1], 0.0)
 
 
@@ -225,9 +239,101 @@ def test_bad_meta():
 
 
 def test_blueprint():
-    bp = rl.blueprint()
-    assert bp is not None
-    rl.blueprint(visual_bounds=(-1.0, 3.0, -1.5, 0.2))
+    assert rl.blueprint() is not None
+    assert rl.blueprint([rl.Run("cpg"), rl.Run("nn+pid", has_cpg=False)]) is not None
+
+
+def test_signal_names():
+    """Every series is named for what it is, with the paper's symbol and the unit."""
+    assert sig.ANGLE_LABELS[0].title == "right thigh θ1 (rad)"
+    assert sig.TORQUE_LABELS[2].title == "right knee torque Tr3 (N m)"
+    assert sig.GROUND_LABELS[0].title == "right foot horizontal force Fg1 (N)"
+    assert [s.symbol for s in sig.CPG_LABELS] == [f"y{i}" for i in range(1, 13)]
+    assert sig.CPG_LABELS[0].label == "right hip flexor"
+    assert sig.CPG_LABELS[11].label == "left ankle extensor"
+
+
+def series_names(chunks: dict[str, list], prefix: str) -> dict[str, str]:
+    out = {}
+    for e, cs in chunks.items():
+        if e.startswith(prefix):
+            names = column(cs, "SeriesLines:names", static=True)
+            if names:
+                out[e] = names[0][0]
+    return out
+
+
+def test_series_names_and_hip_path(tmp_path):
+    traj = make_traj(n=120)
+    _, _, chunks = read_rrd(rl.save_rrd(traj, tmp_path / "names.rrd"))
+    names = series_names(chunks, f"{R}/plots/")
+    assert names[f"{R}/plots/angles/thighs/theta1"] == "right thigh θ1 (rad)"
+    assert names[f"{R}/plots/torques/knees/Tr4"] == "left knee torque Tr4 (N m)"
+    assert names[f"{R}/plots/ground/vertical/Fg2"] == "right foot vertical force Fg2 (N)"
+    assert names[f"{R}/plots/cpg/ankles/y10"] == "right ankle extensor y10"
+    # the hip path: segment k ends at the hip of its own time (drawn up to the cursor)
+    t_path = np.array(column(chunks[f"{W}/hip_path"], rl.TIMELINE)) * 1e-9
+    segs = np.array(column(chunks[f"{W}/hip_path"], "LineStrips2D:strips"))[:, 0]
+    hip = rl.traj_geometry(traj)["hip"]
+    idx = np.searchsorted(traj["t"], t_path - 1e-9)
+    np.testing.assert_allclose(segs[:, 1], hip[idx], atol=1e-5)
+    np.testing.assert_allclose(segs[1:, 0], segs[:-1, 1], atol=1e-6)  # a connected path
+    # the follow frame: the scene is shifted so the hip stays at x = 0
+    # (the surface point under the hip, (x1, 0) in the slope frame, turned by the ramp)
+    shift = np.array(column(chunks[f"{R}/scene"], "Transform3D:translation")).reshape(-1, 3)
+    a = math.radians(RAMP)
+    np.testing.assert_allclose(shift[:, 0], -traj["x"][:, 0] * math.cos(a), atol=1e-6)
+    np.testing.assert_allclose(shift[:, 1], traj["x"][:, 0] * math.sin(a), atol=1e-6)
+    assert np.all(np.abs(hip[:, 0] + shift[:, 0]) < 0.2)  # the hip is near the window centre
+
+
+def test_model_geoms_follow_the_rollout(tmp_path):
+    """The 3D model's shank capsule ends at the foot of the 2D drawing (slope frame)."""
+    traj = make_traj(n=60, ramp_deg=0.0)
+    _, _, chunks = read_rrd(rl.save_rrd(traj, tmp_path / "model.rrd"))
+    feet, _ = feet_from_x(traj["x"], traj["xd"], BodyParams())
+    for side, j in (("r", 0), ("l", 1)):
+        cs = chunks[f"{R}/model/world/geoms/{side}_shank"]
+        p = np.array(column(cs, "Transform3D:translation")).reshape(-1, 3)
+        quat = np.array(column(cs, "Transform3D:quaternion")).reshape(-1, 4)  # xyzw
+        x, y, z, w = quat.T
+        axis = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], -1)
+        # the capsule's two ends, half its length from its centre along its axis: the foot
+        # (MuJoCo's fromto frame points from the foot back to the knee) and the knee
+        foot = p - 0.5 * BodyParams().l2 * axis
+        knee = p + 0.5 * BodyParams().l2 * axis
+        np.testing.assert_allclose(foot[:, [0, 2]], feet[:, j], atol=1e-6)
+        np.testing.assert_allclose(foot[:, 1], 0.06 if side == "r" else -0.06, atol=1e-9)
+        h1 = 0.5 * BodyParams().l1
+        th = traj["x"][:, 4 if side == "r" else 7]
+        thigh = traj["x"][:, [2, 3] if side == "r" else [5, 6]]
+        want = thigh + h1 * np.stack([np.cos(th), -np.sin(th)], -1)
+        np.testing.assert_allclose(knee[:, [0, 2]], want, atol=1e-6)
+
+
+def test_several_rollouts_side_by_side(tmp_path):
+    a = make_traj(n=40)
+    b = make_traj(n=30, cpg=False)
+    meta = json.loads(str(b["meta"]))
+    meta["controller"] = "nn+pid"
+    b["meta"] = np.array(json.dumps(meta))
+    assert rl.run_labels([a, b]) == ["cpg", "nn+pid"]
+    assert rl.run_labels([a, a], ["x", "y"]) == ["cpg (x)", "cpg (y)"]
+    path = rl.save_rrd([a, b], tmp_path / "both.rrd")
+    rows, _, chunks = read_rrd(path)
+    assert rows["/cpg/scene/world/robot/legs"] == 40
+    assert rows["/nn_pid/scene/world/robot/legs"] == 30
+    assert not any(e.startswith("/nn_pid/plots/cpg") for e in rows)
+    names = series_names(chunks, "/nn_pid/plots/angles")
+    assert names["/nn_pid/plots/angles/thighs/theta1"] == "nn+pid: right thigh θ1 (rad)"
+    rec = rr.chunk.RrdReader(path).recordings()[0]
+    assert rec.application_id == rl.APP_ID
+    assert rec.recording_id.startswith("cpg_vs_nn_pid")
+    # the same data give the same id (a readable name and a digest), other data another
+    again = rr.chunk.RrdReader(rl.save_rrd([a, b], tmp_path / "again.rrd")).recordings()[0]
+    assert again.recording_id == rec.recording_id
+    other = rr.chunk.RrdReader(rl.save_rrd([b, a], tmp_path / "o.rrd")).recordings()[0]
+    assert other.recording_id != rec.recording_id
 
 
 def test_logging_speed():

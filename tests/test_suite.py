@@ -432,13 +432,16 @@ def test_cpg_policy_on_plain_env_and_residual():
 
 
 def test_viewer_entry_point(monkeypatch):
-    from dm_control import viewer
-
     from biped_mj.suite import __main__ as entry
+    from biped_mj.suite import viewer
 
     seen = {}
-    monkeypatch.setattr(viewer, "launch", lambda env, policy: seen.update(env=env, pol=policy))
+    def launch(env, policy, camera=None):
+        seen.update(env=env, pol=policy)
+
+    monkeypatch.setattr(viewer, "launch", launch)
     entry.main(["ramp", "--cpg", "--u0", "4", "--ramp-deg", "3"])
+    assert viewer.tracking_camera(seen["env"]) == "slope"
     assert seen["env"].task.cpg and seen["env"].task.config.ramp_deg == 3.0
     ts = seen["env"].reset()
     assert seen["pol"](ts).shape == (6,)

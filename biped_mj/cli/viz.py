@@ -63,31 +63,39 @@ def cmd_video(args) -> int:
 
 
 def _rerun_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("traj", help="a traj.npz written by `biped-mj rollout`")
+    p.add_argument("traj", nargs="+",
+                   help="traj.npz file(s) written by `biped-mj rollout`; several go side "
+                        "by side in one recording (e.g. the CPG and nn+pid)")  # fmt: skip
     p.add_argument("-o", "--out", default=None, help="write a .rrd file")
     p.add_argument("--spawn", action="store_true", help="open a live Rerun viewer")
+    p.add_argument("--label", action="append", default=None,
+                   help="display name of each rollout, in order (default: its controller)")
     p.add_argument("--slope-frame", action="store_true",
                    help="draw in the robot's slope frame instead of the world")  # fmt: skip
 
 
 def cmd_rerun(args) -> int:
-    """Log a saved rollout to Rerun: a .rrd file and/or a live viewer."""
-    from biped_mj.viz.rerun_log import load_traj, save_rrd, spawn
+    """Log saved rollouts to Rerun (one, or several side by side): a .rrd file and/or a viewer."""
+    from biped_mj.viz.rerun_log import load_traj, run_labels, save_rrd, spawn
 
     if not args.out and not args.spawn:
         raise UsageError("give -o FILE.rrd and/or --spawn")
     if args.out and Path(args.out).suffix != ".rrd":
         raise UsageError(f"-o must end in .rrd, got {args.out!r}")
+    if args.label is not None and len(args.label) != len(args.traj):
+        raise UsageError(f"{len(args.label)} --label for {len(args.traj)} trajectories")
     if args.out:
         check_writable(args.out, "-o")
-    traj = load_traj(args.traj)
+    trajs = [load_traj(p) for p in args.traj]
+    labels = args.label or run_labels(trajs, [Path(p).stem for p in args.traj])
     if args.out:
         t0 = time.time()
-        save_rrd(traj, args.out, world_frame=not args.slope_frame)
-        print(f"wrote {args.out} ({len(traj['t'])} frames, {time.time() - t0:.2f} s); "
-              f"open it with: rerun {args.out}")  # fmt: skip
+        save_rrd(trajs, args.out, world_frame=not args.slope_frame, labels=labels)
+        frames = " + ".join(str(len(t["t"])) for t in trajs)
+        print(f"wrote {args.out} ({', '.join(labels)}: {frames} frames, "
+              f"{time.time() - t0:.2f} s); open it with: rerun {args.out}")  # fmt: skip
     if args.spawn:
-        spawn(traj, world_frame=not args.slope_frame)
+        spawn(trajs, world_frame=not args.slope_frame, labels=labels)
     return 0
 
 

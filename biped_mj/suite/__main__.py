@@ -1,5 +1,9 @@
 """Open a taga_biped task in dm_control's interactive viewer (needs a display).
 
+It opens running, on the camera that follows the robot, and prints the keys that matter.
+``biped-mj view`` does the same for any controller (the trained pipelines too), and
+``biped-mj view --native`` opens MuJoCo's own viewer instead.
+
 .venv/bin/python -m biped_mj.suite walk --cpg --u0 4
 .venv/bin/python -m biped_mj.suite ramp --cpg --ramp-deg 5
 .venv/bin/python -m biped_mj.suite rough --cpg --roughness 0.01
@@ -21,11 +25,11 @@ def main(argv=None) -> None:
     ap.add_argument("--u0", type=float, default=None)
     ap.add_argument("--ramp-deg", type=float, default=None)
     ap.add_argument("--roughness", type=float, default=None)
+    ap.add_argument("--camera", default=None, help="camera to open on (default: the tracking one)")
     args = ap.parse_args(argv)
 
-    from dm_control import viewer
-
     from biped_mj.suite import cpg_policy, load
+    from biped_mj.suite.viewer import launch
 
     kwargs = {"cpg": args.cpg}
     if args.u0 is not None:
@@ -35,7 +39,7 @@ def main(argv=None) -> None:
     if args.roughness is not None:
         kwargs["roughness"] = args.roughness
     env = load("taga_biped", args.task, task_kwargs=kwargs)
-    viewer.launch(env, policy=cpg_policy(env))
+    launch(env, policy=cpg_policy(env), camera=args.camera)
 
 
 if __name__ == "__main__":

@@ -49,9 +49,9 @@ __all__ = ["KEYS", "NativeControl", "launch", "observation", "ready_physics"]
 
 #: the keys of MuJoCo's viewer that a first-time user needs
 KEYS = (
-    "MuJoCo viewer: Space pause/run, Backspace reset (then load key 'home' in the Simulation "
-    "panel), [ ] cycle cameras (the 'side' camera follows the robot), Tab/Shift+Tab hide panels, "
-    "Ctrl+A zoom to the scene, double-click select a body, F1 help"
+    "MuJoCo viewer: Space pause/run; Backspace reset, then 'Load key' home (Simulation panel) "
+    "for the paper's initial state; [ ] cycle cameras (it opens on 'side', which follows the "
+    "robot; Esc: free camera); Tab / Shift+Tab hide the panels; F1 help"
 )
 
 
@@ -176,9 +176,7 @@ def launch(config: BipedConfig, controller: Any = None, camera: str = "side") ->
     cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
     if cam < 0:
         raise BipedError(f"the model has no camera {camera!r}")
-    m.vis.global_.azimuth, m.vis.global_.elevation = 90.0, -10.0
+    m.vis.global_.cameraid = cam  # the viewer opens on this (tracking) camera
     print(KEYS, flush=True)
     with NativeControl(physics, controller):
-        # the viewer starts on the free camera; its loader hook cannot pick one, so the
-        # camera is named in KEYS ("[ ]") and the model's default view looks from the side
         mujoco.viewer.launch(m, d)

@@ -543,10 +543,9 @@ def _environment(config: BipedConfig, time_limit, random, init_noise, environmen
     time_limit = _finite("time_limit", time_limit, positive=True, allow_inf=True)
     physics = make_physics(config)
     task = Walk(config, init_noise=init_noise, random=random)
-    environment_kwargs = environment_kwargs or {}
-    return control.Environment(
-        physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
-        **environment_kwargs)  # fmt: skip
+    # environment_kwargs may set another control_timestep (a controller's own period)
+    environment_kwargs = {"control_timestep": _CONTROL_TIMESTEP, **(environment_kwargs or {})}
+    return control.Environment(physics, task, time_limit=time_limit, **environment_kwargs)
 
 
 @SUITE.add("benchmarking")

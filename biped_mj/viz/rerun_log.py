@@ -24,7 +24,9 @@ Entities of a run ``/<run>`` (the drawing is in metres in the walking plane):
 * ``scene/world/terrain`` (static): the surface of ``Terrain(roughness, seed)`` over the walked
   range; ``scene/world/hip_path``: one segment per :data:`HIP_PATH_PERIOD`, each at its end
   time, shown up to the time cursor by the blueprint (a visible time range).
-* ``model``: the MuJoCo model's geoms posed over time (:mod:`biped_mj.viz.rerun_model`).
+* ``model``: a per-frame translation following the hip as ``scene`` does (the 3D view looks
+  at ``/<run>`` from a fixed eye); ``model/world``: the MuJoCo model's geoms posed over time
+  and the floor (:mod:`biped_mj.viz.rerun_model`).
 * ``plots/...``: one entity per signal, named for what it is
   (:mod:`biped_mj.physics.signals`): ``angles/thighs/theta1``, ``angles/shanks/theta3``,
   ``torques/{hips,knees,ankles}/Tr1..Tr6``, ``ground/{horizontal,vertical}/Fg1..Fg4``,
@@ -536,7 +538,13 @@ def log_rollout(
         profile = geo["terrain"]
         if world_frame and traj["meta"]["ramp_deg"] != 0.0:
             profile = profile @ _rotation(traj["meta"]["ramp_deg"])
-        log_model(f"{r}/model", traj, profile, times, recording=rec, world_frame=world_frame)
+        # <r>/model follows the hip as <r>/scene does (x, z = the drawing's x, y)
+        follow = np.zeros((n, 3))
+        follow[:, 0], follow[:, 2] = -centre[:, 0], -centre[:, 1]
+        rr.send_columns(f"{r}/model", indexes=[times], recording=rec,
+                        columns=rr.Transform3D.columns(translation=follow))  # fmt: skip
+        log_model(f"{r}/model/world", traj, profile, times, recording=rec,
+                  world_frame=world_frame)  # fmt: skip
 
     # Time series, one entity per signal, named for what it is.
     values = _series_values(traj, geo["contact"])
@@ -587,10 +595,10 @@ def blueprint(
             name=f"{run.label}: whole walk", origin=f"{r}/scene",
             contents=[f"+ {r}/scene/**"], overrides=path))  # fmt: skip
         model.append(rrb.Spatial3DView(
-            name=f"{run.label}: MuJoCo model", origin=f"{r}/model", contents=[f"+ {r}/model/**"],
+            name=f"{run.label}: MuJoCo model", origin=r, contents=[f"+ {r}/model/**"],
             eye_controls=rrb.EyeControls3D(
-                kind=rrb.Eye3DKind.Orbital, position=[0.9, -2.4, 1.3], look_target=[0.0, 0.0, 0.6],
-                eye_up=[0.0, 0.0, 1.0], tracking_entity=f"{r}/model/geoms/hip"),
+                kind=rrb.Eye3DKind.Orbital, position=[1.2, -3.0, 1.5], look_target=[0.0, 0.0, 0.6],
+                eye_up=[0.0, 0.0, 1.0]),
             line_grid=rrb.LineGrid3D(visible=False)))  # fmt: skip
     scene = rrb.Vertical(rrb.Horizontal(*follow), rrb.Horizontal(*overview),
                          rrb.Horizontal(*model), row_shares=[5, 2, 5])  # fmt: skip

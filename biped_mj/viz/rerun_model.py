@@ -27,7 +27,7 @@ from biped_mj.physics.geometry import q_to_qpos, x_to_q
 from biped_mj.physics.model import build_model
 from biped_mj.physics.params import BodyParams
 
-__all__ = ["geom_poses", "log_model"]
+__all__ = ["geom_poses", "log_model", "mat_to_quat"]
 
 #: half width (m) of the drawn floor strip across the walking plane
 FLOOR_HALF_WIDTH = 0.4
@@ -56,19 +56,38 @@ def geom_poses(
     data = mujoco.MjData(model)
     n = q.shape[0]
     pos = np.full((n, len(ids), 3), np.nan)
-    quat = np.full((n, len(ids), 4), np.nan)
+    mat = np.full((n, len(ids), 9), np.nan)
     qpos = q_to_qpos(q)
-    wxyz = np.empty(4)
     for k in range(n):
         if not np.all(np.isfinite(qpos[k])):
             continue
         data.qpos[:] = qpos[k]
         mujoco.mj_kinematics(model, data)
         pos[k] = data.geom_xpos[ids]
-        for j, g in enumerate(ids):
-            mujoco.mju_mat2Quat(wxyz, data.geom_xmat[g])
-            quat[k, j] = wxyz[[1, 2, 3, 0]]
-    return ids, pos, quat
+        mat[k] = data.geom_xmat[ids]
+    return ids, pos, mat_to_quat(mat.reshape(n, len(ids), 3, 3))
+
+
+def mat_to_quat(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) xyzw of rotation matrices (..., 3, 3) (NaN stays NaN).
+
+    The largest of the four candidates (w, x, y, z from the diagonal) is taken per matrix,
+    the numerically stable choice."""
+    m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+                     1 - m00 - m11 + m22], -1)  # 4 w^2, 4 x^2, 4 y^2, 4 z^2
+    best = np.argmax(np.nan_to_num(cand, nan=1.0), axis=-1)
+    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, best[..., None], -1)[..., 0], 1e-300))
+    r21, r12, r02 = r[..., 2, 1], r[..., 1, 2], r[..., 0, 2]
+    r20, r10, r01 = r[..., 2, 0], r[..., 1, 0], r[..., 0, 1]
+    d21, d02, d10 = r21 - r12, r02 - r20, r10 - r01
+    s21, s02, s10 = r21 + r12, r02 + r20, r10 + r01
+    w = np.select([best == 0, best == 1, best == 2], [s / 4, d21 / s, d02 / s], d10 / s)
+    x = np.select([best == 0, best == 1, best == 2], [d21 / s, s / 4, s10 / s], s02 / s)
+    y = np.select([best == 0, best == 1, best == 2], [d02 / s, s10 / s, s / 4], s21 / s)
+    z = np.select([best == 0, best == 1, best == 2], [d10 / s, s02 / s, s21 / s], s / 4)
+    quat = np.stack([x, y, z, w], -1)
+    return quat * np.where(w < 0, -1.0, 1.0)[..., None]  # one sign convention: w >= 0
 
 
 def _rgba(model: mujoco.MjModel, g: int) -> list[int]:
