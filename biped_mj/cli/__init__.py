@@ -27,6 +27,9 @@ import signal
 import sys
 import threading
 
+#: the user's own MUJOCO_GL (None: unset). Commands render off-screen through EGL by default;
+#: ``view`` opens windows, for which dm_control needs GLFW (see biped_mj.cli.view).
+USER_MUJOCO_GL = os.environ.get("MUJOCO_GL")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from biped_mj.cli.registry import COMMANDS  # noqa: E402

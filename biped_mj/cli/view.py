@@ -64,6 +64,12 @@ def cmd_view(args) -> int:
         raise UsageError("the viewers need a display (DISPLAY is not set): run under a "
                          "desktop or Xvfb, or record one with `biped-mj video` / "
                          "`biped-mj rerun`")  # fmt: skip
+    import sys
+
+    from biped_mj import cli
+
+    if cli.USER_MUJOCO_GL is None and "dm_control._render" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "glfw"  # a window, not EGL's off-screen buffers
     kw, make, line = view_setup(args)
     if line:
         print(line, flush=True)

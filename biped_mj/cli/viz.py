@@ -72,6 +72,8 @@ def _rerun_args(p: argparse.ArgumentParser) -> None:
                    help="display name of each rollout, in order (default: its controller)")
     p.add_argument("--slope-frame", action="store_true",
                    help="draw in the robot's slope frame instead of the world")  # fmt: skip
+    p.add_argument("--tab", default="angles", choices=["angles", "torques", "ground", "CPG", "hip"],
+                   help="the plot tab the recording opens on")
 
 
 def cmd_rerun(args) -> int:
@@ -90,7 +92,8 @@ def cmd_rerun(args) -> int:
     labels = args.label or run_labels(trajs, [Path(p).stem for p in args.traj])
     if args.out:
         t0 = time.time()
-        save_rrd(trajs, args.out, world_frame=not args.slope_frame, labels=labels)
+        save_rrd(trajs, args.out, world_frame=not args.slope_frame, labels=labels,
+                 active_tab=args.tab)
         frames = " + ".join(str(len(t["t"])) for t in trajs)
         print(f"wrote {args.out} ({', '.join(labels)}: {frames} frames, "
               f"{time.time() - t0:.2f} s); open it with: rerun {args.out}")  # fmt: skip

@@ -50,8 +50,8 @@ __all__ = ["KEYS", "NativeControl", "launch", "observation", "ready_physics"]
 #: the keys of MuJoCo's viewer that a first-time user needs
 KEYS = (
     "MuJoCo viewer: Space pause/run; Backspace reset, then 'Load key' home (Simulation panel) "
-    "for the paper's initial state; [ ] cycle cameras (it opens on 'side', which follows the "
-    "robot; Esc: free camera); Tab / Shift+Tab hide the panels; F1 help"
+    "for the paper's initial state; [ ] cycle cameras ('side' follows the robot; Esc: free "
+    "camera); Tab / Shift+Tab hide the panels; F1 help"
 )
 
 
@@ -176,7 +176,7 @@ def launch(config: BipedConfig, controller: Any = None, camera: str = "side") ->
     cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
     if cam < 0:
         raise BipedError(f"the model has no camera {camera!r}")
-    m.vis.global_.cameraid = cam  # the viewer opens on this (tracking) camera
+    m.vis.global_.cameraid = cam  # MuJoCo's default camera for viewers (-1 = free)
     print(KEYS, flush=True)
     with NativeControl(physics, controller):
         mujoco.viewer.launch(m, d)

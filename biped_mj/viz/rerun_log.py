@@ -571,6 +571,7 @@ def _up_to_cursor() -> rrb.VisibleTimeRanges:
 def blueprint(
     runs: Sequence[Run] | None = None,
     window_m: float = FOLLOW_WINDOW_M,
+    active_tab: str = "angles",
 ) -> rrb.Blueprint:
     """The layout: per rollout a 2D view following the robot, a whole-walk overview and the
     3D model (side by side for several rollouts), beside tabs of time-series plots in which
@@ -580,6 +581,7 @@ def blueprint(
         runs: the logged rollouts (:func:`log_rollout`'s return values); default one run of
             the CPG.
         window_m: width (m) of the follow view's window around the hip.
+        active_tab: the plot tab shown first (angles, torques, ground, CPG, hip).
     """
     runs = list(runs) if runs else [Run("cpg")]
     hw = 0.5 * window_m
@@ -597,7 +599,7 @@ def blueprint(
         model.append(rrb.Spatial3DView(
             name=f"{run.label}: MuJoCo model", origin=r, contents=[f"+ {r}/model/**"],
             eye_controls=rrb.EyeControls3D(
-                kind=rrb.Eye3DKind.Orbital, position=[1.2, -3.0, 1.5], look_target=[0.0, 0.0, 0.6],
+                kind=rrb.Eye3DKind.Orbital, position=[0.9, -2.6, 1.2], look_target=[0.0, 0.0, 0.55],
                 eye_up=[0.0, 0.0, 1.0]),
             line_grid=rrb.LineGrid3D(visible=False)))  # fmt: skip
     scene = rrb.Vertical(rrb.Horizontal(*follow), rrb.Horizontal(*overview),
@@ -612,7 +614,10 @@ def blueprint(
                 contents=[f"+ {run.root}/plots/{sub}/**" for run in runs],
                 plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True)))  # fmt: skip
         tabs.append(rrb.Vertical(*views, name=tab))
-    plots = rrb.Tabs(*tabs, active_tab=0)
+    names = [name for name, _ in _panels(has_cpg)]
+    if active_tab not in names:
+        raise BipedError(f"no plot tab {active_tab!r} (tabs: {', '.join(names)})")
+    plots = rrb.Tabs(*tabs, active_tab=names.index(active_tab))
     return rrb.Blueprint(
         rrb.Horizontal(scene, plots, column_shares=[1, 1]),
         rrb.TimePanel(timeline=TIMELINE, play_state="paused", state="collapsed"),
@@ -665,6 +670,7 @@ def save_rrd(
     labels: Sequence[str] | None = None,
     recording_id: str | None = None,
     application_id: str = APP_ID,
+    active_tab: str = "angles",
 ) -> Path:
     """Log one rollout, or several side by side, into a new recording written atomically.
 
@@ -679,6 +685,7 @@ def save_rrd(
         labels: display labels (default :func:`run_labels`: the controllers).
         recording_id: override the recording id.
         application_id: Rerun's application id.
+        active_tab: the plot tab shown first (see :func:`blueprint`).
     """
     trajs, labels = _prepare(traj, labels)  # fail before touching the file system
     path = Path(path)
@@ -687,7 +694,7 @@ def save_rrd(
     with atomic_path(path, suffix=".rrd") as tmp:
         rec = rr.RecordingStream(application_id, recording_id=rid)
         runs = [Run(lab, "cpg_u" in t) for t, lab in zip(trajs, labels, strict=True)]
-        rec.save(tmp, default_blueprint=blueprint(runs))
+        rec.save(tmp, default_blueprint=blueprint(runs, active_tab=active_tab))
         rr.send_recording_name(name, recording=rec)
         _log_all(rec, trajs, labels, world_frame)
         rec.flush()
