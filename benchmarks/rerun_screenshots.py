@@ -141,14 +141,15 @@ def _seek(env: dict[str, str], t: float, end: float, size: tuple[int, int]) -> N
 
 def _end_time(rrd: Path, timeline: str) -> float:
     """The last time (s) on ``timeline`` in the recording."""
+    import pyarrow as pa
     import rerun as rr
 
-    end = 0.0
+    end = 0
     for c in rr.chunk.RrdReader(rrd).stream():
         if not c.is_static and timeline in c.timeline_names:
-            col = c.to_record_batch().column(timeline)
-            end = max(end, max(v.total_seconds() for v in col.to_pylist()))
-    return end
+            col = c.to_record_batch().column(timeline).cast(pa.int64())  # ns
+            end = max(end, max(col.to_pylist()))
+    return end * 1e-9
 
 
 def screenshots(rrd: Path, times: list[float], out: Path, size: tuple[int, int] = (1600, 1000),
@@ -179,9 +180,11 @@ def screenshots(rrd: Path, times: list[float], out: Path, size: tuple[int, int] 
                 end = _end_time(rrd, timeline)
                 for i, t in enumerate(times):  # the recording opens paused at its start
                     path = out.with_name(f"{out.name}_t{t:g}.png")
-                    if i or t:
+                    if i == 0:  # the first drawing: the viewer has loaded
+                        v = _wait_drawn(path, env, timeout, settle)
+                    if t:
                         _seek(env, t, end, size)
-                    v = _wait_drawn(path, env, timeout if i == 0 else 30.0, settle)
+                        v = _wait_drawn(path, env, 30.0, settle)
                     results.append((path, v))
     return results
 
