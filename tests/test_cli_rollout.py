@@ -67,8 +67,8 @@ def check_meta(meta: dict, engine: str, controller: str) -> None:
     assert meta["version"] == __version__ and meta["package"] == "biped-mj"
     assert set(meta["body"]) == {"M", "m1", "m2", "l1", "l2", "g", "b1", "b2", "bk", "kk",
                                  "kg", "bg"}  # fmt: skip
-    assert set(meta["options"]) == {"ground_moment", "knee", "ankle_gate", "feedback",
-                                    "stabilization"}  # fmt: skip
+    assert set(meta["options"]) == {"ground_moment", "knee", "ankle_gate", "ankle_flight",
+                                    "feedback", "stabilization"}  # fmt: skip
     assert meta["seconds"] == 0.05 and meta["every"] == 10 and meta["dt"] == 1e-4
     assert meta["success"]["reason"] in ("slow", "ok")  # 0.05 s: too short to walk 0.6 m/s
 
@@ -84,7 +84,8 @@ def test_rollout_cpg(workdir, engine, capsys):
     assert meta["u0"] == 6.0 and meta["cpg"]["u0"] == 6.0
     assert meta["body"] == {k: float(v) for k, v in BodyParams().__dict__.items()}
     assert meta["options"] == {"ground_moment": True, "knee": "spring", "ankle_gate": "step",
-                               "feedback": "symmetric", "stabilization": 500.0}  # fmt: skip
+                               "ankle_flight": "removed", "feedback": "symmetric",
+                               "stabilization": 500.0}  # fmt: skip
     assert meta["torques"] is None
     assert meta["integrator"] == ("RK4" if engine == "mujoco" else "RK4 (reference)")
     out = capsys.readouterr().out
