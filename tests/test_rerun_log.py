@@ -329,6 +329,8 @@ def test_several_rollouts_side_by_side(tmp_path):
     rec = rr.chunk.RrdReader(path).recordings()[0]
     assert rec.application_id == rl.APP_ID
     assert rec.recording_id.startswith("cpg_vs_nn_pid")
+    name = column(chunks["/__properties"], "RecordingInfo:name", static=True)
+    assert name == [["cpg vs nn+pid (u0 5, ramp 4 deg, rough 0.01 m)"]]  # what a viewer lists
     # the same data give the same id (a readable name and a digest), other data another
     again = rr.chunk.RrdReader(rl.save_rrd([a, b], tmp_path / "again.rrd")).recordings()[0]
     assert again.recording_id == rec.recording_id
