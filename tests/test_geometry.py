@@ -184,3 +184,19 @@ def test_scalar_vertical_ground_force_equals_forces():
             got = ground.vertical_force_scalar(feet[i, j, 1], vel[i, j, 1], anchor[i, j, 1],
                                                bool(below[i, j]), kg, bg)  # fmt: skip
             assert got == f[i, j, 1]
+
+
+def test_knees_from_x_are_mujocos_shank_origins():
+    """The knee (the far end of the thigh, from x) is where MuJoCo puts the shank body."""
+    body = BodyParams(l1=0.45, l2=0.62)
+    m = build_model(body)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = np.array([0.3, 1.0, *rng.uniform(1.0, 2.2, 4)])
+        d.qpos[:] = geometry.q_to_qpos(q)
+        mujoco.mj_kinematics(m, d)
+        x, _ = geometry.q_to_x(q, np.zeros(6), body)
+        k = geometry.knees_from_x(x, body)
+        for j, side in enumerate(("r", "l")):
+            np.testing.assert_allclose(k[j], d.body(f"{side}_shank").xpos[[0, 2]], atol=1e-12)

@@ -184,3 +184,16 @@ def feet_from_x(x: np.ndarray, xd: np.ndarray, body: BodyParams) -> tuple[np.nda
     v[..., 0] = xd[..., [8, 11]] - h2 * sa * w
     v[..., 1] = xd[..., [9, 12]] - h2 * ca * w
     return p, v
+
+
+def knees_from_x(x: np.ndarray, body: BodyParams) -> np.ndarray:
+    """Knee positions (..., 2, 2) = [right, left] x [x, y] (m) from the maximal coordinates:
+    the far end of each thigh, half a thigh beyond its centre,
+    ``(x3, x4) + l1/2 (cos x5, -sin x5)`` (right) and the same with x6..x8 (left)."""
+    x = np.asarray(x, dtype=float)
+    h1 = 0.5 * body.l1
+    a = x[..., [4, 7]]
+    k = np.empty(x.shape[:-1] + (2, 2))
+    k[..., 0] = x[..., [2, 5]] + h1 * np.cos(a)
+    k[..., 1] = x[..., [3, 6]] - h1 * np.sin(a)
+    return k

@@ -61,7 +61,7 @@ import rerun.blueprint as rrb
 
 from biped_mj.errors import BipedError
 from biped_mj.files import atomic_path
-from biped_mj.physics.geometry import feet_from_x
+from biped_mj.physics.geometry import feet_from_x, knees_from_x
 from biped_mj.physics.params import (
     ANGLE_IDX,
     GROUND_NAMES,
@@ -253,17 +253,11 @@ def traj_geometry(traj: dict[str, Any], world_frame: bool = True) -> dict[str, n
     meta = traj["meta"]
     body = BodyParams(**meta["body"])
     x, xd = traj["x"], traj["xd"]
-    h1 = body.l1 / 2.0
     hip = x[:, 0:2]
-    knees = []
-    for cx, cy, a in ((2, 3, 4), (5, 6, 7)):
-        knees.append(
-            np.stack([x[:, cx] + h1 * np.cos(x[:, a]), x[:, cy] - h1 * np.sin(x[:, a])], -1)
-        )
+    knees = knees_from_x(x, body)  # (T, 2, 2)
     feet, _ = feet_from_x(x, xd, body)  # (T, 2, 2)
-    legs = np.stack(
-        [np.stack([hip, knees[0], feet[:, 0]], 1), np.stack([hip, knees[1], feet[:, 1]], 1)], 1
-    )  # (T, 2, 3, 2)
+    legs = np.stack([np.broadcast_to(hip[:, None], knees.shape), knees, feet], 2)
+    # (T, 2, 3, 2) = [right, left] x [hip, knee, foot] x [x, y]
     contact = traj["ground_force"][:, [1, 3]] > 0.0
 
     # Terrain steps over the walked range (slope frame), cell by cell.
