@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
 
 from biped_mj.errors import BipedError
@@ -103,3 +106,40 @@ def test_paper_cell_lookup_normalises_the_training_config(tmp_path) -> None:
     assert [r["paper"] for r in rows] == [None, None]
     assert [r["paper_ratio"] for r in rows] == [None, None]
     assert rows[0]["walks"] == 3 and rows[0]["pipeline"] == "nn+pid"
+
+
+def _results_file(path, cpg_csv, flip: int | None, job: dict) -> None:
+    """A results file holding the CPG's own rows (one verdict flipped), with a job header."""
+    lines = [ln for ln in open(cpg_csv) if not ln.startswith("#")]
+    rows = lines[1:]
+    if flip is not None:
+        cols = lines[0].strip().split(",")
+        i = cols.index("success")
+        cells = rows[flip].rstrip("\n").split(",")
+        cells[i] = "0" if cells[i] == "1" else "1"
+        rows[flip] = ",".join(cells) + "\n"
+    path.write_text(f"# job: {json.dumps(job)}\n# seconds: 10.0\n" + lines[0] + "".join(rows))
+
+
+def test_compare_files_beside_the_cpg(tmp_path):
+    from biped_mj.experiments.results import compare_files
+
+    cpg = Path(__file__).resolve().parents[1] / "docs" / "results"
+    same, flipped = tmp_path / "same.csv", tmp_path / "flipped.csv"
+    job = {"set": "val", "physics": {"mode": "fast"}, "options": {"ankle_flight": "removed"}}
+    _results_file(same, cpg / "cpg_mujoco_val.csv", None, job)
+    _results_file(flipped, cpg / "cpg_mujoco_val.csv", 0, {"set": "val"})
+    text = compare_files([("a", same), ("b", flipped)], cpg)
+    a, b = text.splitlines()[2:]
+    assert "| a | val | 900 | 193 (21.44 %) | 193 (21.44 %) | 1.00 | 0 / 0 | fast | removed |" == a
+    assert "| 194 (21.56 %) | 193 (21.44 %) | 1.01 | 1 / 0 | exact (not recorded) |" in b
+    with pytest.raises(BipedError, match="no results file"):
+        compare_files([("c", tmp_path / "none.csv")], cpg)
+
+
+def test_results_files_option_refuses_bad_pairs(tmp_path, capsys):
+    from biped_mj.cli import main
+
+    assert main(["results", "--files", "nolabel", "--cpg", str(tmp_path)]) == 2
+    assert "LABEL=CSV" in capsys.readouterr().err
+    assert main(["results", "--cpg", str(tmp_path)]) == 2

@@ -5,11 +5,15 @@ from __future__ import annotations
 import argparse
 
 from biped_mj.cli.registry import register
-from biped_mj.experiments.results import summarise_run, table_markdown
+from biped_mj.errors import UsageError
+from biped_mj.experiments.results import compare_files, summarise_run, table_markdown
 
 
 def _args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("runs", nargs="+", help="run directories with selected.json")
+    p.add_argument("runs", nargs="*", help="run directories with selected.json")
+    p.add_argument("--files", nargs="+", default=[], metavar="LABEL=CSV",
+                   help="evaluation results files, each beside the CPG on the same "
+                        "configurations (instead of runs)")
     p.add_argument("--cpg", default="out/grids",
                    help="folder with the CPG's cpg_mujoco_{train,val,test}.csv")
     p.add_argument("--out", "-o", default=None, help="Markdown table (default: print only)")
@@ -24,11 +28,22 @@ def cmd_results(args) -> int:
         check_writable(args.out, "--out")
     if args.maps:
         check_writable_dir(args.maps, "--maps")
+    if bool(args.runs) == bool(args.files):
+        raise UsageError("give run directories or --files LABEL=CSV ..., one of the two")
     cache: dict = {}
-    rows = []
-    for run in args.runs:
-        rows += summarise_run(run, args.cpg, args.maps, cache)
-    text = table_markdown(rows)
+    if args.files:
+        pairs = []
+        for item in args.files:
+            label, sep, path = item.partition("=")
+            if not sep or not label or not path:
+                raise UsageError(f"--files: expected LABEL=CSV, got {item!r}")
+            pairs.append((label, path))
+        text = compare_files(pairs, args.cpg, cache)
+    else:
+        rows = []
+        for run in args.runs:
+            rows += summarise_run(run, args.cpg, args.maps, cache)
+        text = table_markdown(rows)
     print(text, end="")
     if args.out:
         atomic_write_text(args.out, text)

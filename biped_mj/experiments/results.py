@@ -272,3 +272,42 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
         for r in rows
     )
     return head + body
+
+
+def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,
+                  cache: dict | None = None) -> str:  # fmt: skip
+    """A Markdown table of evaluation result files, each beside the CPG on the same
+    configurations (its grid's ``cpg_mujoco_<split>.csv`` in ``cpg_dir``), with the physics
+    mode and the plant's ankle gate read from each file's header.
+
+    Args:
+        files: (label, results CSV written by ``biped-mj eval``/``grid``) pairs.
+        cpg_dir: folder of the CPG's full-grid results.
+    """
+    from biped_mj.experiments.grid import read_header, read_results
+
+    cache = {} if cache is None else cache
+    head = ("| result | set | configurations | walks | CPG, same configurations | ratio | "
+            "network only / CPG only | physics | ankle torque in the air |\n"
+            "|---|---|---|---|---|---|---|---|---|\n")  # fmt: skip
+    lines = []
+    for label, path in files:
+        path = Path(path)
+        if not path.is_file():
+            raise BipedError(f"no results file {path}")
+        header = read_header(path)
+        job = header.get("job") or {}
+        grid = str(job.get("set", ""))
+        split = split_of(grid)
+        if split is None:
+            raise BipedError(f"{path}: its set {grid!r} is not a paper grid or a sub-grid of one")
+        rows = read_results(path)
+        seconds = float(header.get("seconds") or job.get("seconds") or 10.0)
+        c = compare(rows, _cpg_rows(Path(cpg_dir), split, cache, seconds), label)
+        phys = job.get("physics") or {}
+        mode = phys.get("mode", "exact (not recorded)") if isinstance(phys, dict) else phys
+        flight = (job.get("options") or {}).get("ankle_flight", "applied (before D4)")
+        lines.append(f"| {label} | {grid} | {c.n} | {c.walks} ({100 * c.rate:.2f} %) | "
+                     f"{c.cpg_walks} ({100 * c.cpg_rate:.2f} %) | {c.ratio:.2f} | "
+                     f"{c.only_net} / {c.only_cpg} | {mode} | {flight} |")  # fmt: skip
+    return head + "\n".join(lines) + "\n"
