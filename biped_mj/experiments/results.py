@@ -25,30 +25,16 @@ from pathlib import Path
 from typing import Any
 
 from biped_mj.errors import BipedError
+from biped_mj.experiments import paper
 
-SPLITS = ("train", "val", "test")
+SPLITS = paper.SPLITS
 
-#: the paper's CPG success (%), Table 2
-PAPER_CPG = {"train": 32.1, "val": 21.67, "test": 15.91}
-#: Table 5, torque scenario: (L2, M) -> (train, val, test) %; missing cells are not in the paper
-PAPER_TABLE5 = {
-    (0.0, 1): (29.03, 24.44, 11.51), (0.0, 40): (27.9, 14.11, 10.32),
-    (0.0, 199): (30.4, 18.44, 9.68), (0.0005, 1): (28.06, 19.44, 12.04),
-    (0.005, 1): (28.55, 28.11, 17.96), (0.005, 40): (30.73, 18.56, 15.16),
-    (0.005, 199): (24.44, 17.67, 11.29), (0.05, 1): (14.76, 35.0, 24.41),
-    (0.05, 40): (35.65, 13.44, 15.81), (0.05, 199): (48.47, 22.33, 23.66),
-    (0.5, 1): (4.19, 10.89, 2.69), (0.5, 40): (44.35, 30.44, 25.91),
-    (0.5, 199): (53.06, 31.22, 33.55),
-}  # fmt: skip
-#: Table 7, position scenario (NN + PID)
-PAPER_TABLE7 = {
-    (0.0, 40): (59.76, 46.0, 41.61), (0.0, 199): (49.03, 45.56, 34.84),
-    (0.005, 40): (62.1, 53.0, 37.96), (0.005, 199): (53.15, 44.56, 40.75),
-    (0.05, 40): (68.87, 56.22, 38.39), (0.05, 199): (71.69, 64.67, 55.16),
-    (0.5, 40): (39.35, 22.67, 14.62), (0.5, 199): (69.84, 39.56, 31.08),
-}  # fmt: skip
-#: the NN + NN pipeline with the selected position network (Table 8, roughness 0)
-PAPER_NN_NN = (75.4, 68.0, 55.48)
+#: the paper's numbers, from their one home (:mod:`biped_mj.experiments.paper`): the CPG's
+#: success (%) in Table 2, Tables 5 and 7 by (L2, M) cell, NN + NN at roughness 0 (Table 8)
+PAPER_CPG = {c.split: c.pct for c in paper.TABLE2}
+PAPER_TABLE5 = paper.TABLE5_VALUES
+PAPER_TABLE7 = paper.TABLE7_VALUES
+PAPER_NN_NN = paper.TABLE8_NN_VALUES[0]
 
 
 def split_of(label: str) -> str | None:
@@ -286,3 +272,42 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
         for r in rows
     )
     return head + body
+
+
+def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,
+                  cache: dict | None = None) -> str:  # fmt: skip
+    """A Markdown table of evaluation result files, each beside the CPG on the same
+    configurations (its grid's ``cpg_mujoco_<split>.csv`` in ``cpg_dir``), with the physics
+    mode and the plant's ankle gate read from each file's header.
+
+    Args:
+        files: (label, results CSV written by ``biped-mj eval``/``grid``) pairs.
+        cpg_dir: folder of the CPG's full-grid results.
+    """
+    from biped_mj.experiments.grid import read_header, read_results
+
+    cache = {} if cache is None else cache
+    head = ("| result | set | configurations | walks | CPG, same configurations | ratio | "
+            "network only / CPG only | physics | ankle torque in the air |\n"
+            "|---|---|---|---|---|---|---|---|---|\n")  # fmt: skip
+    lines = []
+    for label, path in files:
+        path = Path(path)
+        if not path.is_file():
+            raise BipedError(f"no results file {path}")
+        header = read_header(path)
+        job = header.get("job") or {}
+        grid = str(job.get("set", ""))
+        split = split_of(grid)
+        if split is None:
+            raise BipedError(f"{path}: its set {grid!r} is not a paper grid or a sub-grid of one")
+        rows = read_results(path)
+        seconds = float(header.get("seconds") or job.get("seconds") or 10.0)
+        c = compare(rows, _cpg_rows(Path(cpg_dir), split, cache, seconds), label)
+        phys = job.get("physics") or {}
+        mode = phys.get("mode", "exact (not recorded)") if isinstance(phys, dict) else phys
+        flight = (job.get("options") or {}).get("ankle_flight", "applied (before D4)")
+        lines.append(f"| {label} | {grid} | {c.n} | {c.walks} ({100 * c.rate:.2f} %) | "
+                     f"{c.cpg_walks} ({100 * c.cpg_rate:.2f} %) | {c.ratio:.2f} | "
+                     f"{c.only_net} / {c.only_cpg} | {mode} | {flight} |")  # fmt: skip
+    return head + "\n".join(lines) + "\n"
