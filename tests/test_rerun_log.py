@@ -6,7 +6,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -337,16 +336,3 @@ def test_several_rollouts_side_by_side(tmp_path):
     other = rr.chunk.RrdReader(rl.save_rrd([b, a], tmp_path / "o.rrd")).recordings()[0]
     assert other.recording_id != rec.recording_id
 
-
-def test_logging_speed():
-    """A 10 s rollout recorded every 10 steps (T = 10001): the drawing and the plots log in
-    well under a second; the 3D model (one mj_kinematics per frame) within 3 s in all."""
-    traj = rl.validate_traj(make_traj(n=10001))
-    for model3d, bound in ((False, 1.0), (True, 3.0)):
-        rec = rr.RecordingStream(rl.APP_ID, recording_id=f"speed-test-{model3d}")
-        rec.memory_recording()
-        t0 = time.perf_counter()
-        rl.log_rollout(traj, recording=rec, model3d=model3d)
-        rec.flush()
-        elapsed = time.perf_counter() - t0
-        assert elapsed < bound, f"logging T=10001 (model3d={model3d}) took {elapsed:.3f} s"

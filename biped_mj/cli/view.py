@@ -73,8 +73,13 @@ def cmd_view(args) -> int:
     kw, make, line = view_setup(args)
     if line:
         print(line, flush=True)
+    # A viewer's main thread sits in a C render loop, where a Python signal handler never runs:
+    # let SIGTERM end the process as usual (a viewer writes no file that could be left half).
+    import signal
+
     from biped_mj import suite
 
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if args.native:
         from biped_mj.suite import native
         from biped_mj.suite.viewer import tracking_camera
