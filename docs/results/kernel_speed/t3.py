@@ -1,3 +1,4 @@
+"""One grid sweep of the CPG, timed by wall and CPU time: t3.py OUT.npy GRID MODE THREADS."""
 import time, sys, json, numpy as np
 from biped_mj.experiments.grid import cpg_factory, grid_configs, run_grid
 from biped_mj.physics.config import Physics
