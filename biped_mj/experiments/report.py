@@ -205,6 +205,7 @@ class Sources:
         for i, row in enumerate(doc["rows"]):
             if not isinstance(row, dict):
                 raise BipedError(f"{path}: row {i} is not an object")
+            _share_pcts(row)
         return doc
 
     def table_rows(self, name: str) -> list[Measured]:
@@ -529,6 +530,17 @@ def _ident(m: Measured) -> str:
 
 def _is_c1(ident: str) -> bool:
     return re.fullmatch(r"(c|#|configuration\s*#?)?\s*1", ident.strip().lower()) is not None
+
+
+def _share_pcts(row: dict[str, Any]) -> None:
+    """In place: a COG/ZMP row written by ``biped-mj stability-table`` carries its shares as
+    fractions under ``shares``; the report reads them as ``cog_share_pct``/``zmp_share_pct``."""
+    shares = row.get("shares")
+    if isinstance(shares, dict):
+        for name in ("cog", "zmp"):
+            v = shares.get(name)
+            if f"{name}_share_pct" not in row and isinstance(v, int | float):
+                row[f"{name}_share_pct"] = 100.0 * float(v)
 
 
 def _shares(rows: list[dict[str, Any]], key: str) -> dict[tuple[str, str], float]:
