@@ -324,6 +324,10 @@ def _fmt_ev(z) -> str:
     return f"{re_:.4f}" if abs(im) < 5e-5 else f"{re_:.4f} {'+' if im >= 0 else '-'} {abs(im):.4f}i"
 
 
+#: Table 12's rows keep every this-many-th sample of the limit cycle (Fig. 15)
+CYCLE_EVERY = 10
+
+
 def _table12(docs, args):
     from biped_mj.experiments.stability import fit_decay, jitter
 
@@ -353,6 +357,10 @@ def _table12(docs, args):
                "validation_decay_per_stride": dec,
                "validation_deviation_per_apex": d["validation"]["deviation_per_apex"],
                "stride_period_s": d["settle"]["stride_period_s"]}  # fmt: skip
+        # Fig. 15's data, every CYCLE_EVERY-th sample, so the report can redraw the figure
+        cyc = d.get("cycle") or {}
+        row["trajectory"] = {k: list(cyc[k][::CYCLE_EVERY]) for k in ("t", "x2", "x1_dot",
+                             "x2_dot") if k in cyc}  # fmt: skip
         rows.append(row)
         st = f"yes ({row['strides']})" if row["settled"] else f"no ({row['apexes']} apexes)"
         per = row["period_apexes"]

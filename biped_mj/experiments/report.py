@@ -1114,10 +1114,18 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
             "(`{\"x2\": [...], \"x1_dot\": [...], \"x2_dot\": [...]}`)."]))
     else:
         lines = fig("fig15_limit_cycles.png", lambda p: _cycles_fig(p, traj), "Fig. 15")
-        sections.append(Section("Fig. 15", "reproduced" if all(
-            _moduli(r) and max(_moduli(r)) < 1 for r in traj) else "differs",
-            "drawn from the stability runs (judged as Table 12: moduli inside the unit circle)",
-            lines + _protocol_json(src, "table12_stability.json")))  # fmt: skip
+        # a limit cycle is what the figure shows: a walk that never settled has none
+        unsettled = [NAMES.get(str(r.get("controller")), str(r.get("controller")))
+                     for r in traj if r.get("settled") is False]  # fmt: skip
+        stable = all(_moduli(r) and max(_moduli(r)) < 1 for r in traj)
+        ok = stable and not unsettled
+        detail = ("drawn from the stability runs: every walk settles to a limit cycle with its "
+                  "moduli inside the unit circle" if ok else
+                  "drawn from the stability runs; " + (f"no settled limit cycle: "
+                  f"{', '.join(unsettled)}" if unsettled else "a modulus outside the unit "
+                  "circle"))  # fmt: skip
+        sections.append(Section("Fig. 15", "reproduced" if ok else "differs", detail,
+                                lines + _protocol_json(src, "table12_stability.json")))
 
     sections.sort(key=lambda s: paper.ORDER.index(s.item))
     headline, head_fig = _headline(src, cpg_full, full, chosen, rough)
@@ -1276,11 +1284,15 @@ def _unit(path: Path, pts: list[dict[str, Any]]) -> None:
 def _cycles_fig(path: Path, rows: list[dict[str, Any]]) -> None:
     from biped_mj.viz.report_plots import phase_portraits
 
-    panels = [{"title": NAMES.get(str(r.get("controller")), str(r.get("controller"))),
+    def where(r: dict[str, Any]) -> str:
+        u0, ramp = r.get("u0"), r.get("ramp_deg")
+        return "" if u0 is None else f" (u0 = {float(u0):.2f}, ramp {float(ramp or 0):g})"
+
+    panels = [{"title": NAMES.get(str(r.get("controller")), str(r.get("controller"))) + where(r),
                "x2": r["trajectory"].get("x2", []), "x1_dot": r["trajectory"].get("x1_dot", []),
                "x2_dot": r["trajectory"].get("x2_dot", [])} for r in rows]  # fmt: skip
-    phase_portraits(panels, path, "Fig. 15 (paper p. 24): limit cycles of the hip states, "
-                    "u0 = 6.41, ramp 0")  # fmt: skip
+    phase_portraits(panels, path, "Fig. 15 (paper p. 24; the paper's at u0 = 6.41, ramp 0): "
+                    "limit cycles of the hip states")  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- rendering
