@@ -281,7 +281,19 @@ def test_hand_written_readme_numbers_match_the_result_files():
     recs = [json.loads((RESULTS / f"selected_{r}.json").read_text()) for r in
             ("torque_l2-0.5_m199", "position_l2-0.05_m40", "pid_c1")]  # fmt: skip
     rows = re.findall(r"^\| (sub2_\w+) \| (\d+)/(\d+) \([\d.]+ %\) \|(.*)$", text, re.M)
-    assert len(rows) == 9
+    assert len(rows) == 12
+    # rows 3-5: the torque network under the plant's ankle gate (D4) and ungated, read from
+    # the evaluation files of docs/results/ankle_gate/
+    from biped_mj.experiments.grid import read_results as _read
+
+    for s, w, n, rest in rows[3:6]:
+        gated = _read(RESULTS / "ankle_gate" / f"{s}_removed.csv")
+        free = _read(RESULTS / "ankle_gate" / f"{s}_applied.csv")
+        assert (int(w), int(n)) == (sum(r["success"] for r in gated), len(gated))
+        assert rest.startswith(f" {sum(r['success'] for r in free)}/{len(free)} (")
+        cpg = src.cpg_on(s)
+        assert f"{cpg[0]}/{cpg[1]} (" in rest
+    rows = rows[:3] + rows[6:]
     for i, (s, w, n, rest) in enumerate(rows):
         assert (int(w), int(n)) == (recs[i // 3]["scores"][s]["walks"],
                                     recs[i // 3]["scores"][s]["n"])  # fmt: skip
