@@ -1170,6 +1170,23 @@ def _walk_ramps(src: Sources) -> dict[str, str]:
 # --------------------------------------------------------------------------- headline
 
 
+def _ankle_gate_torque(src: Sources, split: str) -> Measured | None:
+    """The selected torque network on the quarter grid of ``split`` under the plant's ankle
+    gate (Decision D4; ``ankle_gate/sub2_<split>_removed.csv`` of ``eval/ankle_gate.sh``)."""
+    name = f"ankle_gate/sub2_{split}_removed.csv"
+    got = src.csv(name)
+    if got is None:
+        return None
+    header, rows = got
+    walks, n = sum(bool(r["success"]) for r in rows), len(rows)
+    cpg = src.cpg_on(f"sub2_{split}", [_pt(r) for r in rows])
+    phys = ((header.get("job") or {}).get("physics") or {}).get("mode", "exact")
+    return Measured("torque", f"sub2_{split}", 100.0 * walks / n if n else math.nan, walks, n,
+                    cpg_walks=None if cpg is None else cpg[0],
+                    cpg_ratio=None if not cpg or not cpg[0] else walks / cpg[0],
+                    source=name, note=f"plant ankle gate D4, {phys} mode")  # fmt: skip
+
+
 def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[Path], None]]:
     best: dict[tuple[str, str], Measured | None] = {}
     for s in SPLITS:
@@ -1181,6 +1198,9 @@ def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[
                 cands += [m for m in chosen[scen].measured(src) if m.split == s]
             if full[c][s] is not None:
                 cands.append(full[c][s])
+            d4 = _ankle_gate_torque(src, s) if c == "torque" else None
+            if d4 is not None:  # the current plant (D4) before an ungated result of its size
+                cands = [d4] + [m for m in cands if (m.configs or 0) > (d4.configs or 0)]
             best[(c, s)] = _best(cands)
     lines = ["| controller | " + " | ".join(f"{s}: ours | {s}: paper" for s in SPLITS) + " |",
              "|---|" + "---|---|" * len(SPLITS)]  # fmt: skip
@@ -1195,6 +1215,12 @@ def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[
             pr = "" if c == "cpg" or not pc else f", x{p / pc:.2f}"
             cells.append(f"{ours} | {p:g} %{pr}")
         lines.append(f"| {NAMES[c]} | " + " | ".join(cells) + " |")
+    for c in CONTROLLERS:
+        notes = sorted({best[(c, s)].note for s in SPLITS if best[(c, s)] is not None
+                        and best[(c, s)].note})  # fmt: skip
+        if notes:
+            lines.append("")
+            lines.append(f"{NAMES[c]}: {'; '.join(notes)}.")
 
     def draw(path: Path) -> None:
         from biped_mj.viz.report_plots import COLOURS, grouped_bars
