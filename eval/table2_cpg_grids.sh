@@ -11,7 +11,7 @@
 # Reduced:  GRIDS="sub2_train sub2_val sub2_test" eval/table2_cpg_grids.sh   (quarter grids:
 #           320/225/240 configurations instead of 1240/900/930), or GRIDS=val for one grid.
 # Time here (2 CPU cores, no GPU):
-#   mujoco, full grids: 25-45 min. Estimate from the README's "Speed" (training grid 9.7-11.3 min
+#   mujoco, full grids: 25-45 min. Estimate from docs/results.md, "Speed" (training grid 9.7-11.3 min
 #     on a quiet machine) scaled to the 3070 configurations; the same three-grid sweep took
 #     41.6 min inside `biped-mj datasets build` with other jobs on the cores (README "Data sets").
 #   mujoco, quarter grids: 6-10 min (estimate, same scaling).

@@ -221,7 +221,8 @@ def test_paper_data_agrees_with_the_results_module():
 
 # ------------------------------------------------------------ hand-written numbers in the docs
 
-DOCS = [ROOT / "README.md", ROOT / "checkpoints" / "README.md", *sorted(RESULTS.glob("*.md"))]
+DOCS = [ROOT / "README.md", ROOT / "docs" / "results.md", ROOT / "checkpoints" / "README.md",
+        *sorted(RESULTS.glob("*.md"))]
 
 
 def _counts(path: str) -> tuple[int, int]:
@@ -243,7 +244,8 @@ def test_hand_written_counts_are_consistent():
 
 
 def test_hand_written_readme_numbers_match_the_result_files():
-    text = (ROOT / "README.md").read_text()
+    # the hand-written results narrative (moved from the README into docs/results.md)
+    text = (ROOT / "docs" / "results.md").read_text()
     src = report.Sources(RESULTS)
     # the CPG on the three grids (Table 2 section): configurations, MuJoCo and reference walks
     rows = re.findall(r"^\| (train|val|test) \[[^|]*\| (\d+) \| (\d+) \([\d.]+ %\) \| (\d+) "

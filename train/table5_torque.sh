@@ -14,7 +14,7 @@
 # Reduced:  what fits in a 2-core session (the README's Table 5 cells were run this way):
 #   CELLS="0.5:199 0:199" EPOCHS=400 SELECT=sub2_val TRACK=none \
 #       FINAL=sub2_train,sub2_val,sub2_test train/table5_torque.sh
-# Time here (2 CPU cores, no GPU; estimates from the README's "The neural controllers"):
+# Time here (2 CPU cores, no GPU; estimates from docs/results.md, "The neural controllers"):
 #   full (15 cells, 2000 epochs, 20 checkpoints each judged on the full val grid and tracked on
 #   train and test): 1-2 weeks. Training runs at 0.4-1.0 epochs/s (33-83 min per cell, M = 1
 #   about twice that); one checkpoint on the three full grids is about 1 h on one thread

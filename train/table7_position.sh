@@ -17,7 +17,7 @@
 # Reduced:  what fits in a 2-core session (see the README):
 #   CELLS="0.05:199 0:199" EPOCHS=400 SELECT=sub2_val FINAL=sub2_train,sub2_val,sub2_test \
 #       train/table7_position.sh
-# Time here (2 CPU cores, no GPU; estimates from the README's "The neural controllers"):
+# Time here (2 CPU cores, no GPU; estimates from docs/results.md, "The neural controllers"):
 #   full (8 position cells and 3 replacements, 2000 epochs, 20 checkpoints each judged on the
 #   full val grid): 2-4 days. Per run: training 35-85 min (0.4-1.0 epochs/s; the curriculum's
 #   1400 epochs took 27 min on one loaded core), 20 x 974 s on the val grid (one thread) and
