@@ -44,6 +44,7 @@ COMMAND_MODULES = (
     "biped_mj.cli.eval",
     "biped_mj.cli.results",
     "biped_mj.cli.demo",
+    "biped_mj.cli.robustness",
 )
 
 

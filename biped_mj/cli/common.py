@@ -34,10 +34,44 @@ def positive_float(text: str) -> float:
     return v
 
 
-def torque_limit_arg(text: str) -> float:
-    if text.lower() in ("inf", "none"):
-        return math.inf
-    return positive_float(text)
+def nonneg_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a terrain seed)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def parse_torque_limits(text: str, flag: str = "--torque-limit") -> float | tuple[float, ...]:
+    """One limit for every joint or six (Tr1..Tr6), comma-separated (N m, > 0; inf = none)."""
+    parts = [t.strip() for t in text.split(",")]
+    if len(parts) not in (1, 6) or not all(parts):
+        raise UsageError(f"{flag} needs one number or six comma-separated numbers (N m), "
+                         f"got {text!r}")  # fmt: skip
+    vals = []
+    for t in parts:
+        if t.lower() in ("inf", "none"):
+            vals.append(math.inf)
+            continue
+        try:
+            v = float(t)
+        except ValueError:
+            raise UsageError(f"{flag}: not a number: {t!r}") from None
+        if math.isnan(v) or v <= 0:
+            raise UsageError(f"{flag} must be > 0 (inf = none), got {t!r}")
+        vals.append(v)
+    return vals[0] if len(vals) == 1 else tuple(vals)
+
+
+def torque_limit_arg(text: str) -> float | tuple[float, ...]:
+    """argparse type of ``--torque-limit``: one number or six (Tr1..Tr6), N m."""
+    try:
+        return parse_torque_limits(text)
+    except UsageError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def parse_assignments(items: list[str], what: str) -> dict[str, str]:
@@ -297,7 +331,7 @@ def pid_from_args(args, pipeline: str | None = None,
 
 def fixed_settings(args) -> dict[str, Any]:
     fixed = {}
-    for name in ("roughness", "mass_scale", "torque_limit"):
+    for name in ("roughness", "terrain_seed", "mass_scale", "torque_limit"):
         v = getattr(args, name, None)
         if v is not None:
             fixed[name] = v

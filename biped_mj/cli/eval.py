@@ -32,6 +32,7 @@ from biped_mj.cli.common import (
     build_model_params,
     fixed_settings,
     grid_name,
+    nonneg_int,
     pid_from_args,
     positive_float,
     sweep_settings,
@@ -67,6 +68,8 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, ...]")
     p.add_argument("--seconds", type=positive_float, default=10.0)
     p.add_argument("--roughness", type=float, default=None, help="for every configuration (m)")
+    p.add_argument("--terrain-seed", type=nonneg_int, default=None,
+                   help="terrain draw for every configuration (default 0)")
     p.add_argument("--mass-scale", type=positive_float, default=None)
     p.add_argument("--torque-limit", type=torque_limit_arg, default=None, help="N m per joint")
     p.add_argument("--out", "-o", default=None,

@@ -14,6 +14,7 @@ from biped_mj.cli.common import (
     build_model_params,
     fixed_settings,
     grid_name,
+    nonneg_int,
     positive_float,
     sweep_settings,
     torque_limit_arg,
@@ -32,6 +33,8 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", choices=["cpg"], default="cpg")
     p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
     p.add_argument("--roughness", type=float, default=None, help="for every grid point (m)")
+    p.add_argument("--terrain-seed", type=nonneg_int, default=None,
+                   help="terrain draw for every configuration (default 0)")
     p.add_argument("--mass-scale", type=positive_float, default=None)
     p.add_argument("--torque-limit", type=torque_limit_arg, default=None)
     p.add_argument("--seconds", type=positive_float, default=10.0,

@@ -426,6 +426,8 @@ def write_results(path: str | Path, result: GridResult, meta: dict[str, Any]) ->
 
 
 def _fmt(v: Any) -> Any:
+    if isinstance(v, tuple | list):  # six joint torque limits: "l1;l2;...;l6"
+        return ";".join(str(_fmt(float(x))) for x in v)
     if isinstance(v, float):  # repr round-trips: grid u0 values are read back exactly
         return "" if math.isnan(v) else (repr(v) if math.isfinite(v) else str(v))
     return v
@@ -456,6 +458,8 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
         for k, v in r.items():
             if k == "reason":
                 row[k] = v
+            elif k == "torque_limit" and v and ";" in v:
+                row[k] = tuple(float(t) for t in v.split(";"))
             elif k in ("success", "terrain_seed"):
                 row[k] = int(float(v))
             else:

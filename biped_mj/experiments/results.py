@@ -62,7 +62,11 @@ def _key(row: dict[str, Any]) -> tuple:
     out = []
     for k, d in (("u0", 0.0), ("ramp_deg", 0.0), ("roughness", 0.0), ("mass_scale", 1.0),
                  ("torque_limit", math.inf)):  # fmt: skip
-        v = float(row.get(k, d))
+        raw = row.get(k, d)
+        if isinstance(raw, tuple | list):  # six joint torque limits
+            out.append(tuple(round(float(x), 9) for x in raw))
+            continue
+        v = float(raw)
         out.append(d if math.isnan(v) else round(v, 9))
     return tuple(out)
 

@@ -37,6 +37,13 @@ from biped_mj.physics.params import BodyParams, Options
 CONTROLLERS = ("cpg", "zero", "constant", *PIPELINES)
 
 
+def _limit_meta(lim) -> Any:
+    """A torque limit for a header: None (no limit), a number or six numbers."""
+    if isinstance(lim, tuple):
+        return list(lim)
+    return None if math.isinf(lim) else lim
+
+
 @dataclass
 class RolloutSpec:
     """Everything that defines a rollout (defaults: the paper's model, Taga's CPG).
@@ -136,7 +143,7 @@ class RolloutSpec:
             "engine": self.engine,
             "controller": self.controller,
             **self.config.to_dict(),
-            "torque_limit": None if math.isinf(lim := self.config.torque_limit) else lim,
+            "torque_limit": _limit_meta(self.config.torque_limit),
             "seconds": self.seconds,
             "every": self.every,
             "dt": self.dt,

@@ -62,7 +62,8 @@ def terrain_under(engine: Any, xs: np.ndarray) -> np.ndarray:
         return np.zeros_like(xs)
     in_order = getattr(engine, "in_order", len(table) == engine.active)
     rows = table if in_order else table[engine.ids]
-    return height(rows, xs)
+    opts = getattr(engine, "options", None)
+    return height(rows, xs, getattr(opts, "terrain", "step"))
 
 
 @dataclass

@@ -37,7 +37,7 @@ import numpy as np
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import check_every_steps, terrain_under
 from biped_mj.experiments.success import SuccessCriteria, SuccessMonitor
-from biped_mj.physics.config import Physics, RunConfig
+from biped_mj.physics.config import Physics, RunConfig, torque_limits
 from biped_mj.physics.observation import Observation
 from biped_mj.physics.params import BodyParams, Options, initial_q
 
@@ -147,7 +147,7 @@ def sweep(
         ramp_deg=np.array([c.ramp_deg for c in cf]),
         terrains=[c.terrain for c in cf],
         mass_scale=np.array([c.mass_scale for c in cf]),
-        torque_limit=np.array([c.torque_limit for c in cf]),
+        torque_limit=torque_limits(cf),
         dt=dt, integrator=physics.integrator, nthread=nthread,
         per_sim_masses=any(c.mass_scale != 1.0 for c in configs),
         rough=any(not c.terrain.flat for c in configs),
@@ -233,7 +233,7 @@ def sweep(
                 nc = [configs[i] for i in new_cfg]
                 eng.restart(new_slots, np.array([c.ramp_deg for c in nc]),
                             np.array([c.mass_scale for c in nc]),
-                            np.array([c.torque_limit for c in nc]), [c.terrain for c in nc])
+                            torque_limits(nc), [c.terrain for c in nc])
                 slot_cfg[new_slots] = new_cfg
                 slot_start[new_slots] = step
                 slot_t[new_slots] = 0.0

@@ -84,14 +84,15 @@ class Physics:
 @dataclass(frozen=True)
 class RunConfig:
     """One simulation: speed excitation, ramp (deg, + uphill), roughness (m), terrain seed,
-    mass scale (x every mass) and per-joint torque limit (N m, inf = none)."""
+    mass scale (x every mass) and torque limit (N m, inf = none): one number for every joint
+    or six, Tr1..Tr6 (hip R, hip L, knee R, knee L, ankle R, ankle L)."""
 
     u0: float = 4.5
     ramp_deg: float = 0.0
     roughness: float = 0.0
     terrain_seed: int = DEFAULT_SEED
     mass_scale: float = 1.0
-    torque_limit: float = math.inf
+    torque_limit: float | tuple[float, ...] = math.inf
 
     def __post_init__(self) -> None:
         for name in ("u0", "ramp_deg", "roughness", "mass_scale"):
@@ -104,7 +105,15 @@ class RunConfig:
             )
         if self.mass_scale <= 0:
             raise BipedError(f"mass_scale must be > 0, got {self.mass_scale}")
-        if math.isnan(self.torque_limit) or self.torque_limit <= 0:
+        lim = self.torque_limit
+        if isinstance(lim, list | tuple | np.ndarray):
+            lim = tuple(float(v) for v in lim)
+            if len(lim) != 6:
+                raise BipedError(f"torque_limit needs one value or six (Tr1..Tr6), got {lim}")
+            object.__setattr__(self, "torque_limit", lim)
+        vals = lim if isinstance(lim, tuple) else (lim,)
+        if not all(isinstance(v, int | float) for v in vals) or any(
+                math.isnan(v) or v <= 0 for v in vals):  # fmt: skip
             raise BipedError(f"torque_limit must be > 0 (inf = none), got {self.torque_limit}")
         Terrain(self.roughness, self.terrain_seed)  # validates both
 
@@ -165,6 +174,9 @@ def read_configs_csv(path: str | Path) -> list[RunConfig]:
                             raise BipedError(f"{path}, line {line}: {k} is blank")
                         continue
                     try:
+                        if k == "torque_limit" and ";" in v:
+                            vals[k] = tuple(float(t) for t in v.split(";"))
+                            continue
                         vals[k] = int(v) if k == "terrain_seed" else float(v)
                     except ValueError:
                         what = "an integer" if k == "terrain_seed" else "a number"
@@ -181,6 +193,14 @@ def read_configs_csv(path: str | Path) -> list[RunConfig]:
         raise BipedError(f"configuration file {path} is not a valid CSV file ({e})") from None
     if not out:
         raise BipedError(f"{path}: no configurations")
+    return out
+
+
+def torque_limits(configs: list[RunConfig]) -> np.ndarray:
+    """(n, 6) per-joint torque limits (N m) of configurations (a single value fills its row)."""
+    out = np.empty((len(configs), 6))
+    for i, c in enumerate(configs):
+        out[i] = c.torque_limit
     return out
 
 
@@ -206,7 +226,7 @@ def make_engine(
         ramp_deg=np.array([c.ramp_deg for c in configs]),
         terrains=[c.terrain for c in configs],
         mass_scale=np.array([c.mass_scale for c in configs]),
-        torque_limit=np.array([c.torque_limit for c in configs]),
+        torque_limit=torque_limits(configs),
         dt=dt,
         **kwargs,
     )

@@ -22,11 +22,12 @@ import numpy as np
 from biped_mj.physics import terrain as _terrain
 
 
-def below(feet: np.ndarray, table: np.ndarray | None) -> np.ndarray:
-    """(B, 2) bool: which feet are below the terrain. ``table`` None means flat (yg = 0)."""
+def below(feet: np.ndarray, table: np.ndarray | None, reading: str = "step") -> np.ndarray:
+    """(B, 2) bool: which feet are below the terrain. ``table`` None means flat (yg = 0);
+    ``reading`` is the terrain reading (:func:`biped_mj.physics.terrain.height`)."""
     if table is None:
         return feet[..., 1] < 0.0
-    return feet[..., 1] < _terrain.height(table, feet[..., 0])
+    return feet[..., 1] < _terrain.height(table, feet[..., 0], reading)
 
 
 def refresh_anchors(anchor: np.ndarray, feet: np.ndarray, is_below: np.ndarray) -> None:

@@ -24,8 +24,9 @@ instants are resolved per step, as in the reference. Integrator: RK4 (the refere
 ``implicitfast`` and ``Euler`` are options, compared in ``benchmarks/agreement.py``).
 
 Per-simulation model fields: gravity (ramps, ``opt.gravity`` tilted in the robot frame) and the
-masses and inertias (mass scale). Torque limits clip the motor torques. A simulation that
-MuJoCo reports as diverged (error or warning) is marked and stops being stepped.
+masses and inertias (mass scale). Torque limits (per simulation and joint) clip the motor
+torques. A simulation that MuJoCo reports as diverged (error or warning) is marked and stops
+being stepped.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from biped_mj.physics import ground
 from biped_mj.physics.geometry import feet_from_q, q_to_qpos, qpos_to_q
 from biped_mj.physics.model import ACT, NU, build_model
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q
+from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q, joint_limits
 from biped_mj.physics.reference import gravity_components
 from biped_mj.physics.terrain import Terrain, height, terrain_table
 
@@ -96,7 +97,7 @@ class MujocoEngine:
             self._mass[:] = self.model.body_mass[None] * self.mass_scale[:, None]
             self._inertia[:] = self.model.body_inertia[None] * self.mass_scale[:, None, None]
             b.set_const()
-        self.torque_limit = _vec(torque_limit, n)
+        self.torque_limit = joint_limits(torque_limit, n)
         self._clip = bool(np.any(np.isfinite(self.torque_limit)))
         if isinstance(terrains, Terrain):
             terrains = [terrains] * n
@@ -105,6 +106,8 @@ class MujocoEngine:
             terrains = [Terrain()] * n
         if rough or any(not t.flat for t in terrains):
             self.table = terrain_table(terrains)
+        self._reading = self.options.terrain
+        self._at_anchor = self.options.terrain_contact == "anchor"
         self.diverged = np.zeros(n, dtype=bool)
         self.reason: dict[int, str] = {}
         self.reset()
@@ -124,6 +127,7 @@ class MujocoEngine:
         self.t = 0.0
         # every anchor starts at its foot, also for a foot that starts below a rough cell
         self.anchor = feet_from_q(q, qd, self.body)[0].copy()
+        self.contact = np.zeros((n, 2), dtype=bool)  # below the terrain at the last step start
         self._cache = None
 
     def restart(self, slots: np.ndarray, ramp_deg: np.ndarray, mass_scale: np.ndarray,
@@ -151,7 +155,7 @@ class MujocoEngine:
             self._mass[slots] = self.model.body_mass[None] * scale[:, None]
             self._inertia[slots] = self.model.body_inertia[None] * scale[:, None, None]
             self.batch.set_const(slots)
-        self.torque_limit[slots] = torque_limit
+        self.torque_limit[slots] = joint_limits(torque_limit, len(slots))
         self._clip = bool(np.any(np.isfinite(self.torque_limit)))
         if any(not t.flat for t in terrains) and self.table is None:
             raise ValueError("this engine was made for flat ground only")
@@ -163,6 +167,7 @@ class MujocoEngine:
         self.ctrl[slots] = 0.0
         self.batch.warning[slots] = 0
         self.anchor[slots] = feet_from_q(q, np.zeros_like(q), self.body)[0]
+        self.contact[slots] = False
         self.diverged[slots] = False
         for s in slots:
             self.reason.pop(int(s), None)
@@ -197,10 +202,18 @@ class MujocoEngine:
         return qpos_to_q(self.qpos[self.ids]), qpos_to_q(self.qvel[self.ids])
 
     # ------------------------------------------------------------------ ground
-    def _below(self, p: np.ndarray) -> np.ndarray:
+    def _below(self, p: np.ndarray, contact: np.ndarray | None = None) -> np.ndarray:
+        """Feet ``p`` (k, 2, 2) of the active simulations below the terrain; with
+        ``terrain_contact = anchor`` the feet in ``contact`` (k, 2) read it under their anchor."""
         if self.table is None:
             return p[..., 1] < 0.0
-        return p[..., 1] < height(self.table[self.ids], p[..., 0])
+        x = p[..., 0]
+        if contact is not None and self._at_anchor:
+            anchor = self._anchor_active if self._cache is not None else (
+                self.anchor if self.in_order else self.anchor[self.ids])  # fmt: skip
+            x = np.where(contact, anchor[..., 0], x)
+        rows = self.table if self.in_order else self.table[self.ids]
+        return p[..., 1] < height(rows, x, self._reading)
 
     def observe(self) -> Observation:
         """The step-start observation of the active simulations (cached until the next step).
@@ -210,8 +223,16 @@ class MujocoEngine:
         if self._cache is None:
             q, qd = self.generalized()
             p, v = feet_from_q(q, qd, self.body)
-            is_below = self._below(p)
             all_active = self.in_order
+            if self._at_anchor:  # feet on the ground at the last step start read their anchor
+                was = self.contact if all_active else self.contact[self.ids]
+                is_below = self._below(p, was)
+                if all_active:
+                    self.contact[:] = is_below
+                else:
+                    self.contact[self.ids] = is_below
+            else:
+                is_below = self._below(p)
             anchor = self.anchor if all_active else self.anchor[self.ids]
             ground.refresh_anchors(anchor, p, is_below)
             if not all_active:
@@ -235,7 +256,7 @@ class MujocoEngine:
         if torque is not None:
             tr = np.asarray(torque, dtype=float)
             if self._clip:
-                lim = self.torque_limit[ids, None]
+                lim = self.torque_limit[ids]
                 tr = np.clip(tr, -lim, lim)
             ctrl[:, ACT["torque"]] = tr
         # switches and held factors are decided at the step's midpoint, predicted to second
@@ -254,7 +275,7 @@ class MujocoEngine:
             b = self.body
             ctrl[:, ACT["knee_stop"]] = b.kk * hyper - b.bk * np.maximum(s, 0) * qk_dot
         if h:
-            below = self._below(obs.feet + h * obs.feet_vel)
+            below = self._below(obs.feet + h * obs.feet_vel, obs.contact)
         else:
             below = obs.contact
         ctrl[:, ACT["ground_x"]] = below
@@ -299,7 +320,7 @@ class MujocoEngine:
             theta = theta + h * obs.omega
             p = obs.feet + h * obs.feet_vel
             anchor = self._anchor_active
-            fgy = ground.forces(p, obs.feet_vel, anchor, self._below(p), self.body.kg,
+            fgy = ground.forces(p, obs.feet_vel, anchor, self._below(p, obs.contact), self.body.kg,
                                 self.body.bg)[:, :, 1]  # fmt: skip
         tr = cpg.step(theta, obs.omega[:, 2:], fgy, self.dt)
         self.last_bad = self.step(tr)

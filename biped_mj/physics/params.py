@@ -98,6 +98,13 @@ class Options:
     * ``feedback``: ``"symmetric"`` is the model document's mirror-symmetric feedback with
       Feed2 = -Feed1 in full; ``"cpp"`` keeps ``+a4 h()`` in Feed2 (and Feed4) as the public
       C++ reimplementation does.
+    * ``terrain``: how the rough terrain's numbers make a surface
+      (:mod:`biped_mj.physics.terrain`): ``"step"`` piecewise-constant 0.1 m cells, ``"linear"``
+      straight lines between samples at the cell centres.
+    * ``terrain_contact``: where the terrain height of the contact test ``y < yg(x)`` is read:
+      ``"foot"`` under the foot at every step; ``"anchor"`` under the foot while it is in the
+      air and under its touchdown anchor while it is on the ground, so a stance foot that
+      slides onto a lower cell keeps its contact (MuJoCo engine only).
     * ``stabilization``: Baumgarte gain alpha = beta (1/s) for the reference's joint
       constraints; 0 switches stabilisation off (the constraint error then grows to ~1 mm in
       10 s; see benchmarks/constraint_drift.py).
@@ -108,8 +115,17 @@ class Options:
     ankle_gate: AnkleGate = "step"
     feedback: Feedback = "symmetric"
     stabilization: float = 500.0
+    terrain: str = "step"
+    terrain_contact: str = "foot"
 
     def __post_init__(self) -> None:
+        from biped_mj.physics.terrain import READINGS
+
+        if self.terrain not in READINGS:
+            raise BipedError(f"terrain must be one of {READINGS}, got {self.terrain!r}")
+        if self.terrain_contact not in ("foot", "anchor"):
+            raise BipedError(f"terrain_contact must be 'foot' or 'anchor', got "
+                             f"{self.terrain_contact!r}")  # fmt: skip
         if self.knee not in ("spring", "printed"):
             raise BipedError(f"knee must be 'spring' or 'printed', got {self.knee!r}")
         if self.ankle_gate not in ("step", "force"):
@@ -118,6 +134,15 @@ class Options:
             raise BipedError(f"feedback must be 'symmetric' or 'cpp', got {self.feedback!r}")
         if not (math.isfinite(self.stabilization) and self.stabilization >= 0):
             raise BipedError(f"stabilization must be >= 0, got {self.stabilization!r}")
+
+
+def joint_limits(a, n: int) -> np.ndarray:
+    """(n, 6) torque limits (N m) from a scalar, one value per simulation (n,), six per joint
+    (6,) when n != 6, or (n, 6)."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1 and a.shape[0] == n:
+        a = a[:, None]
+    return np.broadcast_to(a, (n, 6)).copy()
 
 
 #: pi/2 (rad): the angle of a segment hanging straight down (the hip damping and the CPG

@@ -26,10 +26,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from biped_mj.errors import BipedError
 from biped_mj.physics import ground
 from biped_mj.physics.geometry import feet_from_x, q_to_x, x_to_q
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q
+from biped_mj.physics.params import DT, HALF_PI, BodyParams, Options, initial_q, joint_limits
 from biped_mj.physics.terrain import Terrain, terrain_table
 
 
@@ -49,7 +50,8 @@ class ReferenceEngine:
         ramp_deg: (n,) or scalar ramp angle, positive uphill (degrees).
         terrains: n Terrain objects (or one for all); None = flat.
         mass_scale: (n,) or scalar factor on every mass and inertia.
-        torque_limit: (n,) or scalar per-joint |torque| limit (N m); inf = none.
+        torque_limit: scalar, (n,) per simulation or (n, 6) per simulation and joint |torque|
+            limit (N m); inf = none.
         dt: time step (s).
     """
 
@@ -66,6 +68,9 @@ class ReferenceEngine:
     ) -> None:
         self.body = body or BodyParams()
         self.options = options or Options()
+        if self.options.terrain_contact != "foot":
+            raise BipedError("the reference engine reads the terrain under the foot only "
+                             "(terrain_contact=foot)")
         self.n = n
         self.dt = float(dt)
         b = self.body
@@ -74,7 +79,7 @@ class ReferenceEngine:
         self.M, self.m1, self.m2 = b.M * ms, b.m1 * ms, b.m2 * ms
         self.I1, self.I2 = b.I1 * ms, b.I2 * ms
         self.gx, self.gy = gravity_components(vec(ramp_deg), b.g)
-        self.torque_limit = vec(torque_limit)
+        self.torque_limit = joint_limits(torque_limit, n)
         if isinstance(terrains, Terrain):
             terrains = [terrains] * n
         self.table = None
@@ -111,12 +116,12 @@ class ReferenceEngine:
     # ------------------------------------------------------------------ ground
     def _refresh(self) -> None:
         p, _ = feet_from_x(self.x, self.xd, self.body)
-        ground.refresh_anchors(self.anchor, p, ground.below(p, self.table))
+        ground.refresh_anchors(self.anchor, p, ground.below(p, self.table, self.options.terrain))
 
     def ground_forces(self, x: np.ndarray, xd: np.ndarray):
         """(Fg (k, 2, 2), below (k, 2), feet, feet_vel) at a state, with the current anchors."""
         p, v = feet_from_x(x, xd, self.body)
-        is_below = ground.below(p, self.table)
+        is_below = ground.below(p, self.table, self.options.terrain)
         fg = ground.forces(p, v, self.anchor, is_below, self.body.kg, self.body.bg)
         return fg, is_below, p, v
 
@@ -252,7 +257,7 @@ class ReferenceEngine:
     def _clip(self, tr: np.ndarray) -> np.ndarray:
         if np.all(np.isinf(self.torque_limit)):
             return tr
-        lim = self.torque_limit[:, None]
+        lim = self.torque_limit
         return np.clip(tr, -lim, lim)
 
     def step(self, torque: np.ndarray | None = None, cpg=None) -> None:

@@ -2,8 +2,18 @@
 
 The paper's rough terrain (sec. 4.1): heights added to the walking surface in cells 0.1 m
 wide, ``multiplier * N(0, 1)``, with *one fixed set* of random numbers for every multiplier.
-``yg(x)`` is piecewise constant per cell. Heights are in the robot's (slope) frame: y is the
-normal to the walking plane, so on a ramp the bumps stand on the slope.
+Heights are in the robot's (slope) frame: y is the normal to the walking plane, so on a ramp
+the bumps stand on the slope.
+
+Two *readings* of "heights added at 0.1 m intervals" (the Options Decision ``terrain``;
+:data:`READINGS`), both pure functions ``height(table, x, reading)`` of the per-simulation
+table and the position:
+
+* ``"step"``: piecewise constant, cell k (``X_START + k CELL <= x < X_START + (k+1) CELL``)
+  has height ``h_k``: 1-4 cm step edges (vertical walls) at every cell boundary at 0.01-0.02 m;
+* ``"linear"``: the numbers are samples at the cell centres ``X_START + (k + 0.5) CELL`` and
+  the surface is the straight line between neighbouring samples (slopes, no walls); it goes
+  linearly to 0 over the half cell outside each end of the span.
 
 The random numbers are drawn once from ``numpy.random.default_rng(seed)`` over a fixed span of
 cells starting at ``X_START``; outside the span the surface is flat (height 0). The span covers
@@ -26,6 +36,8 @@ X_START = -5.0  #: left edge of the first rough cell (m)
 N_CELLS = 600  #: number of cells: the rough span is [-5 m, 55 m)
 DEFAULT_SEED = 0  #: the fixed terrain seed used for every roughness multiplier
 MAX_ROUGHNESS = 0.5  #: largest roughness multiplier accepted (m)
+#: The readings of the cell heights (see the module docstring); the first is the default.
+READINGS = ("step", "linear")
 #: The paper's roughness multipliers (Tables 6 and 8).
 PAPER_ROUGHNESS = (0.0, 0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04)
 
@@ -78,30 +90,47 @@ def terrain_table(terrains: list[Terrain] | tuple[Terrain, ...]) -> np.ndarray:
     return table
 
 
-def height(table: np.ndarray, x: np.ndarray) -> np.ndarray:
+def height(table: np.ndarray, x: np.ndarray, reading: str = "step") -> np.ndarray:
     """yg(x) for each simulation: ``table`` (B, N_CELLS + 2) from :func:`terrain_table`.
 
     Args:
-        table: padded cell heights, one row per simulation.
+        table: padded cell heights, one row per simulation (row[0] = row[-1] = 0).
         x: positions along the surface (m), shape (B,) or (B, k).
+        reading: ``"step"`` or ``"linear"`` (module docstring).
 
     Returns:
         Heights (m), the shape of ``x``. Non-finite x gives height 0.
+
+    Exactly (v = (x - X_START) / CELL, row = table[b], N = N_CELLS):
+
+    * step: ``row[clip(floor(v) + 1, 0, N + 1)]``;
+    * linear: ``u = v + 0.5``, ``i = clip(floor(u), 0, N)``, ``f = clip(u - i, 0, 1)``,
+      ``row[i] (1 - f) + row[i + 1] f``.
     """
     x = np.asarray(x, dtype=float)
-    idx = np.floor((x - X_START) / CELL)
-    idx = np.where(np.isfinite(idx), idx, -1.0)
-    idx = np.clip(idx + 1, 0, N_CELLS + 1).astype(np.intp)
     rows = np.arange(table.shape[0]).reshape((-1,) + (1,) * (x.ndim - 1))
-    return table[rows, idx]
+    v = (x - X_START) / CELL
+    finite = np.isfinite(v)
+    if reading == "step":
+        idx = np.where(finite, np.floor(np.where(finite, v, 0.0)), -1.0)
+        idx = np.clip(idx + 1, 0, N_CELLS + 1).astype(np.intp)
+        return table[rows, idx]
+    if reading != "linear":
+        raise BipedError(f"terrain reading must be one of {READINGS}, got {reading!r}")
+    u = np.where(finite, v + 0.5, -1.0)
+    i = np.clip(np.floor(u), 0, N_CELLS)
+    f = np.clip(u - i, 0.0, 1.0)
+    i = i.astype(np.intp)
+    return table[rows, i] * (1.0 - f) + table[rows, i + 1] * f
 
 
-def height_scalar(row: Sequence[float], x: float) -> float:
+def height_scalar(row: Sequence[float], x: float, reading: str = "step") -> float:
     """:func:`height` for one simulation and one position, in float arithmetic (no NumPy).
 
     Args:
         row: that simulation's padded cell heights, ``terrain_table([terrain])[0].tolist()``.
         x: position along the surface (m).
+        reading: ``"step"`` or ``"linear"``.
 
     Returns:
         yg(x) (m), the value :func:`height` gives (0 outside the rough span and for non-finite x).
@@ -109,5 +138,10 @@ def height_scalar(row: Sequence[float], x: float) -> float:
     v = (x - X_START) / CELL
     if not math.isfinite(v):
         return row[0]
+    if reading == "linear":
+        u = v + 0.5
+        i = min(max(math.floor(u), 0), N_CELLS)
+        f = min(max(u - i, 0.0), 1.0)
+        return row[i] * (1.0 - f) + row[i + 1] * f
     i = math.floor(v) + 1
     return row[0 if i < 0 else (N_CELLS + 1 if i > N_CELLS + 1 else i)]

@@ -50,3 +50,36 @@ def gait_plot(traj: dict, path: str | Path, title: str = "") -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
+
+
+def lines_with_spread(series: dict[str, list[tuple[float, float, float]]], path: str | Path,
+                      xlabel: str, ylabel: str, title: str = "") -> None:
+    """One line per series of (x, y, spread) points, the spread as error bars; PNG, atomic.
+
+    Series whose names share their first word (a controller) share a colour; the last word
+    (a grid) picks the line style.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    heads = sorted({k.split()[0] for k in series})
+    tails = sorted({k.split()[-1] for k in series})
+    styles = ["-", "--", ":", "-."]
+    for name in sorted(series):
+        pts = sorted(series[name])
+        x, y, e = (np.array(v, dtype=float) for v in zip(*pts, strict=True))
+        ax.errorbar(x, y, yerr=e, capsize=3, marker="o", ms=3,
+                    color=f"C{heads.index(name.split()[0])}",
+                    ls=styles[tails.index(name.split()[-1]) % len(styles)], label=name)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)

@@ -1,0 +1,176 @@
+"""``biped-mj robustness``: the rough-terrain, heavier-robot and torque-limit tables.
+
+Run the missing cells of a table and write its summary::
+
+    biped-mj robustness --table 6_8 --grids sub2_train,sub2_val,sub2_test --physics fast \\
+        [--controllers cpg,torque,nn+pid,nn+nn] [--levels 0,0.01] [--seeds 0,1,2] [--threads 1]
+    biped-mj robustness --table 10 --levels 'L1 L2 L3 L4 L5 L6' ...
+    biped-mj robustness --table 9 --report-only      # summary from the cell files only
+
+The library side is :mod:`biped_mj.experiments.robustness`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from biped_mj.cli.common import (
+    add_backend_args,
+    add_model_args,
+    add_physics_args,
+    build_model_params,
+    grid_name,
+    parse_torque_limits,
+    positive_float,
+    sweep_settings,
+)
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+
+SUMMARY_NAMES = {"6_8": "table6_8_rough", "9": "table9_mass", "10": "table10_torque_limit"}
+
+
+def _args(p: argparse.ArgumentParser) -> None:
+    from biped_mj.experiments.robustness import TABLES
+
+    p.add_argument("--table", choices=tuple(TABLES), required=True,
+                   help="6_8: roughness; 9: mass scale; 10: torque limit")
+    p.add_argument("--controllers", default="cpg,torque,nn+pid,nn+nn",
+                   help="comma-separated: cpg, torque, nn+pid, nn+nn (or names given with "
+                        "--controller)")  # fmt: skip
+    p.add_argument("--controller", action="append", default=[], metavar="NAME=SPEC",
+                   help="another column: NAME=torque:CKPT, NAME=nn+pid:CKPT:PID.json or "
+                        "NAME=nn+nn:CKPT:REPLACEMENT")  # fmt: skip
+    p.add_argument("--grids", default="sub2_train,sub2_val,sub2_test",
+                   help="comma-separated grid names (train, val, test, sub2_val, ...)")
+    p.add_argument("--levels", default=None,
+                   help="comma-separated levels (default: the table's); table 10: ';'-separated "
+                        "limits, each one number or six comma-separated numbers (N m)")
+    p.add_argument("--seeds", default=None, help="terrain seeds (table 6_8; default 0,1,2)")
+    p.add_argument("--checkpoints", default="checkpoints",
+                   help="folder of torque.pt, position.pt, pid.json, pid_replacement.pt")
+    p.add_argument("--root", default="docs/results/robustness", help="cell results folder")
+    p.add_argument("--parts", default="out/robustness.parts",
+                   help="partial sweeps (resume) folder")
+    p.add_argument("--summary", default="docs/results",
+                   help="folder of the summary JSON and Markdown")
+    p.add_argument("--figure", default="docs/figures/fig12_rough.png",
+                   help="Fig. 12 (table 6_8 only; 'none' to skip)")
+    p.add_argument("--note", action="append", default=[], help="a line for the Markdown")
+    p.add_argument("--report-only", action="store_true", help="only write the summary")
+    p.add_argument("--list", action="store_true", help="print the cells to run, run nothing")
+    p.add_argument("--seconds", type=positive_float, default=10.0)
+    p.add_argument("--engine", choices=["mujoco"], default="mujoco")
+    p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
+    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
+    p.add_argument("--no-resume", action="store_true", help="ignore partial sweeps")
+    add_physics_args(p)
+    add_backend_args(p)
+    add_model_args(p)
+
+
+def _levels(table: str, text: str | None) -> list | None:
+    if text is None:
+        return None
+    if table == "10":
+        out = []
+        for item in text.split(";"):
+            if item.strip():
+                lim = parse_torque_limits(item.strip(), "--levels")
+                out.append(lim if isinstance(lim, tuple) else float(lim))
+        if not out:
+            raise UsageError("--levels: no torque limit given")
+        return out
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UsageError(f"--levels must be comma-separated numbers, got {text!r}") from None
+    if not vals or not all(math.isfinite(v) and v >= 0 for v in vals):
+        raise UsageError(f"--levels must be finite numbers >= 0, got {text!r}")
+    return vals
+
+
+def _controllers(args):
+    from biped_mj.experiments.robustness import ControllerSpec, default_controllers
+    from biped_mj.files import read_json
+
+    have = default_controllers(args.checkpoints)
+    for item in args.controller:
+        name, _, spec = item.partition("=")
+        parts = spec.split(":")
+        if not name or parts[0] not in ("torque", "nn+pid", "nn+nn") or len(parts) < 2:
+            raise UsageError(f"--controller NAME=torque:CKPT | nn+pid:CKPT:PID.json | "
+                             f"nn+nn:CKPT:REPLACEMENT, got {item!r}")  # fmt: skip
+        for f in parts[1:]:
+            if not Path(f).exists():
+                raise UsageError(f"--controller {name}: {f}: no such file")
+        if parts[0] == "torque":
+            have[name] = ControllerSpec(name, "torque", parts[1])
+        elif parts[0] == "nn+pid":
+            pid = read_json(parts[2], "PID settings") if len(parts) > 2 else None
+            have[name] = ControllerSpec(name, "nn+pid", parts[1], pid=pid)
+        else:
+            if len(parts) < 3:
+                raise UsageError(f"--controller {name}: nn+nn needs CKPT:REPLACEMENT")
+            have[name] = ControllerSpec(name, "nn+nn", parts[1], parts[2])
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    unknown = [c for c in names if c not in have]
+    if unknown:
+        raise UsageError(f"--controllers: unknown {unknown} (known: {', '.join(have)})")
+    for n in names:
+        for f in have[n].files().values():
+            if not Path(f).exists():
+                raise UsageError(f"controller {n}: {f}: no such file")
+    return names, have
+
+
+@register("robustness", _args)
+def cmd_robustness(args) -> int:
+    """Run the missing cells of a robustness table, then write its summary."""
+    from biped_mj.experiments.robustness import PAPER, run_cells, summarise, table_cells
+
+    if args.chunk < 1:
+        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.threads < 0:
+        raise UsageError(f"--threads must be >= 0, got {args.threads}")
+    grids = [g.strip() for g in args.grids.split(",") if g.strip()]
+    for g in grids:
+        try:
+            grid_name(g)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--grids: {e}") from None
+    levels = _levels(args.table, args.levels)
+    if args.table == "10" and levels is None and not args.report_only:
+        raise UsageError("--table 10 needs --levels (the torque limit(s), N m)")
+    seeds = None
+    if args.seeds is not None:
+        try:
+            seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+        except ValueError:
+            raise UsageError(f"--seeds must be comma-separated integers, got "
+                             f"{args.seeds!r}") from None  # fmt: skip
+        if not seeds or min(seeds) < 0:
+            raise UsageError(f"--seeds must be integers >= 0, got {args.seeds!r}")
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    if not args.report_only:
+        names, specs = _controllers(args)
+        sweep = sweep_settings(args)
+        cells = table_cells(args.table, names, grids, levels, seeds)
+        ran = run_cells(cells, specs, sweep, body, opts, args.root, args.parts, cpg,
+                        log=lambda t: print(t, flush=True), dry_run=args.list)  # fmt: skip
+        print(f"{len(ran)} cell(s) {'to run' if args.list else 'run'}, "
+              f"{len(cells) - len(ran)} already complete")  # fmt: skip
+        if args.list:
+            return 0
+    name = SUMMARY_NAMES[args.table]
+    out = Path(args.summary)
+    fig = None if args.figure.lower() == "none" or args.table != "6_8" else args.figure
+    from biped_mj.files import command_line
+
+    doc = summarise(args.root, args.table, PAPER[args.table], command_line(),
+                    out / f"{name}.json", out / f"{name}.md", args.note, fig)  # fmt: skip
+    print(f"table {args.table}: {len(doc['rows'])} rows -> {out / name}.json, .md"
+          + (f", {fig}" if fig else ""))
+    return 0
