@@ -70,26 +70,26 @@ def test_unknown_reading_refused(table):
         Options(terrain_contact="hip")
 
 
-def _engine_on_cell_edge(contact: str) -> tuple[MujocoEngine, np.ndarray]:
-    """An engine on a terrain whose cell 50 is 2 cm above cell 51; returns it and feet p
-    (1, 2, 2) with the right foot 1 cm high just past the edge, on the lower cell."""
+def _engine_on_cell_edge(contact: str) -> tuple[MujocoEngine, np.ndarray, np.ndarray]:
+    """An engine on a step terrain whose cell 50 is 2 cm above cell 51; returns it, feet p
+    (1, 2, 2) with the right foot 1 cm high just past the edge, on the lower cell, and
+    anchors with the right one on the high cell (where it touched down)."""
     eng = MujocoEngine(1, options=Options(terrain="step", terrain_contact=contact),
                        terrains=[Terrain(0.01, 0)])  # fmt: skip
     edge = X_START + 51 * CELL
     eng.table[0, 1 + 50] = 0.02
     eng.table[0, 1 + 51] = 0.0
     p = np.array([[[edge + 0.005, 0.01], [edge - 0.5, 0.5]]])
-    eng.anchor[0, 0] = [edge - 0.005, 0.0199]  # touched down on the high cell
-    return eng, p
+    anchor = np.array([[[edge - 0.005, 0.0199], [edge - 0.5, 0.5]]])
+    return eng, p, anchor
 
 
 def test_anchor_contact_keeps_a_sliding_stance_foot_on_its_cell():
-    eng, p = _engine_on_cell_edge("foot")
-    contact = np.array([[True, False]])
-    assert not eng._below(p, contact)[0, 0]  # under the foot: the lower cell, 1 cm below
-    eng, p = _engine_on_cell_edge("anchor")
-    assert eng._below(p, contact)[0, 0]  # under its anchor: the high cell
-    assert not eng._below(p, np.array([[False, False]]))[0, 0]  # in the air: under the foot
+    eng, p, anchor = _engine_on_cell_edge("foot")
+    assert not eng._below(p, anchor)[0, 0]  # under the foot: the lower cell, 1 cm below it
+    eng, p, anchor = _engine_on_cell_edge("anchor")
+    assert eng._below(p, anchor)[0, 0]  # under its anchor: the high cell, 1 cm above it
+    assert Options().terrain == "linear" and Options().terrain_contact == "anchor"
 
 
 # ----------------------------------------------------------------------------- torque limits

@@ -30,7 +30,7 @@ SCRIPTS = sorted(
     if not p.name.startswith("_")
 )
 #: sample arguments for the scripts that need some; extra cases of optional arguments
-ARGS = {"eval/table10_torque_limit_cpg.sh": ["30"]}
+ARGS: dict[str, list[str]] = {}
 CASES = [(s, ARGS.get(s, [])) for s in SCRIPTS] + [("eval/table2_cpg_grids.sh", ["reference"])]
 CASE_IDS = [" ".join([s, *a]) for s, a in CASES]
 #: what a dry run may print: the command line and the file operations around it
@@ -186,11 +186,10 @@ def test_dry_run_same_both_ways(sandbox):
 
 def test_dry_run_quotes_arguments(sandbox):
     repo, env = sandbox
-    proc = _bash(repo, {**env, "DRY_RUN": "1", "GRIDS": "val"}, "eval/table10_torque_limit_cpg.sh",
-                 "3 'x'")  # fmt: skip
+    proc = _bash(repo, {**env, "DRY_RUN": "1", "GRIDS": "val 'x'"}, "eval/table6_8_rough.sh")
     assert proc.returncode == 0, proc.stderr
-    (_, grid) = _commands(proc.stdout)
-    assert grid[grid.index("--torque-limit") + 1] == "3 'x'"
+    (cmd,) = _commands(proc.stdout)
+    assert cmd[cmd.index("--grids") + 1] == "val 'x'"
 
 
 def test_not_found_fails_in_one_line(sandbox):
@@ -215,18 +214,16 @@ def _stub(folder: Path, tag: str) -> Path:
 def test_real_run_finds_biped_mj(sandbox, tmp_path, where):
     """On PATH first, else $VIRTUAL_ENV/bin, else <repo>/.venv/bin; the commands run."""
     repo, env = sandbox
-    env = {**env, "STUB_LOG": str(tmp_path / "log"), "GRIDS": "val test"}
+    env = {**env, "STUB_LOG": str(tmp_path / "log"), "GRIDS": "val,test", "MASS_SCALES": "1,1.2"}
     env["PATH"] = os.pathsep.join([str(_tool_dir(tmp_path / "bin2", ("mkdir",))), env["PATH"]])
     _stub(repo / ".venv" / "bin", "venv")
     if where in ("path", "virtualenv"):
         env["VIRTUAL_ENV"] = str(_stub(tmp_path / "env" / "bin", "virtualenv").parent)
     if where == "path":
         env["PATH"] = os.pathsep.join([str(_stub(tmp_path / "onpath", "path")), env["PATH"]])
-    proc = _bash(repo, env, "eval/table10_torque_limit_cpg.sh", "30")
+    proc = _bash(repo, env, "eval/table9_mass.sh")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == ""
-    assert (repo / "out" / "torque_limit").is_dir()
     assert (tmp_path / "log").read_text().splitlines() == [
-        f"{where} grid --grid {g} --torque-limit 30 --out out/torque_limit/cpg_{g}_30.csv"
-        for g in ("val", "test")
-    ]
+        f"{where} robustness --table 9 --controllers cpg,torque,nn+pid,nn+nn --grids val,test "
+        "--levels 1,1.2 --physics fast --threads 1 --confirm docs/results/robustness_exact"]

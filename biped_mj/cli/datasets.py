@@ -1,4 +1,4 @@
-"""``biped-mj datasets build|info``: the supervised data sets (torque, position, PID)."""
+"""``biped-mj datasets build|info|clip``: the supervised data sets (torque, position, PID)."""
 
 from __future__ import annotations
 
@@ -42,6 +42,11 @@ def _args(p: argparse.ArgumentParser) -> None:
     add_model_args(b)
     i = sub.add_parser("info", help="summarise a data set file")
     i.add_argument("path")
+    c = sub.add_parser("clip", help="copy a data set with its torque targets clipped (Table 10)")
+    c.add_argument("path", help="the data set to copy (torque.h5 or pid.h5)")
+    c.add_argument("--limits", required=True,
+                   help="a limits JSON from `biped-mj torque-limits` (Tr1..Tr6, N m)")
+    c.add_argument("--out", "-o", required=True, help="the clipped copy (.h5)")
 
 
 def cmd_datasets(args) -> int:
@@ -51,6 +56,8 @@ def cmd_datasets(args) -> int:
 
         print(info(args.path))
         return 0
+    if args.action == "clip":
+        return _clip(args)
     from biped_mj.experiments.grid import grid_configs
     from biped_mj.physics.config import read_configs_csv
 
@@ -85,6 +92,29 @@ def cmd_datasets(args) -> int:
                     grid_results=Path(args.grid_results) if args.grid_results else None,
                     )  # fmt: skip
     print(json.dumps(summary))
+    return 0
+
+
+def _clip(args) -> int:
+    from biped_mj.files import check_writable, read_json
+    from biped_mj.learning.dataset_files import clip_outputs
+    from biped_mj.learning.names import TORQUES
+
+    doc = read_json(args.limits, "--limits")
+    lim = doc.get("limits") if isinstance(doc, dict) else None
+    if not (isinstance(lim, list) and len(lim) == 6):
+        raise UsageError(f"--limits {args.limits}: no six 'limits'")
+    if not Path(args.path).is_file():
+        raise UsageError(f"{args.path}: no such data set file")
+    out = check_writable(args.out, "--out")
+    if out.suffix != ".h5":
+        raise UsageError(f"--out must end in .h5, got {args.out!r}")
+    try:
+        path = clip_outputs(args.path, out, dict(zip(TORQUES, lim, strict=True)),
+                            command_line())  # fmt: skip
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    print(f"wrote {path}: {args.path} with Tr1..Tr6 clipped to {lim} N m")
     return 0
 
 

@@ -48,6 +48,8 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levels", default=None,
                    help="comma-separated levels (default: the table's); table 10: ';'-separated "
                         "limits, each one number or six comma-separated numbers (N m)")
+    p.add_argument("--limits", default=None,
+                   help="table 10: a limits JSON from `biped-mj torque-limits` (its six limits)")
     p.add_argument("--seeds", default=None, help="terrain seeds (table 6_8; default 0,1,2)")
     p.add_argument("--checkpoints", default="checkpoints",
                    help="folder of torque.pt, position.pt, pid.json, pid_replacement.pt")
@@ -58,6 +60,8 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="folder of the summary JSON and Markdown")
     p.add_argument("--figure", default="docs/figures/fig12_rough.png",
                    help="Fig. 12 (table 6_8 only; 'none' to skip)")
+    p.add_argument("--confirm", default=None,
+                   help="cell results folder of another physics mode to compare with")
     p.add_argument("--note", action="append", default=[], help="a line for the Markdown")
     p.add_argument("--report-only", action="store_true", help="only write the summary")
     p.add_argument("--list", action="store_true", help="print the cells to run, run nothing")
@@ -142,6 +146,17 @@ def cmd_robustness(args) -> int:
         except argparse.ArgumentTypeError as e:
             raise UsageError(f"--grids: {e}") from None
     levels = _levels(args.table, args.levels)
+    if args.limits:
+        if args.table != "10":
+            raise UsageError("--limits only applies to --table 10")
+        from biped_mj.files import read_json
+
+        doc = read_json(args.limits, "--limits")
+        lim = doc.get("limits") if isinstance(doc, dict) else None
+        if not (isinstance(lim, list) and len(lim) == 6
+                and all(isinstance(v, int | float) and v > 0 for v in lim)):  # fmt: skip
+            raise UsageError(f"--limits {args.limits}: no six positive 'limits'")
+        levels = (levels or []) + [tuple(float(v) for v in lim)]
     if args.table == "10" and levels is None and not args.report_only:
         raise UsageError("--table 10 needs --levels (the torque limit(s), N m)")
     seeds = None
@@ -170,7 +185,65 @@ def cmd_robustness(args) -> int:
     from biped_mj.files import command_line
 
     doc = summarise(args.root, args.table, PAPER[args.table], command_line(),
-                    out / f"{name}.json", out / f"{name}.md", args.note, fig)  # fmt: skip
+                    out / f"{name}.json", out / f"{name}.md", args.note, fig,
+                    args.confirm)  # fmt: skip
     print(f"table {args.table}: {len(doc['rows'])} rows -> {out / name}.json, .md"
           + (f", {fig}" if fig else ""))
+    return 0
+
+
+def _limits_args(p: argparse.ArgumentParser) -> None:
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--grid", type=grid_name, default=None,
+                     help="simulate every configuration of this grid")
+    src.add_argument("--grid-results", default="docs/results/cpg_mujoco_train.csv",
+                     help="CPG results CSV: simulate the configurations that walked there "
+                          "(default: the committed training-grid CPG run)")  # fmt: skip
+    p.add_argument("--fraction", type=positive_float, default=0.25,
+                   help="limit = fraction x the largest |torque| per joint (the paper: 0.25)")
+    p.add_argument("--seconds", type=positive_float, default=10.0)
+    p.add_argument("--threads", type=int, default=1, help="MuJoCo threads (0 = all cores)")
+    p.add_argument("--out", "-o", required=True, help="limits JSON")
+    add_physics_args(p)
+    add_model_args(p)
+
+
+@register("torque-limits", _limits_args)
+def cmd_torque_limits(args) -> int:
+    """Table 10's limits: a fraction of the largest |Tr1..Tr6| of the CPG's successful runs."""
+    import json
+
+    from biped_mj.experiments.grid import grid_configs, read_results
+    from biped_mj.experiments.robustness import cpg_peak_torques, torque_limits_doc
+    from biped_mj.files import atomic_write_text, check_writable, plain
+    from biped_mj.physics.config import RunConfig
+
+    if args.threads < 0:
+        raise UsageError(f"--threads must be >= 0, got {args.threads}")
+    if args.fraction > 1:
+        raise UsageError(f"--fraction must be in (0, 1], got {args.fraction}")
+    out = check_writable(args.out, "--out")
+    if out.suffix != ".json":
+        raise UsageError(f"--out must end in .json, got {args.out!r}")
+    if args.grid:
+        cfgs, source = grid_configs(args.grid), f"grid {args.grid}"
+    else:
+        path = Path(args.grid_results)
+        if not path.is_file():
+            raise UsageError(f"--grid-results {path}: no such file")
+        cfgs = [RunConfig(u0=r["u0"], ramp_deg=r["ramp_deg"]) for r in read_results(path)
+                if r["success"]]  # fmt: skip
+        if not cfgs:
+            raise UsageError(f"--grid-results {path}: no configuration walked")
+        source = f"the {len(cfgs)} configurations that walked in {path}"
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    from biped_mj.cli.common import physics_from_args
+
+    phys = physics_from_args(args)
+    peaks = cpg_peak_torques(cfgs, cpg, body, opts, phys, args.seconds, args.threads)
+    doc = torque_limits_doc(peaks, args.fraction, source, phys)
+    atomic_write_text(out, json.dumps(plain(doc), indent=1) + "\n")
+    print("peak |Tr1..Tr6| (N m): " + ", ".join(f"{v:.1f}" for v in peaks["peak"])
+          + f" over {peaks['walks']} walks; limits: "
+          + ", ".join(f"{v:.2f}" for v in doc["limits"]) + f"; wrote {out}")
     return 0

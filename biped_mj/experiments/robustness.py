@@ -341,6 +341,7 @@ class CellResult:
     walks: int
     configs: int
     header: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = None
 
 
 def read_cells(root: str | Path, table: str) -> list[CellResult]:
@@ -354,7 +355,7 @@ def read_cells(root: str | Path, table: str) -> list[CellResult]:
         rows = read_results(path)
         sc = score(rows)
         out.append(CellResult(cell["controller"], cell["grid"], cell["condition"],
-                              int(cell["seed"]), sc["walks"], sc["n"], head))  # fmt: skip
+                              int(cell["seed"]), sc["walks"], sc["n"], head, path))  # fmt: skip
     return out
 
 
@@ -417,12 +418,41 @@ def protocol(results: Sequence[CellResult]) -> dict[str, Any]:
             "checkpoints": ckpts, "options": [json.loads(o) for o in opts]}  # fmt: skip
 
 
+def confirmation(results: Sequence[CellResult],
+                 other: Sequence[CellResult]) -> list[dict[str, Any]]:  # fmt: skip
+    """Cells run in two physics modes (``other``, e.g. exact, against ``results``): walks in
+    each, and the share of configurations with the same verdict."""
+    from biped_mj.experiments.grid import read_results
+
+    mine = {(r.controller, r.grid, _cond_key(r.condition), r.seed): r for r in results}
+    out = []
+    for o in other:
+        r = mine.get((o.controller, o.grid, _cond_key(o.condition), o.seed))
+        if r is None or r.path is None or o.path is None:
+            continue
+        a = {(x["u0"], x["ramp_deg"]): int(x["success"]) for x in read_results(r.path)}
+        b = {(x["u0"], x["ramp_deg"]): int(x["success"]) for x in read_results(o.path)}
+        same = sum(a[k] == b[k] for k in a if k in b)
+        out.append({"controller": o.controller, "grid": o.grid, "condition": o.condition,
+                    "seed": o.seed, "configs": o.configs,
+                    "walks": {r.header["job"]["physics"]["mode"]: r.walks,
+                              o.header["job"]["physics"]["mode"]: o.walks},
+                    "success_pct": {r.header["job"]["physics"]["mode"]:
+                                    round(100 * r.walks / r.configs, 3),
+                                    o.header["job"]["physics"]["mode"]:
+                                    round(100 * o.walks / o.configs, 3)},
+                    "verdict_agreement_pct": round(100 * same / len(b), 2)})  # fmt: skip
+    return out
+
+
 def summarise(root: str | Path, table: str, paper: dict[str, Any], command: str,
               json_out: str | Path, md_out: str | Path, notes: Sequence[str] = (),
-              figure: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
+              figure: str | Path | None = None,
+              confirm_root: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
     """Write a table's summary JSON and Markdown from its cell files under ``root``; returns
     the summary. ``paper`` maps controller -> grid -> level text -> the paper's % (with a
-    ``page`` entry), ``notes`` are lines for the Markdown."""
+    ``page`` entry), ``notes`` are lines for the Markdown; cells of the same table under
+    ``confirm_root`` (another physics mode) are compared with ours (``confirmation``)."""
     results = read_cells(root, table)
     if not results:
         raise BipedError(f"no results for table {table} under {Path(root) / table}")
@@ -430,6 +460,8 @@ def summarise(root: str | Path, table: str, paper: dict[str, Any], command: str,
     spec = table_spec(table)
     doc = {"table": table, "paper": paper, "protocol": protocol(results), "command": command,
            "provenance": provenance(), "rows": rows}  # fmt: skip
+    if confirm_root is not None and (Path(confirm_root) / table).is_dir():
+        doc["confirmation"] = confirmation(results, read_cells(confirm_root, table))
     atomic_write_text(json_out, json.dumps(plain(doc), indent=1) + "\n")
     atomic_write_text(md_out, markdown(doc, spec, notes))
     if figure is not None and spec.axis == "roughness":
@@ -493,6 +525,16 @@ def markdown(doc: dict[str, Any], spec: TableSpec, notes: Sequence[str] = ()) ->
                     else ""  # fmt: skip
                 cells.append(f"{r['success_pct']:.2f}{sp} ({wt}/{r['configs']}{ratio}){ptxt}")
             out.append(f"| {lv} | {g} | " + " | ".join(cells) + " |")
+    conf = doc.get("confirmation") or []
+    if conf:
+        out += ["", "## Confirmation in another physics mode", "",
+                "| controller | grid | condition | seed | configs | walks | verdict agreement |",
+                "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for c in conf:
+            walks = ", ".join(f"{k} {v}" for k, v in c["walks"].items())
+            out.append(f"| {c['controller']} | {c['grid']} | {json.dumps(c['condition'])} | "
+                       f"{c['seed']} | {c['configs']} | {walks} | "
+                       f"{c['verdict_agreement_pct']:.1f} % |")  # fmt: skip
     return "\n".join(out) + "\n"
 
 
@@ -554,3 +596,92 @@ PAPER: dict[str, dict[str, Any]] = {
                         "test": {"limit": 40.54}},
     },
 }  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- torque limit
+
+
+def cpg_peak_torques(configs: Sequence, cpg_params=None, body=None, options=None,
+                     physics=None, seconds: float = 10.0,
+                     nthread: int = 1) -> dict[str, Any]:  # fmt: skip
+    """The largest |Tr1..Tr6| (N m) the CPG applies, at the physics rate, over the runs of
+    ``configs`` that pass the success test (the training data set's successful patterns, when
+    ``configs`` is the training grid); returns ``{"peak": [6], "walks": n, "configs": n,
+    "argmax": [6 (u0, ramp)]}``."""
+    from biped_mj.control.cpg import CPG, preset
+    from biped_mj.experiments.simulate import simulate
+    from biped_mj.physics.config import Physics, make_engine
+    from biped_mj.physics.params import BodyParams, Options
+
+    configs = list(configs)
+    if not configs:
+        raise BipedError("no configurations for the peak CPG torques")
+    physics = physics or Physics()
+    body, options = body or BodyParams(), options or Options()
+    params = cpg_params or preset("taga")
+    cpg = CPG(params, n=len(configs), u0=np.array([c.u0 for c in configs]), options=options)
+    cpg.physics_rate = True
+    eng = make_engine("mujoco", configs, body, options, dt=physics.dt,
+                      integrator=physics.integrator, nthread=nthread)  # fmt: skip
+    peak = np.zeros((len(configs), 6))
+
+    def observe(step: int, obs, torque: np.ndarray, engine) -> None:
+        ids = engine.ids
+        peak[ids] = np.maximum(peak[ids], np.abs(np.asarray(torque, dtype=float)))
+
+    res = simulate(eng, cpg, seconds, observer=observe)
+    ok = np.flatnonzero(res.success.success)
+    if len(ok) == 0:
+        raise BipedError("no configuration walks: no peak torques")
+    best = peak[ok].max(axis=0)
+    arg = ok[peak[ok].argmax(axis=0)]
+    return {"peak": [float(v) for v in best], "walks": int(len(ok)), "configs": len(configs),
+            "argmax": [[configs[i].u0, configs[i].ramp_deg] for i in arg]}  # fmt: skip
+
+
+def torque_limits_doc(peaks: dict[str, Any], fraction: float, source: str,
+                      physics) -> dict[str, Any]:  # fmt: skip
+    """The limits file: ``fraction`` of each joint's peak CPG torque, with how it was made."""
+    if not (0 < fraction <= 1):
+        raise BipedError(f"fraction must be in (0, 1], got {fraction!r}")
+    return {"limits": [round(fraction * p, 6) for p in peaks["peak"]], "fraction": fraction,
+            "joints": ["Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6"], **peaks,
+            "source": source, "physics": physics.to_dict(), **provenance()}  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- terrain readings
+
+
+def reading_curves(files: Sequence[str | Path], flat: str | Path,
+                   paper_flat: float = 32.1) -> dict[str, Any]:  # fmt: skip
+    """The CPG's success against roughness under each terrain reading, from ``grid`` results
+    files (same grid, each with its ``options.terrain``/``terrain_contact`` and fixed
+    roughness and seed in its header) and the flat-ground run ``flat`` of the same grid: per
+    file the walks, the ratio to flat ground, the verdicts flipped against flat ground (walks
+    lost, walks gained) and the paper's ratio (Table 6's training grid, to its 32.1 %)."""
+    flat_rows = read_results(flat)
+    base = {(r["u0"], r["ramp_deg"]): int(r["success"]) for r in flat_rows}
+    n_flat = sum(base.values())
+    paper = PAPER["6_8"]["cpg"]["train"]
+    out = []
+    for f in files:
+        head = read_header(f)
+        opts = head.get("options") or {}
+        fixed = (head.get("grid") or {}).get("fixed") or {}
+        rows = read_results(f)
+        got = {(r["u0"], r["ramp_deg"]): int(r["success"]) for r in rows}
+        lost = sum(1 for k, v in base.items() if v and not got.get(k, 0))
+        gained = sum(1 for k, v in got.items() if v and not base.get(k, 0))
+        walks = sum(got.values())
+        r = float(fixed.get("roughness", 0.0))
+        p = paper.get(f"{r:g}")
+        out.append({"reading": opts.get("terrain", "step"),
+                    "contact": opts.get("terrain_contact", "foot"), "roughness": r,
+                    "seed": int(fixed.get("terrain_seed", 0)), "configs": len(rows),
+                    "walks": walks, "ratio_to_flat": round(walks / n_flat, 3) if n_flat else None,
+                    "lost": lost, "gained": gained,
+                    "paper_ratio": round(p / paper_flat, 3) if p is not None else None,
+                    "file": str(f)})  # fmt: skip
+    out.sort(key=lambda d: (d["reading"], d["contact"], d["roughness"], d["seed"]))
+    return {"flat": {"file": str(flat), "walks": n_flat, "configs": len(flat_rows),
+                     "physics": read_header(flat).get("physics")}, "rows": out}  # fmt: skip

@@ -22,12 +22,16 @@ import numpy as np
 from biped_mj.physics import terrain as _terrain
 
 
-def below(feet: np.ndarray, table: np.ndarray | None, reading: str = "step") -> np.ndarray:
-    """(B, 2) bool: which feet are below the terrain. ``table`` None means flat (yg = 0);
-    ``reading`` is the terrain reading (:func:`biped_mj.physics.terrain.height`)."""
+def below(feet: np.ndarray, table: np.ndarray | None, reading: str = "linear",
+          anchor: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """(B, 2) bool: which feet are below the terrain, ``y < yg(x)``. ``table`` None means flat
+    (yg = 0); ``reading`` is the terrain reading (:func:`biped_mj.physics.terrain.height`).
+    With ``anchor`` (B, 2, 2) the height is read under the anchors' x instead of the feet's
+    (``terrain_contact = anchor``: a stance foot keeps reading its touchdown point)."""
     if table is None:
         return feet[..., 1] < 0.0
-    return feet[..., 1] < _terrain.height(table, feet[..., 0], reading)
+    x = feet[..., 0] if anchor is None else anchor[..., 0]
+    return feet[..., 1] < _terrain.height(table, x, reading)
 
 
 def refresh_anchors(anchor: np.ndarray, feet: np.ndarray, is_below: np.ndarray) -> None:

@@ -127,7 +127,6 @@ class MujocoEngine:
         self.t = 0.0
         # every anchor starts at its foot, also for a foot that starts below a rough cell
         self.anchor = feet_from_q(q, qd, self.body)[0].copy()
-        self.contact = np.zeros((n, 2), dtype=bool)  # below the terrain at the last step start
         self._cache = None
 
     def restart(self, slots: np.ndarray, ramp_deg: np.ndarray, mass_scale: np.ndarray,
@@ -167,7 +166,6 @@ class MujocoEngine:
         self.ctrl[slots] = 0.0
         self.batch.warning[slots] = 0
         self.anchor[slots] = feet_from_q(q, np.zeros_like(q), self.body)[0]
-        self.contact[slots] = False
         self.diverged[slots] = False
         for s in slots:
             self.reason.pop(int(s), None)
@@ -202,17 +200,13 @@ class MujocoEngine:
         return qpos_to_q(self.qpos[self.ids]), qpos_to_q(self.qvel[self.ids])
 
     # ------------------------------------------------------------------ ground
-    def _below(self, p: np.ndarray, contact: np.ndarray | None = None) -> np.ndarray:
+    def _below(self, p: np.ndarray, anchor: np.ndarray | None = None) -> np.ndarray:
         """Feet ``p`` (k, 2, 2) of the active simulations below the terrain; with
-        ``terrain_contact = anchor`` the feet in ``contact`` (k, 2) read it under their anchor."""
+        ``terrain_contact = anchor`` the height is read under ``anchor`` (k, 2, 2)'s x."""
         if self.table is None:
             return p[..., 1] < 0.0
-        x = p[..., 0]
-        if contact is not None and self._at_anchor:
-            anchor = self._anchor_active if self._cache is not None else (
-                self.anchor if self.in_order else self.anchor[self.ids])  # fmt: skip
-            x = np.where(contact, anchor[..., 0], x)
         rows = self.table if self.in_order else self.table[self.ids]
+        x = anchor[..., 0] if self._at_anchor and anchor is not None else p[..., 0]
         return p[..., 1] < height(rows, x, self._reading)
 
     def observe(self) -> Observation:
@@ -224,16 +218,8 @@ class MujocoEngine:
             q, qd = self.generalized()
             p, v = feet_from_q(q, qd, self.body)
             all_active = self.in_order
-            if self._at_anchor:  # feet on the ground at the last step start read their anchor
-                was = self.contact if all_active else self.contact[self.ids]
-                is_below = self._below(p, was)
-                if all_active:
-                    self.contact[:] = is_below
-                else:
-                    self.contact[self.ids] = is_below
-            else:
-                is_below = self._below(p)
             anchor = self.anchor if all_active else self.anchor[self.ids]
+            is_below = self._below(p, anchor)
             ground.refresh_anchors(anchor, p, is_below)
             if not all_active:
                 self.anchor[self.ids] = anchor
@@ -275,7 +261,7 @@ class MujocoEngine:
             b = self.body
             ctrl[:, ACT["knee_stop"]] = b.kk * hyper - b.bk * np.maximum(s, 0) * qk_dot
         if h:
-            below = self._below(obs.feet + h * obs.feet_vel, obs.contact)
+            below = self._below(obs.feet + h * obs.feet_vel, self._anchor_active)
         else:
             below = obs.contact
         ctrl[:, ACT["ground_x"]] = below
@@ -320,7 +306,7 @@ class MujocoEngine:
             theta = theta + h * obs.omega
             p = obs.feet + h * obs.feet_vel
             anchor = self._anchor_active
-            fgy = ground.forces(p, obs.feet_vel, anchor, self._below(p, obs.contact), self.body.kg,
+            fgy = ground.forces(p, obs.feet_vel, anchor, self._below(p, anchor), self.body.kg,
                                 self.body.bg)[:, :, 1]  # fmt: skip
         tr = cpg.step(theta, obs.omega[:, 2:], fgy, self.dt)
         self.last_bad = self.step(tr)

@@ -99,12 +99,13 @@ class Options:
       Feed2 = -Feed1 in full; ``"cpp"`` keeps ``+a4 h()`` in Feed2 (and Feed4) as the public
       C++ reimplementation does.
     * ``terrain``: how the rough terrain's numbers make a surface
-      (:mod:`biped_mj.physics.terrain`): ``"step"`` piecewise-constant 0.1 m cells, ``"linear"``
-      straight lines between samples at the cell centres.
-    * ``terrain_contact``: where the terrain height of the contact test ``y < yg(x)`` is read:
-      ``"foot"`` under the foot at every step; ``"anchor"`` under the foot while it is in the
-      air and under its touchdown anchor while it is on the ground, so a stance foot that
-      slides onto a lower cell keeps its contact (MuJoCo engine only).
+      (:mod:`biped_mj.physics.terrain`): ``"linear"`` (default) straight lines between samples
+      at the cell centres; ``"step"`` piecewise-constant 0.1 m cells (walls at the edges).
+    * ``terrain_contact``: under which x the terrain height of the contact test ``y < yg(.)``
+      is read: ``"anchor"`` (default) under the foot's ground anchor, i.e. its touchdown point
+      while it is on the ground (a stance foot that slides onto a lower cell keeps its contact)
+      and its position at the last step start while it is in the air; ``"foot"`` under the
+      foot itself. docs/results/terrain_readings.md has the evidence for the defaults.
     * ``stabilization``: Baumgarte gain alpha = beta (1/s) for the reference's joint
       constraints; 0 switches stabilisation off (the constraint error then grows to ~1 mm in
       10 s; see benchmarks/constraint_drift.py).
@@ -115,8 +116,8 @@ class Options:
     ankle_gate: AnkleGate = "step"
     feedback: Feedback = "symmetric"
     stabilization: float = 500.0
-    terrain: str = "step"
-    terrain_contact: str = "foot"
+    terrain: str = "linear"
+    terrain_contact: str = "anchor"
 
     def __post_init__(self) -> None:
         from biped_mj.physics.terrain import READINGS

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from biped_mj.errors import BipedError
 from biped_mj.physics import ground
 from biped_mj.physics.geometry import feet_from_x, q_to_x, x_to_q
 from biped_mj.physics.observation import Observation
@@ -68,9 +67,6 @@ class ReferenceEngine:
     ) -> None:
         self.body = body or BodyParams()
         self.options = options or Options()
-        if self.options.terrain_contact != "foot":
-            raise BipedError("the reference engine reads the terrain under the foot only "
-                             "(terrain_contact=foot)")
         self.n = n
         self.dt = float(dt)
         b = self.body
@@ -116,12 +112,16 @@ class ReferenceEngine:
     # ------------------------------------------------------------------ ground
     def _refresh(self) -> None:
         p, _ = feet_from_x(self.x, self.xd, self.body)
-        ground.refresh_anchors(self.anchor, p, ground.below(p, self.table, self.options.terrain))
+        ground.refresh_anchors(self.anchor, p, self._below(p))
+
+    def _below(self, p: np.ndarray) -> np.ndarray:
+        at = self.anchor if self.options.terrain_contact == "anchor" else None
+        return ground.below(p, self.table, self.options.terrain, at)
 
     def ground_forces(self, x: np.ndarray, xd: np.ndarray):
         """(Fg (k, 2, 2), below (k, 2), feet, feet_vel) at a state, with the current anchors."""
         p, v = feet_from_x(x, xd, self.body)
-        is_below = ground.below(p, self.table, self.options.terrain)
+        is_below = self._below(p)
         fg = ground.forces(p, v, self.anchor, is_below, self.body.kg, self.body.bg)
         return fg, is_below, p, v
 

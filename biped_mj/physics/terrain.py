@@ -36,8 +36,9 @@ X_START = -5.0  #: left edge of the first rough cell (m)
 N_CELLS = 600  #: number of cells: the rough span is [-5 m, 55 m)
 DEFAULT_SEED = 0  #: the fixed terrain seed used for every roughness multiplier
 MAX_ROUGHNESS = 0.5  #: largest roughness multiplier accepted (m)
-#: The readings of the cell heights (see the module docstring); the first is the default.
-READINGS = ("step", "linear")
+#: The readings of the cell heights (see the module docstring); the first is the default of
+#: ``Options.terrain``.
+READINGS = ("linear", "step")
 #: The paper's roughness multipliers (Tables 6 and 8).
 PAPER_ROUGHNESS = (0.0, 0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04)
 
@@ -90,7 +91,7 @@ def terrain_table(terrains: list[Terrain] | tuple[Terrain, ...]) -> np.ndarray:
     return table
 
 
-def height(table: np.ndarray, x: np.ndarray, reading: str = "step") -> np.ndarray:
+def height(table: np.ndarray, x: np.ndarray, reading: str = "linear") -> np.ndarray:
     """yg(x) for each simulation: ``table`` (B, N_CELLS + 2) from :func:`terrain_table`.
 
     Args:
@@ -124,7 +125,7 @@ def height(table: np.ndarray, x: np.ndarray, reading: str = "step") -> np.ndarra
     return table[rows, i] * (1.0 - f) + table[rows, i + 1] * f
 
 
-def height_scalar(row: Sequence[float], x: float, reading: str = "step") -> float:
+def height_scalar(row: Sequence[float], x: float, reading: str = "linear") -> float:
     """:func:`height` for one simulation and one position, in float arithmetic (no NumPy).
 
     Args:

@@ -190,7 +190,7 @@ class Kernel:
         """yg(x) (m) of this kernel's terrain (0 on flat ground)."""
         if self.flat:
             return 0.0
-        return height_scalar(self.row, x)
+        return height_scalar(self.row, x, self.options.terrain)
 
     def run(self, m: mj.MjModel, d: mj.MjData, nstep: int) -> None:
         """Advance ``d`` by ``nstep`` physics steps (``mj_step``), refreshing gates first.
@@ -205,6 +205,7 @@ class Kernel:
         printed = self.options.knee == "printed"
         yg = self.terrain_height
         flat = self.flat
+        at_anchor = self.options.terrain_contact == "anchor"
         dt = m.opt.timestep
         h = MIDPOINT * dt
         to_q, feet = qpos_to_q_scalar, feet_from_q_scalar
@@ -232,6 +233,8 @@ class Kernel:
             prx, pry, plx, ply, vrx, vry, vlx, vly = feet(q, qd, l1, l2)
             if flat:
                 below_r, below_l = pry < 0.0, ply < 0.0
+            elif at_anchor:  # the height under the anchors (terrain_contact = anchor)
+                below_r, below_l = pry < yg(mocap[0, 0]), ply < yg(mocap[1, 0])
             else:
                 below_r, below_l = pry < yg(prx), ply < yg(plx)
             if check and (k0 + i) % every == 0:
@@ -257,6 +260,8 @@ class Kernel:
             mrx, mry, mlx, mly = prx + h * vrx, pry + h * vry, plx + h * vlx, ply + h * vly
             if flat:
                 gr, gl = mry < 0.0, mly < 0.0
+            elif at_anchor:
+                gr, gl = mry < yg(mocap[0, 0]), mly < yg(mocap[1, 0])
             else:
                 gr, gl = mry < yg(mrx), mly < yg(mlx)
             gates[hip_r] = abs(th1 - HALF_PI)

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Table 10: the controllers under a per-joint torque limit of 25 % of the largest |Tr1..Tr6| the
+# CPG applies over the training grid's successful runs (six limits, one per joint): the CPG,
+# the unchanged networks (torque.pt, NN + PID, NN + NN), and, when train/table10_torque_limit.sh
+# has made them, the networks retrained / the PID re-tuned under the limit.
+#
+# Outputs:  docs/results/robustness/10/limits.json (the six limits and the peaks),
+#           docs/results/robustness/10/<controller>/<grid>_tl<hash>.csv (one per cell),
+#           docs/results/table10_torque_limit.{json,md}; with CONFIRM=1 exact-mode cells under
+#           docs/results/robustness_exact/ and the comparison in the same summary.
+# Needs:    the project's environment (biped-mj on PATH, or .venv from `make test`),
+#           checkpoints/*.pt and docs/results/cpg_mujoco_train.csv (the committed training-grid
+#           CPG run, whose walks define the data set's successful patterns); optionally
+#           runs/torque_limit_l2-*_m199/selected.pt, runs/pid_limit/pid.json and
+#           runs/pid_replacement_limit/selected.pt from train/table10_torque_limit.sh.
+# Usage:    eval/table10_torque_limit.sh   (resumable: the limits and complete cells are kept)
+# Reduced:  GRIDS=sub8_val eval/table10_torque_limit.sh; the committed table:
+#           GRIDS=sub4_train,sub4_val,sub4_test (the default).
+# Time here (2 CPU cores shared, no GPU): the limits (332 exact-mode CPG runs) ~10 min; each
+#           controller on the sub4 grids (208 configs, fast physics) 1-4 min.
+# Dry run:  DRY_RUN=1 eval/table10_torque_limit.sh   (or --dry-run first): prints the commands.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
+grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
+physics=${PHYSICS:-fast}
+threads=${THREADS:-1}
+limits=docs/results/robustness/10/limits.json
+if [ ! -f "$limits" ] || [ "$DRY_RUN" = 1 ]; then
+  run mkdir -p docs/results/robustness/10
+  run biped-mj torque-limits --grid-results docs/results/cpg_mujoco_train.csv --fraction 0.25 \
+    --physics exact --threads "$threads" --out "$limits"
+fi
+controllers=cpg,torque,nn+pid,nn+nn
+extra=()
+for l2 in 0 0.005 0.05 0.5; do  # the torque networks retrained on clipped targets
+  ck=runs/torque_limit_l2-${l2}_m199/selected.pt
+  if [ -f "$ck" ]; then extra+=(--controller "torque_l2-${l2}=torque:$ck"); controllers+=",torque_l2-${l2}"; fi
+done
+if [ -f runs/pid_limit/pid.json ]; then  # NN + PID with the PID gains searched under the limit
+  extra+=(--controller "nn+pid_limit=nn+pid:checkpoints/position.pt:runs/pid_limit/pid.json")
+  controllers+=",nn+pid_limit"
+fi
+if [ -f runs/pid_replacement_limit/selected.pt ]; then  # the replacement retrained under it
+  extra+=(--controller "nn+nn_limit=nn+nn:checkpoints/position.pt:runs/pid_replacement_limit/selected.pt")
+  controllers+=",nn+nn_limit"
+fi
+if [ "${CONFIRM:-0}" = 1 ]; then
+  run biped-mj robustness --table 10 --limits "$limits" --controllers cpg,nn+pid,nn+nn \
+    --grids sub4_train --physics exact --threads "$threads" \
+    --root docs/results/robustness_exact --summary docs/results/robustness_exact
+fi
+run biped-mj robustness --table 10 --limits "$limits" --controllers "$controllers" "${extra[@]}" \
+  --grids "$grids" --physics "$physics" --threads "$threads" \
+  --confirm docs/results/robustness_exact

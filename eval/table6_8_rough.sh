@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Tables 6 and 8 and Fig. 12: the CPG, the torque network, NN + PID and NN + NN on rough terrain
+# (roughness multipliers 0 .. 0.04 m), each multiplier on terrain seeds 0, 1, 2 (the same seeds
+# for every controller), untrained for it; mean and spread over the seeds, ratio to the CPG.
+#
+# Outputs:  docs/results/robustness/6_8/<controller>/<grid>_r<m>_s<seed>.csv (one per cell),
+#           docs/results/table6_8_rough.{json,md}, docs/figures/fig12_rough.png; with
+#           CONFIRM=1 also exact-mode cells under docs/results/robustness_exact/ and the
+#           comparison in the same summary.
+# Needs:    the project's environment (biped-mj on PATH, or .venv from `make test`) and
+#           checkpoints/{torque.pt,position.pt,pid.json,pid_replacement.pt}.
+# Usage:    eval/table6_8_rough.sh            (resumable: a complete cell file is skipped)
+# Reduced:  GRIDS=sub8_val SEEDS=0 eval/table6_8_rough.sh   (the full table's protocol on 1/64 of
+#           a grid); the committed tables: GRIDS=sub4_train,sub4_val,sub4_test (the default).
+# Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): the sub4 grids (208 configs per
+#           seed) took about 40 min for all 25 level-seed pairs and four controllers; the full
+#           grids (3070 configs) would take ~15x that. CONFIRM=1 adds ~10 min (exact, 3 cells).
+# Dry run:  DRY_RUN=1 eval/table6_8_rough.sh   (or --dry-run first): prints the commands only.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
+grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
+seeds=${SEEDS:-0,1,2}
+levels=${LEVELS:-0,0.001,0.002,0.005,0.01,0.015,0.02,0.03,0.04}
+controllers=${CONTROLLERS:-cpg,torque,nn+pid,nn+nn}
+physics=${PHYSICS:-fast}
+threads=${THREADS:-1}
+if [ "${CONFIRM:-0}" = 1 ]; then
+  # exact-mode confirmation: three cells (CPG, NN + PID and NN + NN at 0.01 m, seed 0)
+  run biped-mj robustness --table 6_8 --controllers cpg,nn+pid,nn+nn --grids sub4_train \
+    --levels 0.01 --seeds 0 --physics exact --threads "$threads" \
+    --root docs/results/robustness_exact --summary docs/results/robustness_exact --figure none
+fi
+run biped-mj robustness --table 6_8 --controllers "$controllers" --grids "$grids" \
+  --levels "$levels" --seeds "$seeds" --physics "$physics" --threads "$threads" \
+  --confirm docs/results/robustness_exact

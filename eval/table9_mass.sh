@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Table 9: the CPG, the torque network, NN + PID and NN + NN with every mass and inertia scaled
+# by 1.0 .. 1.3; nothing retrained or retuned; ratio of each network to the CPG.
+#
+# Outputs:  docs/results/robustness/9/<controller>/<grid>_m<scale>.csv (one per cell),
+#           docs/results/table9_mass.{json,md}; with CONFIRM=1 also exact-mode cells under
+#           docs/results/robustness_exact/ and the comparison in the same summary.
+# Needs:    the project's environment (biped-mj on PATH, or .venv from `make test`) and
+#           checkpoints/{torque.pt,position.pt,pid.json,pid_replacement.pt}.
+# Usage:    eval/table9_mass.sh            (resumable: a complete cell file is skipped)
+# Reduced:  GRIDS=sub8_val MASS_SCALES=1.0,1.3 eval/table9_mass.sh; the committed table:
+#           GRIDS=sub4_train,sub4_val,sub4_test (the default).
+# Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): the sub4 grids took about
+#           25 min for the 7 scales and four controllers; full grids ~15x that.
+# Dry run:  DRY_RUN=1 eval/table9_mass.sh   (or --dry-run first): prints the commands only.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
+grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
+levels=${MASS_SCALES:-1.0,1.05,1.1,1.15,1.2,1.25,1.3}
+controllers=${CONTROLLERS:-cpg,torque,nn+pid,nn+nn}
+physics=${PHYSICS:-fast}
+threads=${THREADS:-1}
+if [ "${CONFIRM:-0}" = 1 ]; then
+  # exact-mode confirmation: three cells (CPG, NN + PID and NN + NN at x1.2)
+  run biped-mj robustness --table 9 --controllers cpg,nn+pid,nn+nn --grids sub4_train \
+    --levels 1.2 --physics exact --threads "$threads" --root docs/results/robustness_exact \
+    --summary docs/results/robustness_exact
+fi
+run biped-mj robustness --table 9 --controllers "$controllers" --grids "$grids" \
+  --levels "$levels" --physics "$physics" --threads "$threads" \
+  --confirm docs/results/robustness_exact
