@@ -193,6 +193,44 @@ def test_model_and_data_set_errors_are_one_line(w, capsys):
     refused(["datasets", "info", "cfg.csv"], w, capsys, "cfg.csv", "not an HDF5")
 
 
+ROBUSTNESS_CASES = {
+    "limit of two values": (["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv",
+                             "--torque-limit", "1,2"], ("--torque-limit", "six")),
+    "negative joint limit": (["eval", "--pipeline", "torque", "--checkpoint", "ck.pt",
+                              "--configs", "cfg.csv", *TINY, "--out", "o.csv",
+                              "--torque-limit", "1,2,3,4,5,-6"], ("--torque-limit", "-6")),
+    "negative terrain seed": (["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv",
+                               "--terrain-seed", "-1"], ("--terrain-seed", "-1")),
+    "bad roughness levels": (["robustness", "--table", "6_8", "--levels", "0,x", "--list"],
+                             ("--levels", "0,x")),
+    "bad seeds": (["robustness", "--table", "6_8", "--seeds", "-1", "--list"],
+                  ("--seeds", "-1")),
+    "unknown controller": (["robustness", "--table", "9", "--controllers", "cpg,mpc", "--list"],
+                           ("--controllers", "mpc")),
+    "bad grid": (["robustness", "--table", "9", "--grids", "sub2_x", "--list"],
+                 ("--grids", "sub2_x")),
+    "table 10 without limits": (["robustness", "--table", "10", "--list"], ("--levels",)),
+    "limits file without limits": (["robustness", "--table", "10", "--limits", "cfg.csv",
+                                    "--list"], ("--limits", "cfg.csv")),
+    "limits on table 9": (["robustness", "--table", "9", "--limits", "x.json", "--list"],
+                          ("--limits", "table 10")),
+    "torque-limits fraction": (["torque-limits", "--fraction", "2", "--out", "l.json"],
+                               ("--fraction", "2")),
+    "torque-limits no results": (["torque-limits", "--grid-results", "none.csv", "--out",
+                                  "l.json"], ("none.csv",)),
+    "terrain reading": (["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv", "--option",
+                         "terrain=spline"], ("terrain", "spline")),
+    "clip without limits": (["datasets", "clip", "data.h5", "--limits", "cfg.csv", "--out",
+                             "c.h5"], ("--limits", "cfg.csv")),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", ROBUSTNESS_CASES)
+def test_robustness_options_refused(w, capsys, case):
+    argv, fragments = ROBUSTNESS_CASES[case]
+    refused(argv, w, capsys, *fragments)
+
+
 # ----------------------------------------------------------------------------- 6. --threads
 
 

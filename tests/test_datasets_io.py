@@ -185,3 +185,21 @@ def test_git_commit_is_a_string():
     c = dio.git_commit()
     assert isinstance(c, str) and c
     assert c == "unknown" or len(c.removesuffix("-dirty")) == 40
+
+
+def test_clip_outputs_clips_targets_and_keeps_the_scaling(tmp_path):
+    src = _write(tmp_path / "d.h5")[0]
+    dst = dio.clip_outputs(src, tmp_path / "c.h5", {"tr1": 20.0}, command="clip")
+    a, c = dio.read_dataset(src), dio.read_dataset(dst)
+    assert c.scaling_out.equals(a.scaling_out) and c.scaling_in.equals(a.scaling_in)
+    for split in ("train", "val", "test"):
+        xa, ya, pa = a.physical(split)
+        xc, yc, pc = c.physical(split)
+        np.testing.assert_allclose(xc, xa, atol=1e-5)
+        np.testing.assert_allclose(yc[..., 0], np.clip(ya[..., 0], -20.0, 20.0), atol=1e-4)
+        np.testing.assert_allclose(yc[..., 1], ya[..., 1], atol=1e-4)  # tr2 not limited
+        assert np.abs(ya[..., 0]).max() > 20.0 and np.abs(yc[..., 0]).max() <= 20.0 + 1e-4
+        np.testing.assert_array_equal(pc["u0"], pa["u0"])
+    assert c.meta["clipped_outputs"]["tr1"] == 20.0
+    with pytest.raises(ValueError, match="no output channel"):
+        dio.clip_outputs(src, tmp_path / "e.h5", {"Tr9": 1.0})

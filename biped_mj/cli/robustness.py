@@ -247,3 +247,31 @@ def cmd_torque_limits(args) -> int:
           + f" over {peaks['walks']} walks; limits: "
           + ", ".join(f"{v:.2f}" for v in doc["limits"]) + f"; wrote {out}")
     return 0
+
+
+def _readings_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("files", nargs="+", help="CPG grid results on rough terrain (one reading, "
+                   "roughness and seed each, from `biped-mj grid --option terrain=...`)")
+    p.add_argument("--flat", required=True, help="the same grid's CPG results on level ground")
+    p.add_argument("--out", "-o", required=True, help="Markdown (the JSON goes beside it)")
+
+
+@register("terrain-readings", _readings_args)
+def cmd_terrain_readings(args) -> int:
+    """The CPG's success against roughness under each terrain reading, beside the paper's."""
+    import json
+
+    from biped_mj.experiments.robustness import reading_curves, readings_markdown
+    from biped_mj.files import atomic_write_text, check_writable, plain
+
+    out = check_writable(args.out, "--out")
+    if out.suffix != ".md":
+        raise UsageError(f"--out must end in .md, got {args.out!r}")
+    for f in [args.flat, *args.files]:
+        if not Path(f).is_file():
+            raise UsageError(f"{f}: no such results file")
+    doc = reading_curves(args.files, args.flat)
+    atomic_write_text(out.with_suffix(".json"), json.dumps(plain(doc), indent=1) + "\n")
+    atomic_write_text(out, readings_markdown(doc))
+    print(f"{len(doc['rows'])} runs -> {out} and {out.with_suffix('.json')}")
+    return 0

@@ -685,3 +685,30 @@ def reading_curves(files: Sequence[str | Path], flat: str | Path,
     out.sort(key=lambda d: (d["reading"], d["contact"], d["roughness"], d["seed"]))
     return {"flat": {"file": str(flat), "walks": n_flat, "configs": len(flat_rows),
                      "physics": read_header(flat).get("physics")}, "rows": out}  # fmt: skip
+
+
+def readings_markdown(doc: dict[str, Any]) -> str:
+    """:func:`reading_curves` as a Markdown table: one row per roughness, one column per
+    reading (walks, ratio to flat ground, walks lost / gained), the paper's ratio last."""
+    rows = doc["rows"]
+    keys = sorted({(r["reading"], r["contact"]) for r in rows})
+    levels = sorted({r["roughness"] for r in rows})
+    by = {(r["reading"], r["contact"], r["roughness"]): r for r in rows if r["seed"] == 0}
+    f = doc["flat"]
+    out = ["# The CPG on rough terrain under each terrain reading", "",
+           f"Flat ground: {f['walks']}/{f['configs']} walk ({f['file']}; physics "
+           f"{(f.get('physics') or {}).get('mode', '?')}). Each cell: walks, ratio to flat "
+           "ground, verdicts flipped against flat ground (-lost / +gained). Paper: its CPG's "
+           "training-grid success at that multiplier / its 32.1 % on level ground (Table 6).",
+           "", "| roughness (m) | " + " | ".join(f"{a} / {b}" for a, b in keys)
+           + " | paper ratio |", "|---|" + "---|" * (len(keys) + 1)]  # fmt: skip
+    for lv in levels:
+        cells = []
+        for a, b in keys:
+            r = by.get((a, b, lv))
+            cells.append("-" if r is None else f"{r['walks']} (x{r['ratio_to_flat']:.2f}; "
+                         f"-{r['lost']} +{r['gained']})")  # fmt: skip
+        pr = next((r["paper_ratio"] for r in rows if r["roughness"] == lv
+                   and r["paper_ratio"] is not None), None)  # fmt: skip
+        out.append(f"| {lv:g} | " + " | ".join(cells) + f" | {'-' if pr is None else pr} |")
+    return "\n".join(out) + "\n"
