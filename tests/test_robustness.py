@@ -99,7 +99,8 @@ def test_six_joint_torque_limits_clip_each_joint(tmp_path):
     lim = (10.0, 20.0, 30.0, 40.0, 5.0, 6.0)
     cfg = RunConfig(torque_limit=lim)
     assert cfg.torque_limit == lim
-    eng = MujocoEngine(2, torque_limit=np.array([lim, (np.inf,) * 6]))
+    eng = MujocoEngine(2, torque_limit=np.array([lim, (np.inf,) * 6]),
+                       options=Options(ankle_flight="applied"))  # no ankle gate here
     eng.step(np.full((2, 6), 100.0))
     np.testing.assert_array_equal(eng.ctrl[0, ACT["torque"]], lim)
     np.testing.assert_array_equal(eng.ctrl[1, ACT["torque"]], 100.0)

@@ -196,7 +196,7 @@ def read_configs_csv(path: str | Path) -> list[RunConfig]:
     return out
 
 
-def torque_limits(configs: list[RunConfig]) -> np.ndarray:
+def config_torque_limits(configs: list[RunConfig]) -> np.ndarray:
     """(n, 6) per-joint torque limits (N m) of configurations (a single value fills its row)."""
     out = np.empty((len(configs), 6))
     for i, c in enumerate(configs):
@@ -226,7 +226,7 @@ def make_engine(
         ramp_deg=np.array([c.ramp_deg for c in configs]),
         terrains=[c.terrain for c in configs],
         mass_scale=np.array([c.mass_scale for c in configs]),
-        torque_limit=torque_limits(configs),
+        torque_limit=config_torque_limits(configs),
         dt=dt,
         **kwargs,
     )
