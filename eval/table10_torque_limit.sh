@@ -24,6 +24,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
 grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
 physics=${PHYSICS:-fast}
 threads=${THREADS:-1}
+grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 limits=docs/results/robustness/10/limits.json
 if [ ! -f "$limits" ] || [ "$DRY_RUN" = 1 ]; then
   run mkdir -p docs/results/robustness/10
@@ -45,10 +46,13 @@ if [ -f runs/pid_replacement_limit/selected.pt ]; then  # the replacement retrai
   controllers+=",nn+nn_limit"
 fi
 if [ "${CONFIRM:-0}" = 1 ]; then
-  run biped-mj robustness --table 10 --limits "$limits" --controllers cpg,nn+pid,nn+nn \
+  # exact-mode confirmation on sub4_train: the CPG, the torque network and NN + PID
+  run biped-mj robustness --table 10 --limits "$limits" --controllers cpg,torque,nn+pid \
     --grids sub4_train --physics exact --threads "$threads" \
     --root docs/results/robustness_exact --summary docs/results/robustness_exact
 fi
 run biped-mj robustness --table 10 --limits "$limits" --controllers "$controllers" "${extra[@]}" \
   --grids "$grids" --physics "$physics" --threads "$threads" \
+  --note "$grid_note" \
+  --note "torque, nn+pid and nn+nn are the UNCHANGED selected networks and PID (not retrained or re-tuned for the limit); the paper's retrained columns are torque_l2-*, nn+pid_limit and nn+nn_limit." \
   --confirm docs/results/robustness_exact

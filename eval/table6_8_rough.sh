@@ -24,12 +24,16 @@ levels=${LEVELS:-0,0.001,0.002,0.005,0.01,0.015,0.02,0.03,0.04}
 controllers=${CONTROLLERS:-cpg,torque,nn+pid,nn+nn}
 physics=${PHYSICS:-fast}
 threads=${THREADS:-1}
+grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 if [ "${CONFIRM:-0}" = 1 ]; then
-  # exact-mode confirmation: three cells (CPG, NN + PID and NN + NN at 0.01 m, seed 0)
-  run biped-mj robustness --table 6_8 --controllers cpg,nn+pid,nn+nn --grids sub4_train \
-    --levels 0.01 --seeds 0 --physics exact --threads "$threads" \
-    --root docs/results/robustness_exact --summary docs/results/robustness_exact --figure none
+  # exact-mode confirmation, seed 0 on sub4_train: the CPG and NN + PID at 0.01 m, the CPG at
+  # 0.02 m (three cells; the comparison lands in the fast summary's "confirmation")
+  exact=(--table 6_8 --grids sub4_train --seeds 0 --physics exact --threads "$threads"
+    --root docs/results/robustness_exact --summary docs/results/robustness_exact --figure none)
+  run biped-mj robustness "${exact[@]}" --controllers cpg,nn+pid --levels 0.01
+  run biped-mj robustness "${exact[@]}" --controllers cpg --levels 0.02
 fi
 run biped-mj robustness --table 6_8 --controllers "$controllers" --grids "$grids" \
   --levels "$levels" --seeds "$seeds" --physics "$physics" --threads "$threads" \
+  --note "$grid_note" \
   --confirm docs/results/robustness_exact

@@ -20,12 +20,16 @@ levels=${MASS_SCALES:-1.0,1.05,1.1,1.15,1.2,1.25,1.3}
 controllers=${CONTROLLERS:-cpg,torque,nn+pid,nn+nn}
 physics=${PHYSICS:-fast}
 threads=${THREADS:-1}
+grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 if [ "${CONFIRM:-0}" = 1 ]; then
-  # exact-mode confirmation: three cells (CPG, NN + PID and NN + NN at x1.2)
-  run biped-mj robustness --table 9 --controllers cpg,nn+pid,nn+nn --grids sub4_train \
-    --levels 1.2 --physics exact --threads "$threads" --root docs/results/robustness_exact \
-    --summary docs/results/robustness_exact
+  # exact-mode confirmation on sub4_train: the CPG and NN + PID at x1.2, the CPG at x1.3
+  exact=(--table 9 --grids sub4_train --physics exact --threads "$threads"
+    --root docs/results/robustness_exact --summary docs/results/robustness_exact)
+  run biped-mj robustness "${exact[@]}" --controllers cpg,nn+pid --levels 1.2
+  run biped-mj robustness "${exact[@]}" --controllers cpg --levels 1.3
 fi
 run biped-mj robustness --table 9 --controllers "$controllers" --grids "$grids" \
   --levels "$levels" --physics "$physics" --threads "$threads" \
+  --note "$grid_note" \
+  --note "The paper's Table 9 levels and numbers are not legible in its text; its claims (Sec. 4.4) are compared in the report." \
   --confirm docs/results/robustness_exact

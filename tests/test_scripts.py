@@ -224,6 +224,7 @@ def test_real_run_finds_biped_mj(sandbox, tmp_path, where):
     proc = _bash(repo, env, "eval/table9_mass.sh")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == ""
-    assert (tmp_path / "log").read_text().splitlines() == [
-        f"{where} robustness --table 9 --controllers cpg,torque,nn+pid,nn+nn --grids val,test "
-        "--levels 1,1.2 --physics fast --threads 1 --confirm docs/results/robustness_exact"]
+    (line,) = (tmp_path / "log").read_text().splitlines()
+    assert line.startswith(f"{where} robustness --table 9 --controllers cpg,torque,nn+pid,nn+nn "
+                           "--grids val,test --levels 1,1.2 --physics fast --threads 1 --note ")
+    assert line.endswith(" --confirm docs/results/robustness_exact")
