@@ -16,7 +16,8 @@
 # Usage:    eval/table10_torque_limit.sh   (resumable: the limits and complete cells are kept)
 # Reduced:  GRIDS=sub8_val eval/table10_torque_limit.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
-# Time here (2 CPU cores shared, no GPU): the limits (332 exact-mode CPG runs) ~10 min; each
+# Time here (2 CPU cores shared, no GPU): the limits (332 CPG runs; fast physics, LIMITS_PHYSICS=exact
+#           for the exact mode, ~10 min) ~2 min; each
 #           controller on the sub4 grids (208 configs, fast physics) 1-4 min.
 # Dry run:  DRY_RUN=1 eval/table10_torque_limit.sh   (or --dry-run first): prints the commands.
 set -euo pipefail
@@ -29,7 +30,7 @@ limits=docs/results/robustness/10/limits.json
 if [ ! -f "$limits" ] || [ "$DRY_RUN" = 1 ]; then
   run mkdir -p docs/results/robustness/10
   run biped-mj torque-limits --grid-results docs/results/cpg_mujoco_train.csv --fraction 0.25 \
-    --physics exact --threads "$threads" --out "$limits"
+    --physics "${LIMITS_PHYSICS:-fast}" --threads "$threads" --out "$limits"
 fi
 controllers=cpg,torque,nn+pid,nn+nn
 extra=()
@@ -53,6 +54,6 @@ if [ "${CONFIRM:-0}" = 1 ]; then
 fi
 run biped-mj robustness --table 10 --limits "$limits" --controllers "$controllers" "${extra[@]}" \
   --grids "$grids" --physics "$physics" --threads "$threads" \
-  --note "$grid_note" \
+  --note "$grid_note" --command "GRIDS=$grids PHYSICS=$physics eval/table10_torque_limit.sh" \
   --note "torque, nn+pid and nn+nn are the UNCHANGED selected networks and PID (not retrained or re-tuned for the limit); the paper's retrained columns are torque_l2-*, nn+pid_limit and nn+nn_limit." \
   --confirm docs/results/robustness_exact

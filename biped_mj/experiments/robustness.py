@@ -467,10 +467,15 @@ def summarise(root: str | Path, table: str, paper: dict[str, Any], command: str,
     if figure is not None and spec.axis == "roughness":
         from biped_mj.viz.plots import lines_with_spread
 
-        series = {}
+        series: dict[str, list[tuple[float, float, float]]] = {}
         for r in rows:
             series.setdefault(f"{r['controller']} {r['grid']}", []).append(
                 (r["condition"]["roughness"], r["success_pct"], r.get("spread_pct", 0.0)))
+        for ctrl in sorted({r["controller"] for r in rows}):  # the paper's training grid
+            pts = (paper.get(ctrl) or {}).get("train") or {}
+            if pts:
+                series[f"{ctrl} paper-train"] = [(float(k), float(v), 0.0)
+                                                 for k, v in pts.items()]  # fmt: skip
         lines_with_spread(series, figure, "roughness multiplier (m)", "walking success (%)",
                           f"Fig. 12: success against roughness ({doc['protocol']['physics']} "
                           f"physics, mean +- std over terrain seeds)")  # fmt: skip
