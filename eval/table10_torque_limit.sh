@@ -54,6 +54,6 @@ if [ "${CONFIRM:-0}" = 1 ]; then
 fi
 run biped-mj robustness --table 10 --limits "$limits" --controllers "$controllers" "${extra[@]}" \
   --grids "$grids" --physics "$physics" --threads "$threads" \
-  --note "$grid_note" --command "GRIDS=$grids PHYSICS=$physics eval/table10_torque_limit.sh" \
+  --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table10_torque_limit.sh" \
   --note "torque, nn+pid and nn+nn are the UNCHANGED selected networks and PID (not retrained or re-tuned for the limit); the paper's retrained columns are torque_l2-*, nn+pid_limit and nn+nn_limit." \
   --confirm docs/results/robustness_exact

@@ -30,6 +30,6 @@ if [ "${CONFIRM:-0}" = 1 ]; then
 fi
 run biped-mj robustness --table 9 --controllers "$controllers" --grids "$grids" \
   --levels "$levels" --physics "$physics" --threads "$threads" \
-  --note "$grid_note" --command "GRIDS=$grids PHYSICS=$physics eval/table9_mass.sh" \
+  --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table9_mass.sh" \
   --note "The paper's Table 9 levels and numbers are not legible in its text; its claims (Sec. 4.4) are compared in the report." \
   --confirm docs/results/robustness_exact

@@ -62,7 +62,7 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="Fig. 12 (table 6_8 only; 'none' to skip)")
     p.add_argument("--confirm", default=None,
                    help="cell results folder of another physics mode to compare with")
-    p.add_argument("--command", default=None,
+    p.add_argument("--summary-command", default=None,
                    help="the command to record in the summary (default: this command line)")
     p.add_argument("--note", action="append", default=[], help="a line for the Markdown")
     p.add_argument("--report-only", action="store_true", help="only write the summary")
@@ -186,7 +186,7 @@ def cmd_robustness(args) -> int:
     fig = None if args.figure.lower() == "none" or args.table != "6_8" else args.figure
     from biped_mj.files import command_line
 
-    doc = summarise(args.root, args.table, PAPER[args.table], args.command or command_line(),
+    doc = summarise(args.root, args.table, PAPER[args.table], args.summary_command or command_line(),
                     out / f"{name}.json", out / f"{name}.md", args.note, fig,
                     args.confirm)  # fmt: skip
     print(f"table {args.table}: {len(doc['rows'])} rows -> {out / name}.json, .md"
