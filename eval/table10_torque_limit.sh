@@ -38,6 +38,9 @@ for l2 in 0 0.005 0.05 0.5; do  # the torque networks retrained on clipped targe
   ck=runs/torque_limit_l2-${l2}_m199/selected.pt
   if [ -f "$ck" ]; then extra+=(--controller "torque_l2-${l2}=torque:$ck"); controllers+=",torque_l2-${l2}"; fi
 done
+# NN + PID with the gains the paper's search under the limit found (4500, 0, 600), not searched
+extra+=(--controller "nn+pid_paper_gains=nn+pid:checkpoints/position.pt:docs/results/robustness/10/pid_paper_gains.json")
+controllers+=",nn+pid_paper_gains"
 if [ -f runs/pid_limit/pid.json ]; then  # NN + PID with the PID gains searched under the limit
   extra+=(--controller "nn+pid_limit=nn+pid:checkpoints/position.pt:runs/pid_limit/pid.json")
   controllers+=",nn+pid_limit"
@@ -56,4 +59,5 @@ run biped-mj robustness --table 10 --limits "$limits" --controllers "$controller
   --grids "$grids" --physics "$physics" --threads "$threads" \
   --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table10_torque_limit.sh" \
   --note "torque, nn+pid and nn+nn are the UNCHANGED selected networks and PID (not retrained or re-tuned for the limit); the paper's retrained columns are torque_l2-*, nn+pid_limit and nn+nn_limit." \
+  --note "nn+pid_paper_gains: position.pt with the PID gains the paper's eq. 26 search found under the limit (Kp, Ki, Kd = 4500, 0, 600; rate, reference and sign of checkpoints/pid.json), taken from the paper, not searched here." \
   --confirm docs/results/robustness_exact
