@@ -50,9 +50,10 @@ if [ -f runs/pid_replacement_limit/selected.pt ]; then  # the replacement retrai
   controllers+=",nn+nn_limit"
 fi
 if [ "${CONFIRM:-0}" = 1 ]; then
-  # exact-mode confirmation on sub4_train: the CPG, the torque network and NN + PID
+  # exact-mode confirmation on sub8_train (a subset of sub4_train): the CPG, the torque network
+  # and NN + PID under the limit (three cells)
   run biped-mj robustness --table 10 --limits "$limits" --controllers cpg,torque,nn+pid \
-    --grids sub4_train --physics exact --threads "$threads" \
+    --grids sub8_train --physics exact --threads "$threads" \
     --root docs/results/robustness_exact --summary docs/results/robustness_exact
 fi
 run biped-mj robustness --table 10 --limits "$limits" --controllers "$controllers" "${extra[@]}" \

@@ -10,8 +10,8 @@
 # Usage:    eval/table9_mass.sh            (resumable: a complete cell file is skipped)
 # Reduced:  GRIDS=sub8_val MASS_SCALES=1.0,1.3 eval/table9_mass.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
-# Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): the sub4 grids took about
-#           25 min for the 7 scales and four controllers; full grids ~15x that.
+# Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): see the issue-13 report; on
+#           sub4_train ~2-3 min per scale for the four controllers; full grids ~40x that.
 # Dry run:  DRY_RUN=1 eval/table9_mass.sh   (or --dry-run first): prints the commands only.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
@@ -22,11 +22,11 @@ physics=${PHYSICS:-fast}
 threads=${THREADS:-1}
 grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 if [ "${CONFIRM:-0}" = 1 ]; then
-  # exact-mode confirmation on sub4_train: the CPG and NN + PID at x1.2, the CPG at x1.3
-  exact=(--table 9 --grids sub4_train --physics exact --threads "$threads"
-    --root docs/results/robustness_exact --summary docs/results/robustness_exact)
-  run biped-mj robustness "${exact[@]}" --controllers cpg,nn+pid --levels 1.2
-  run biped-mj robustness "${exact[@]}" --controllers cpg --levels 1.3
+  # exact-mode confirmation on sub8_train (every 8th point: a subset of sub4_train): the CPG,
+  # the torque network and NN + PID at x1.2 (three cells)
+  run biped-mj robustness --table 9 --grids sub8_train --physics exact --threads "$threads" \
+    --root docs/results/robustness_exact --summary docs/results/robustness_exact \
+    --controllers cpg,torque,nn+pid --levels 1.2
 fi
 run biped-mj robustness --table 9 --controllers "$controllers" --grids "$grids" \
   --levels "$levels" --physics "$physics" --threads "$threads" \

@@ -179,8 +179,16 @@ def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
     assert len(rb.run_cells(cells[:1], ctrls, other, None, None, root, tmp_path / "parts",
                             log=str)) == 1  # another job: not complete  # fmt: skip
     rb.run_cells(cells, ctrls, sweep, None, None, root, tmp_path / "parts", log=str)
+    exact = SweepSettings(seconds=0.05, nthread=1, physics=Physics())
+    ex_cells = rb.table_cells("6_8", ["cpg"], ["sub16_val"], [0.01], [1])
+    rb.run_cells(ex_cells, ctrls, exact, None, None, tmp_path / "ex", tmp_path / "parts", log=str)
     doc = rb.summarise(root, "6_8", rb.PAPER["6_8"], "cmd", tmp_path / "s.json",
-                       tmp_path / "s.md", figure=tmp_path / "f.png")  # fmt: skip
+                       tmp_path / "s.md", figure=tmp_path / "f.png",
+                       confirm_root=tmp_path / "ex")  # fmt: skip
+    (conf,) = doc["confirmation"]
+    assert conf["grid"] == "sub16_val" and conf["compared_with"] == "sub8_val"
+    assert conf["configs"] == len(ex_cells[0].configs()) and set(conf["walks"]) == {"fast",
+                                                                                   "exact"}
     back = json.loads((tmp_path / "s.json").read_text())
     assert back["table"] == "6_8" and back["protocol"]["physics"] == "fast"
     assert back["protocol"]["seeds"] == [0, 1] and back["protocol"]["seconds"] == 0.05

@@ -186,9 +186,9 @@ def cmd_robustness(args) -> int:
     fig = None if args.figure.lower() == "none" or args.table != "6_8" else args.figure
     from biped_mj.files import command_line
 
-    doc = summarise(args.root, args.table, PAPER[args.table], args.summary_command or command_line(),
-                    out / f"{name}.json", out / f"{name}.md", args.note, fig,
-                    args.confirm)  # fmt: skip
+    command = args.summary_command or command_line()
+    doc = summarise(args.root, args.table, PAPER[args.table], command, out / f"{name}.json",
+                    out / f"{name}.md", args.note, fig, args.confirm)  # fmt: skip
     print(f"table {args.table}: {len(doc['rows'])} rows -> {out / name}.json, .md"
           + (f", {fig}" if fig else ""))
     return 0

@@ -420,28 +420,38 @@ def protocol(results: Sequence[CellResult]) -> dict[str, Any]:
 
 def confirmation(results: Sequence[CellResult],
                  other: Sequence[CellResult]) -> list[dict[str, Any]]:  # fmt: skip
-    """Cells run in two physics modes (``other``, e.g. exact, against ``results``): walks in
-    each, and the share of configurations with the same verdict."""
+    """Cells run in another physics mode (``other``, e.g. exact) against ``results``: for each
+    cell of ``other``, the cell of ``results`` with the same controller, condition, seed and
+    paper grid (``sub8_train`` is compared with ``sub4_train``: every 8th point is also every
+    4th), on the configurations they share: walks in each mode and the share of configurations
+    with the same verdict."""
     from biped_mj.experiments.grid import read_results
 
-    mine = {(r.controller, r.grid, _cond_key(r.condition), r.seed): r for r in results}
     out = []
     for o in other:
-        r = mine.get((o.controller, o.grid, _cond_key(o.condition), o.seed))
-        if r is None or r.path is None or o.path is None:
+        base = o.grid.rpartition("_")[2]
+        match = [r for r in results if r.controller == o.controller and r.seed == o.seed
+                 and r.grid.rpartition("_")[2] == base
+                 and _cond_key(r.condition) == _cond_key(o.condition)]  # fmt: skip
+        if not match or o.path is None:
             continue
-        a = {(x["u0"], x["ramp_deg"]): int(x["success"]) for x in read_results(r.path)}
         b = {(x["u0"], x["ramp_deg"]): int(x["success"]) for x in read_results(o.path)}
-        same = sum(a[k] == b[k] for k in a if k in b)
-        out.append({"controller": o.controller, "grid": o.grid, "condition": o.condition,
-                    "seed": o.seed, "configs": o.configs,
-                    "walks": {r.header["job"]["physics"]["mode"]: r.walks,
-                              o.header["job"]["physics"]["mode"]: o.walks},
-                    "success_pct": {r.header["job"]["physics"]["mode"]:
-                                    round(100 * r.walks / r.configs, 3),
-                                    o.header["job"]["physics"]["mode"]:
-                                    round(100 * o.walks / o.configs, 3)},
-                    "verdict_agreement_pct": round(100 * same / len(b), 2)})  # fmt: skip
+        r = max(match, key=lambda m: len(set(b) & {(x["u0"], x["ramp_deg"])
+                                                  for x in read_results(m.path)}))  # fmt: skip
+        a = {(x["u0"], x["ramp_deg"]): int(x["success"]) for x in read_results(r.path)}
+        common = [k for k in b if k in a]
+        if not common:
+            continue
+        mode_a = r.header["job"]["physics"]["mode"]
+        mode_b = o.header["job"]["physics"]["mode"]
+        wa, wb = sum(a[k] for k in common), sum(b[k] for k in common)
+        same = sum(a[k] == b[k] for k in common)
+        out.append({"controller": o.controller, "grid": o.grid, "compared_with": r.grid,
+                    "condition": o.condition, "seed": o.seed, "configs": len(common),
+                    "walks": {mode_a: wa, mode_b: wb},
+                    "success_pct": {mode_a: round(100 * wa / len(common), 3),
+                                    mode_b: round(100 * wb / len(common), 3)},
+                    "verdict_agreement_pct": round(100 * same / len(common), 2)})  # fmt: skip
     return out
 
 
@@ -533,11 +543,13 @@ def markdown(doc: dict[str, Any], spec: TableSpec, notes: Sequence[str] = ()) ->
     conf = doc.get("confirmation") or []
     if conf:
         out += ["", "## Confirmation in another physics mode", "",
-                "| controller | grid | condition | seed | configs | walks | verdict agreement |",
+                "| controller | grid (cells compared) | condition | seed | configs | walks | "
+                "verdict agreement |",
                 "|---|---|---|---|---|---|---|"]  # fmt: skip
         for c in conf:
             walks = ", ".join(f"{k} {v}" for k, v in c["walks"].items())
-            out.append(f"| {c['controller']} | {c['grid']} | {json.dumps(c['condition'])} | "
+            out.append(f"| {c['controller']} | {c['grid']} vs {c['compared_with']} | "
+                       f"{json.dumps(c['condition'])} | "
                        f"{c['seed']} | {c['configs']} | {walks} | "
                        f"{c['verdict_agreement_pct']:.1f} % |")  # fmt: skip
     return "\n".join(out) + "\n"
