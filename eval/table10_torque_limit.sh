@@ -13,7 +13,7 @@
 #           CPG run, whose walks define the data set's successful patterns); optionally
 #           runs/torque_limit_l2-*_m199/selected.pt, runs/pid_limit/pid.json and
 #           runs/pid_replacement_limit/selected.pt from train/table10_torque_limit.sh.
-# Usage:    eval/table10_torque_limit.sh   (resumable: the limits and complete cells are kept)
+# Usage:    PHYSICS=fast eval/table10_torque_limit.sh   (resumable: the limits and complete cells are kept)
 # Reduced:  GRIDS=sub8_val eval/table10_torque_limit.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
 # Time here (2 CPU cores shared, no GPU): the limits (332 CPG runs; fast physics, LIMITS_PHYSICS=exact
@@ -23,7 +23,7 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
 grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
-physics=${PHYSICS:-fast}
+physics=$PHYSICS  # eval/_lib.sh: exact unless PHYSICS=fast (the committed tables: fast)
 threads=${THREADS:-1}
 grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 limits=docs/results/robustness/10/limits.json
@@ -57,7 +57,7 @@ if [ "${CONFIRM:-0}" = 1 ]; then
     --root docs/results/robustness_exact --summary docs/results/robustness_exact
 fi
 run biped-mj robustness --table 10 --limits "$limits" --controllers "$controllers" "${extra[@]}" \
-  --grids "$grids" --physics "$physics" --threads "$threads" \
+  --grids "$grids" "${PHYSICS_ARGS[@]}" --threads "$threads" \
   --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table10_torque_limit.sh" \
   --note "torque, nn+pid and nn+nn are the UNCHANGED selected networks and PID (not retrained or re-tuned for the limit); the paper's retrained columns are torque_l2-*, nn+pid_limit and nn+nn_limit." \
   --note "nn+pid_paper_gains: position.pt with the PID gains the paper's eq. 26 search found under the limit (Kp, Ki, Kd = 4500, 0, 600; rate, reference and sign of checkpoints/pid.json), taken from the paper, not searched here." \

@@ -9,7 +9,8 @@
 #           comparison in the same summary.
 # Needs:    the project's environment (biped-mj on PATH, or .venv from `make test`) and
 #           checkpoints/{torque.pt,position.pt,pid.json,pid_replacement.pt}.
-# Usage:    eval/table6_8_rough.sh            (resumable: a complete cell file is skipped)
+# Usage:    PHYSICS=fast eval/table6_8_rough.sh   (resumable: a complete cell file is skipped;
+#           PHYSICS defaults to exact, as in every script, see eval/_lib.sh)
 # Reduced:  GRIDS=sub8_val SEEDS=0 eval/table6_8_rough.sh   (the full table's protocol on 1/64 of
 #           a grid); the committed tables: GRIDS=sub4_train,sub4_val,sub4_test (the default).
 # Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): the sub4 grids (208 configs per
@@ -22,18 +23,18 @@ grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
 seeds=${SEEDS:-0,1,2}
 levels=${LEVELS:-0,0.001,0.002,0.005,0.01,0.015,0.02,0.03,0.04}
 controllers=${CONTROLLERS:-cpg,torque,nn+pid,nn+nn}
-physics=${PHYSICS:-fast}
+physics=$PHYSICS  # eval/_lib.sh: exact unless PHYSICS=fast (the committed tables: fast)
 threads=${THREADS:-1}
 grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 if [ "${CONFIRM:-0}" = 1 ]; then
-  # exact-mode confirmation, seed 0 on sub4_train: the CPG and NN + PID at 0.01 m, the CPG at
-  # 0.02 m (three cells; the comparison lands in the fast summary's "confirmation")
-  exact=(--table 6_8 --grids sub4_train --seeds 0 --physics exact --threads "$threads"
-    --root docs/results/robustness_exact --summary docs/results/robustness_exact --figure none)
-  run biped-mj robustness "${exact[@]}" --controllers cpg,nn+pid --levels 0.01
-  run biped-mj robustness "${exact[@]}" --controllers cpg --levels 0.02
+  # exact-mode confirmation on sub8_train (every 8th point: a subset of sub4_train), seed 0:
+  # the CPG, the torque network and NN + PID at 0.01 m (three cells)
+  run biped-mj robustness --table 6_8 --grids sub8_train --seeds 0 --physics exact \
+    --threads "$threads" --root docs/results/robustness_exact \
+    --summary docs/results/robustness_exact --figure none --controllers cpg,torque,nn+pid \
+    --levels 0.01
 fi
 run biped-mj robustness --table 6_8 --controllers "$controllers" --grids "$grids" \
-  --levels "$levels" --seeds "$seeds" --physics "$physics" --threads "$threads" \
-  --note "$grid_note" \
+  --levels "$levels" --seeds "$seeds" "${PHYSICS_ARGS[@]}" --threads "$threads" \
+  --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table6_8_rough.sh" \
   --confirm docs/results/robustness_exact

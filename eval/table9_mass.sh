@@ -7,7 +7,7 @@
 #           docs/results/robustness_exact/ and the comparison in the same summary.
 # Needs:    the project's environment (biped-mj on PATH, or .venv from `make test`) and
 #           checkpoints/{torque.pt,position.pt,pid.json,pid_replacement.pt}.
-# Usage:    eval/table9_mass.sh            (resumable: a complete cell file is skipped)
+# Usage:    PHYSICS=fast eval/table9_mass.sh            (resumable: a complete cell file is skipped)
 # Reduced:  GRIDS=sub8_val MASS_SCALES=1.0,1.3 eval/table9_mass.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
 # Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): see the issue-13 report; on
@@ -18,7 +18,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
 grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
 levels=${MASS_SCALES:-1.0,1.05,1.1,1.15,1.2,1.25,1.3}
 controllers=${CONTROLLERS:-cpg,torque,nn+pid,nn+nn}
-physics=${PHYSICS:-fast}
+physics=$PHYSICS  # eval/_lib.sh: exact unless PHYSICS=fast (the committed tables: fast)
 threads=${THREADS:-1}
 grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 if [ "${CONFIRM:-0}" = 1 ]; then
@@ -29,7 +29,7 @@ if [ "${CONFIRM:-0}" = 1 ]; then
     --controllers cpg,torque,nn+pid --levels 1.2
 fi
 run biped-mj robustness --table 9 --controllers "$controllers" --grids "$grids" \
-  --levels "$levels" --physics "$physics" --threads "$threads" \
+  --levels "$levels" "${PHYSICS_ARGS[@]}" --threads "$threads" \
   --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table9_mass.sh" \
   --note "The paper's Table 9 levels and numbers are not legible in its text; its claims (Sec. 4.4) are compared in the report." \
   --confirm docs/results/robustness_exact

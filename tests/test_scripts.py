@@ -229,7 +229,8 @@ def _stub(folder: Path, tag: str) -> Path:
 def test_real_run_finds_biped_mj(sandbox, tmp_path, where):
     """On PATH first, else $VIRTUAL_ENV/bin, else <repo>/.venv/bin; the commands run."""
     repo, env = sandbox
-    env = {**env, "STUB_LOG": str(tmp_path / "log"), "GRIDS": "val,test", "MASS_SCALES": "1,1.2"}
+    env = {**env, "STUB_LOG": str(tmp_path / "log"), "GRIDS": "val,test", "MASS_SCALES": "1,1.2",
+           "PHYSICS": "fast"}
     env["PATH"] = os.pathsep.join([str(_tool_dir(tmp_path / "bin2", ("mkdir",))), env["PATH"]])
     _stub(repo / ".venv" / "bin", "venv")
     if where in ("path", "virtualenv"):
