@@ -182,7 +182,7 @@ def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
     exact = SweepSettings(seconds=0.05, nthread=1, physics=Physics())
     ex_cells = rb.table_cells("6_8", ["cpg"], ["sub16_val"], [0.01], [1])
     rb.run_cells(ex_cells, ctrls, exact, None, None, tmp_path / "ex", tmp_path / "parts", log=str)
-    doc = rb.summarise(root, "6_8", rb.PAPER["6_8"], "cmd", tmp_path / "s.json",
+    doc = rb.summarise(root, "6_8", rb.paper_numbers("6_8"), "cmd", tmp_path / "s.json",
                        tmp_path / "s.md", figure=tmp_path / "f.png",
                        confirm_root=tmp_path / "ex")  # fmt: skip
     (conf,) = doc["confirmation"]
@@ -211,3 +211,14 @@ def test_cpg_peak_torques_and_limits():
     np.testing.assert_allclose(doc["limits"], 0.25 * np.array(peaks["peak"]), rtol=1e-6)
     with pytest.raises(BipedError, match="fraction"):
         rb.torque_limits_doc(peaks, 0.0, "test", Physics())
+
+
+def test_paper_numbers_come_from_the_paper_module():
+    t6 = rb.paper_numbers("6_8")
+    assert t6["cpg"]["train"]["0.01"] == 17.42 and t6["nn+nn"]["test"]["0.03"] == 17.2
+    assert t6["torque"]["val"]["0"] == 31.22 and "Table 8" in t6["page"]
+    t10 = rb.paper_numbers("10")
+    assert t10["torque_l2-0.05"]["test"]["limit"] == 26.67
+    assert t10["nn+pid_limit"]["train"]["limit"] == 92.26 and t10["cpg"]["val"]["limit"] == 18.78
+    assert t10["pid_gains_limited"] == [4500, 0, 600]
+    assert "t9_nn_beat_cpg" in rb.paper_numbers("9")["claims"]

@@ -135,7 +135,7 @@ def _controllers(args):
 @register("robustness", _args)
 def cmd_robustness(args) -> int:
     """Run the missing cells of a robustness table, then write its summary."""
-    from biped_mj.experiments.robustness import PAPER, run_cells, summarise, table_cells
+    from biped_mj.experiments.robustness import paper_numbers, run_cells, summarise, table_cells
 
     if args.chunk < 1:
         raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
@@ -187,7 +187,7 @@ def cmd_robustness(args) -> int:
     from biped_mj.files import command_line
 
     command = args.summary_command or command_line()
-    doc = summarise(args.root, args.table, PAPER[args.table], command, out / f"{name}.json",
+    doc = summarise(args.root, args.table, paper_numbers(args.table), command, out / f"{name}.json",
                     out / f"{name}.md", args.note, fig, args.confirm)  # fmt: skip
     print(f"table {args.table}: {len(doc['rows'])} rows -> {out / name}.json, .md"
           + (f", {fig}" if fig else ""))

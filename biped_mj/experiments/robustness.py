@@ -557,62 +557,37 @@ def markdown(doc: dict[str, Any], spec: TableSpec, notes: Sequence[str] = ()) ->
 
 # ----------------------------------------------------------------------------- the paper
 
-_T6_LEVELS = ("0", "0.001", "0.002", "0.005", "0.01", "0.015", "0.02", "0.03", "0.04")
 
+def paper_numbers(table: str) -> dict[str, Any]:
+    """The paper's numbers for a table's summary, from :mod:`biped_mj.experiments.paper` (their
+    one home): controller -> grid -> level -> success % (full grids), with ``page``; Table 10's
+    columns are keyed as this module's controllers (``torque_l2-<L2>`` for the retrained torque
+    networks, ``nn+pid_limit``, ``nn+nn_limit``) with level ``limit``; Table 9 (whose numbers
+    the text lost) carries the paper's claims instead."""
+    from biped_mj.experiments import paper
 
-def _by_level(values: Sequence[float]) -> dict[str, float]:
-    return dict(zip(_T6_LEVELS, values, strict=True))
-
-
-#: The paper's numbers (full grids), controller -> grid -> level -> success %, with the page.
-PAPER: dict[str, dict[str, Any]] = {
-    "6_8": {
-        "page": "Table 6 (p. 18, torque control: CPG, NN) and Table 8 (p. 21, position "
-                "control: CPG, NN + PID, NN + NN); Fig. 12 (p. 18)",
-        "cpg": {
-            "train": _by_level((32.1, 34.92, 34.84, 30.4, 17.42, 6.37, 2.58, 0.08, 0)),
-            "val": _by_level((21.67, 22.56, 23.22, 21.33, 11.67, 4.44, 1.22, 0, 0)),
-            "test": _by_level((15.91, 17.1, 17.42, 15.38, 8.17, 3.23, 1.4, 0, 0)),
-        },
-        "torque": {
-            "train": _by_level((53.06, 54.68, 53.31, 48.47, 32.58, 14.6, 6.85, 0.16, 0)),
-            "val": _by_level((31.22, 30.78, 29.78, 25.44, 16.67, 8.44, 2.56, 0, 0)),
-            "test": _by_level((33.55, 31.61, 31.29, 25.81, 17.31, 8.71, 4.95, 0.43, 0)),
-        },
-        "nn+pid": {
-            "train": _by_level((71.69, 71.94, 71.53, 69.44, 62.98, 56.05, 49.6, 25.24, 0)),
-            "val": _by_level((64.67, 64.33, 64, 61.78, 57.78, 52, 41.11, 22, 0)),
-            "test": _by_level((55.16, 54.84, 54.52, 54.19, 49.78, 41.94, 35.91, 11.61, 0)),
-        },
-        "nn+nn": {
-            "train": _by_level((75.4, 75.4, 74.76, 73.06, 67.26, 58.06, 44.35, 23.31, 0)),
-            "val": _by_level((68, 67.89, 67.33, 65.78, 58.89, 48.11, 37.89, 19.67, 0)),
-            "test": _by_level((55.48, 55.38, 54.09, 52.26, 47.1, 40, 31.94, 17.2, 0)),
-        },
-    },
-    "9": {
-        "page": "Table 9 (p. 21): its levels and numbers are not legible in the paper's text "
-                "we have; its claims (Sec. 4.4): every network above the CPG at every level, "
-                "NN + NN best on training and validation, NN + PID best on test, the gap "
-                "growing with the mass",
-    },
-    "10": {
-        "page": "Table 10 (p. 22); the torque networks are retrained with clipped targets "
-                "(M = 199, L2 as labelled), NN + PID with Kp, Ki, Kd = 4500, 0, 600",
-        "cpg": {"train": {"limit": 26.77}, "val": {"limit": 18.78}, "test": {"limit": 15.59}},
-        "torque_l2-0": {"train": {"limit": 27.5}, "val": {"limit": 13}, "test": {"limit": 7.74}},
-        "torque_l2-0.005": {"train": {"limit": 27.18}, "val": {"limit": 21.67},
-                            "test": {"limit": 21.29}},
-        "torque_l2-0.05": {"train": {"limit": 37.58}, "val": {"limit": 22.11},
-                           "test": {"limit": 26.67}},
-        "torque_l2-0.5": {"train": {"limit": 6.13}, "val": {"limit": 3.78},
-                          "test": {"limit": 2.04}},
-        "nn+pid_limit": {"train": {"limit": 92.26}, "val": {"limit": 83.11},
-                         "test": {"limit": 68.39}},
-        "nn+nn_limit": {"train": {"limit": 51.94}, "val": {"limit": 49.22},
-                        "test": {"limit": 40.54}},
-    },
-}  # fmt: skip
+    table_spec(table)
+    out: dict[str, Any] = {}
+    if table == "6_8":
+        items = ("Table 6", "Table 8")
+        for item in items:
+            for c in paper.cells(item):
+                lv = f"{c.cond()['roughness']:g}"
+                out.setdefault(c.controller, {}).setdefault(c.split, {})[lv] = c.pct
+    elif table == "10":
+        items = ("Table 10",)
+        names = {"cpg": "cpg", "nn+pid": "nn+pid_limit", "nn+nn": "nn+nn_limit"}
+        for c in paper.cells("Table 10"):
+            name = names.get(c.controller) or f"torque_l2-{c.cond()['l2']:g}"
+            out.setdefault(name, {}).setdefault(c.split, {})["limit"] = c.pct
+        out["pid_gains_limited"] = list(paper.ITEMS["Table 10"].facts["pid_gains_limited"])
+    else:
+        items = ("Table 9",)
+        out["claims"] = {cl.key: cl.text for cl in paper.ITEMS["Table 9"].claims}
+        out["note"] = "the text lost the body of Table 9 (its levels and numbers)"
+    out["page"] = "; ".join(f"{i} (p. {paper.ITEMS[i].page}, {paper.ITEMS[i].where})"
+                            for i in items)  # fmt: skip
+    return out
 
 
 # ----------------------------------------------------------------------------- torque limit
@@ -679,7 +654,7 @@ def reading_curves(files: Sequence[str | Path], flat: str | Path,
     flat_rows = read_results(flat)
     base = {(r["u0"], r["ramp_deg"]): int(r["success"]) for r in flat_rows}
     n_flat = sum(base.values())
-    paper = PAPER["6_8"]["cpg"]["train"]
+    paper = paper_numbers("6_8")["cpg"]["train"]
     out = []
     for f in files:
         head = read_header(f)
