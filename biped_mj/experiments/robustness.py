@@ -524,6 +524,8 @@ def markdown(doc: dict[str, Any], spec: TableSpec, notes: Sequence[str] = ()) ->
     out += [head, "|" + "---|" * (2 + len(ctrls))]
     for lv in levels:
         for g in grids:
+            if not any((c, g, lv) in by for c in ctrls):
+                continue  # a grid not run at this level (the paper's numbers are in the JSON)
             cells = []
             for c in ctrls:
                 r = by.get((c, g, lv))
