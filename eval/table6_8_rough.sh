@@ -28,11 +28,11 @@ threads=${THREADS:-1}
 grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 if [ "${CONFIRM:-0}" = 1 ]; then
   # exact-mode confirmation on sub8_train (every 8th point: a subset of sub4_train), seed 0:
-  # the CPG, the torque network and NN + PID at 0.01 m (three cells)
-  run biped-mj robustness --table 6_8 --grids sub8_train --seeds 0 --physics exact \
-    --threads "$threads" --root docs/results/robustness_exact \
-    --summary docs/results/robustness_exact --figure none --controllers cpg,torque,nn+pid \
-    --levels 0.01
+  # the CPG and the torque network at 0.01 m, the CPG at 0.02 m (three cells)
+  exact=(--table 6_8 --grids sub8_train --seeds 0 --physics exact --threads "$threads"
+    --root docs/results/robustness_exact --summary docs/results/robustness_exact --figure none)
+  run biped-mj robustness "${exact[@]}" --controllers cpg,torque --levels 0.01
+  run biped-mj robustness "${exact[@]}" --controllers cpg --levels 0.02
 fi
 run biped-mj robustness --table 6_8 --controllers "$controllers" --grids "$grids" \
   --levels "$levels" --seeds "$seeds" "${PHYSICS_ARGS[@]}" --threads "$threads" \

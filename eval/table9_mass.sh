@@ -22,11 +22,12 @@ physics=$PHYSICS  # eval/_lib.sh: exact unless PHYSICS=fast (the committed table
 threads=${THREADS:-1}
 grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 if [ "${CONFIRM:-0}" = 1 ]; then
-  # exact-mode confirmation on sub8_train (every 8th point: a subset of sub4_train): the CPG,
-  # the torque network and NN + PID at x1.2 (three cells)
-  run biped-mj robustness --table 9 --grids sub8_train --physics exact --threads "$threads" \
-    --root docs/results/robustness_exact --summary docs/results/robustness_exact \
-    --controllers cpg,torque,nn+pid --levels 1.2
+  # exact-mode confirmation on sub8_train (every 8th point: a subset of sub4_train): the CPG
+  # and the torque network at x1.2, the CPG at x1.3 (three cells)
+  exact=(--table 9 --grids sub8_train --physics exact --threads "$threads"
+    --root docs/results/robustness_exact --summary docs/results/robustness_exact)
+  run biped-mj robustness "${exact[@]}" --controllers cpg,torque --levels 1.2
+  run biped-mj robustness "${exact[@]}" --controllers cpg --levels 1.3
 fi
 run biped-mj robustness --table 9 --controllers "$controllers" --grids "$grids" \
   --levels "$levels" "${PHYSICS_ARGS[@]}" --threads "$threads" \
