@@ -530,7 +530,8 @@ def markdown(doc: dict[str, Any], spec: TableSpec, notes: Sequence[str] = ()) ->
             for c in ctrls:
                 r = by.get((c, g, lv))
                 base = g.rpartition("_")[2]
-                pv = ((paper.get(c) or {}).get(base) or {}).get(lv)
+                key = "limit" if spec.axis == "torque_limit" else lv
+                pv = ((paper.get(c) or {}).get(base) or {}).get(key)
                 ptxt = f" [{pv:g}]" if isinstance(pv, int | float) else ""
                 if r is None:
                     cells.append("-" + ptxt)
@@ -542,6 +543,11 @@ def markdown(doc: dict[str, Any], spec: TableSpec, notes: Sequence[str] = ()) ->
                     else ""  # fmt: skip
                 cells.append(f"{r['success_pct']:.2f}{sp} ({wt}/{r['configs']}{ratio}){ptxt}")
             out.append(f"| {lv} | {g} | " + " | ".join(cells) + " |")
+    if spec.axis == "torque_limit":  # the paper's columns, ours or not
+        cols = [k for k, v in paper.items() if isinstance(v, dict) and "train" in v]
+        out += ["", "The paper's Table 10 (full grids, train / val / test %): " + "; ".join(
+            f"{k} " + " / ".join(f"{paper[k][g]['limit']:g}" for g in PAPER_GRIDS if g in paper[k])
+            for k in cols) + "."]  # fmt: skip
     conf = doc.get("confirmation") or []
     if conf:
         out += ["", "## Confirmation in another physics mode", "",
