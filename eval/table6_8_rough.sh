@@ -13,9 +13,12 @@
 #           PHYSICS defaults to exact, as in every script, see eval/_lib.sh)
 # Reduced:  GRIDS=sub8_val SEEDS=0 eval/table6_8_rough.sh   (the full table's protocol on 1/64 of
 #           a grid); the committed tables: GRIDS=sub4_train,sub4_val,sub4_test (the default).
-# Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): the sub4 grids (208 configs per
-#           seed) took about 40 min for all 25 level-seed pairs and four controllers; the full
-#           grids (3070 configs) would take ~15x that. CONFIRM=1 adds ~10 min (exact, 3 cells).
+# Time here (2 CPU cores shared by five sessions, no GPU, fast physics, 1 thread, nice 10):
+#           measured for the committed table: level 0 on the three sub4 grids ~6 min; each rough
+#           level on sub4_train (3 seeds x 80 configs) 4-9 min for the four controllers (CPG
+#           12-63 s, torque 77-131 s, NN + PID 92-150 s, NN + NN 82-196 s), ~55 min in all.
+#           The three sub4 grids at every level: ~2.5x that; the full grids ~40x.
+#           CONFIRM=1 (exact, 3 cells on sub8_train): ~3 min.
 # Dry run:  DRY_RUN=1 eval/table6_8_rough.sh   (or --dry-run first): prints the commands only.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"

@@ -10,8 +10,9 @@
 # Usage:    PHYSICS=fast eval/table9_mass.sh            (resumable: a complete cell file is skipped)
 # Reduced:  GRIDS=sub8_val MASS_SCALES=1.0,1.3 eval/table9_mass.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
-# Time here (2 CPU cores shared, no GPU, fast physics, 1 thread): see the issue-13 report; on
-#           sub4_train ~2-3 min per scale for the four controllers; full grids ~40x that.
+# Time here (2 CPU cores shared, no GPU, fast physics, 1 thread, nice 10): measured for the
+#           committed table (sub8_train, 20 configs): ~8 min for the 7 scales and four
+#           controllers; sub4_train ~4x that, the full grids ~60x. CONFIRM=1: ~3 min.
 # Dry run:  DRY_RUN=1 eval/table9_mass.sh   (or --dry-run first): prints the commands only.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
