@@ -38,16 +38,22 @@ def _numpy_observation(eng: MujocoEngine, ids: np.ndarray):
     q, qd = qpos_to_q(eng.qpos[ids]), qpos_to_q(eng.qvel[ids])
     p, v = feet_from_q(q, qd, eng.body)
     table = None if eng.table is None else eng.table[ids]
-    is_below = ground.below(p, table)
     anchor = eng.anchor[ids].copy()
+    at = anchor if eng.options.terrain_contact == "anchor" else None
+    is_below = ground.below(p, table, eng.options.terrain, at)
     ground.refresh_anchors(anchor, p, is_below)
     fg = ground.forces(p, v, anchor, is_below, eng.body.kg, eng.body.bg)
     return q, qd, p, v, is_below, fg.reshape(-1, 4), anchor, table
 
 
+TERRAIN_OPTIONS = [("linear", "anchor"), ("step", "foot"), ("step", "anchor"), ("linear", "foot")]
+
+
 @pytest.mark.parametrize("rough", [False, True])
-def test_observe_matches_the_numpy_rules(rough):
+@pytest.mark.parametrize(("reading", "contact"), TERRAIN_OPTIONS)
+def test_observe_matches_the_numpy_rules(rough, reading, contact):
     eng = _engine(12, rough)
+    eng.options = Options(terrain=reading, terrain_contact=contact)
     eng.select(np.array([7, 2, 11, 0, 5]))  # rows out of order, some simulations inactive
     ids = eng.ids.copy()
     want = _numpy_observation(eng, ids)
@@ -61,9 +67,10 @@ def test_observe_matches_the_numpy_rules(rough):
 
 
 @pytest.mark.parametrize("knee", ["spring", "printed"])
-def test_prepare_writes_the_gates_of_the_numpy_rules(knee):
+@pytest.mark.parametrize(("reading", "contact"), TERRAIN_OPTIONS)
+def test_prepare_writes_the_gates_of_the_numpy_rules(knee, reading, contact):
     eng = _engine(10, rough=True, seed=3)
-    eng.options = Options(knee=knee)
+    eng.options = Options(knee=knee, terrain=reading, terrain_contact=contact)
     eng.select(np.array([9, 4, 1, 6]))
     ids = eng.ids.copy()
     q, qd, p, v, is_below, fg, anchor, table = _numpy_observation(eng, ids)
@@ -71,7 +78,8 @@ def test_prepare_writes_the_gates_of_the_numpy_rules(knee):
     h = MIDPOINT * eng.dt
     th = q[:, 2:] + h * qd[:, 2:]
     pm = p + h * v
-    gate = pm[..., 1] < height(table, pm[..., 0])
+    gate = pm[..., 1] < height(table, anchor[..., 0] if contact == "anchor" else pm[..., 0],
+                               reading)  # fmt: skip
     ctrl = eng.ctrl[ids]
     np.testing.assert_allclose(ctrl[:, ACT["hip_damping"]], np.abs(th[:, :2] - HALF_PI),
                                atol=1e-15)  # fmt: skip
@@ -97,9 +105,11 @@ def test_terrain_height_of_the_kernel_equals_terrain_height():
     table = terrain_table([Terrain(), Terrain(0.03, 4)])
     xs = np.concatenate([np.linspace(-7, 70, 4001), [np.nan, np.inf, -np.inf, -5.0, 54.9999]])
     for row in range(2):
-        want = height(table[row : row + 1], xs[None])[0]
-        got = np.array([step_kernel._height(table, row, False, x) for x in xs])
-        np.testing.assert_array_equal(got, want)
+        for reading in ("step", "linear"):
+            want = height(table[row : row + 1], xs[None], reading)[0]
+            got = np.array([step_kernel._height(table, row, False, reading == "linear", x)
+                            for x in xs])  # fmt: skip
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-17)
     assert np.any(want != 0.0)
 
 

@@ -37,7 +37,7 @@ import numpy as np
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import check_every_steps, terrain_under
 from biped_mj.experiments.success import SuccessCriteria, SuccessMonitor
-from biped_mj.physics.config import Physics, RunConfig
+from biped_mj.physics.config import Physics, RunConfig, config_torque_limits
 from biped_mj.physics.observation import Observation
 from biped_mj.physics.params import BodyParams, Options, initial_q
 from biped_mj.physics.step_kernel import advance_clock
@@ -148,7 +148,7 @@ def sweep(
         ramp_deg=np.array([c.ramp_deg for c in cf]),
         terrains=[c.terrain for c in cf],
         mass_scale=np.array([c.mass_scale for c in cf]),
-        torque_limit=np.array([c.torque_limit for c in cf]),
+        torque_limit=config_torque_limits(cf),
         dt=dt, integrator=physics.integrator, nthread=nthread,
         per_sim_masses=any(c.mass_scale != 1.0 for c in configs),
         rough=any(not c.terrain.flat for c in configs),
@@ -234,7 +234,7 @@ def sweep(
                 nc = [configs[i] for i in new_cfg]
                 eng.restart(new_slots, np.array([c.ramp_deg for c in nc]),
                             np.array([c.mass_scale for c in nc]),
-                            np.array([c.torque_limit for c in nc]), [c.terrain for c in nc])
+                            config_torque_limits(nc), [c.terrain for c in nc])
                 slot_cfg[new_slots] = new_cfg
                 slot_start[new_slots] = step
                 slot_t[new_slots] = 0.0

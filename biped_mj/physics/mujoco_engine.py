@@ -250,16 +250,22 @@ class MujocoEngine:
         return qpos_to_q(self.qpos[self.ids]), qpos_to_q(self.qvel[self.ids])
 
     # ------------------------------------------------------------------ ground
-    def _below(self, p: np.ndarray) -> np.ndarray:
+    def _below(self, p: np.ndarray, anchor: np.ndarray | None = None) -> np.ndarray:
+        """Feet ``p`` (k, 2, 2) of the active simulations below the terrain; with
+        ``terrain_contact = anchor`` the height is read under ``anchor`` (k, 2, 2)'s x."""
         if self.table is None:
             return p[..., 1] < 0.0
-        return p[..., 1] < height(self.table[self.ids], p[..., 0])
+        at_anchor = self.options.terrain_contact == "anchor"
+        x = anchor[..., 0] if at_anchor and anchor is not None else p[..., 0]
+        return p[..., 1] < height(self.table[self.ids], x, self.options.terrain)
 
     def _kernel_args(self) -> tuple:
         b = self.body
         table = self._flat_table if self.table is None else self.table
-        return (self.qpos, self.qvel, self.ids, self.anchor, table, self.table is None, b.l1,
-                b.l2, b.kg, b.bg)  # fmt: skip
+        return (self.qpos, self.qvel, self.ids, self.anchor, table, self.table is None,
+                self.options.terrain == "linear", self.options.terrain_contact == "anchor",
+                b.l1, b.l2, b.kg,
+                b.bg)  # fmt: skip
 
     def observe(self) -> Observation:
         """The step-start observation of the active simulations (cached until the next step).

@@ -102,6 +102,14 @@ class Options:
     * ``feedback``: ``"symmetric"`` is the model document's mirror-symmetric feedback with
       Feed2 = -Feed1 in full; ``"cpp"`` keeps ``+a4 h()`` in Feed2 (and Feed4) as the public
       C++ reimplementation does.
+    * ``terrain``: how the rough terrain's numbers make a surface
+      (:mod:`biped_mj.physics.terrain`): ``"linear"`` (default) straight lines between samples
+      at the cell centres; ``"step"`` piecewise-constant 0.1 m cells (walls at the edges).
+    * ``terrain_contact``: under which x the terrain height of the contact test ``y < yg(.)``
+      is read: ``"anchor"`` (default) under the foot's ground anchor, i.e. its touchdown point
+      while it is on the ground (a stance foot that slides onto a lower cell keeps its contact)
+      and its position at the last step start while it is in the air; ``"foot"`` under the
+      foot itself. docs/results/terrain_readings.md has the evidence for the defaults.
     * ``stabilization``: Baumgarte gain alpha = beta (1/s) for the reference's joint
       constraints; 0 switches stabilisation off (the constraint error then grows to ~1 mm in
       10 s; see benchmarks/constraint_drift.py).
@@ -113,8 +121,17 @@ class Options:
     ankle_flight: AnkleFlight = "removed"
     feedback: Feedback = "symmetric"
     stabilization: float = 500.0
+    terrain: str = "linear"
+    terrain_contact: str = "anchor"
 
     def __post_init__(self) -> None:
+        from biped_mj.physics.terrain import READINGS
+
+        if self.terrain not in READINGS:
+            raise BipedError(f"terrain must be one of {READINGS}, got {self.terrain!r}")
+        if self.terrain_contact not in ("foot", "anchor"):
+            raise BipedError(f"terrain_contact must be 'foot' or 'anchor', got "
+                             f"{self.terrain_contact!r}")  # fmt: skip
         if self.knee not in ("spring", "printed"):
             raise BipedError(f"knee must be 'spring' or 'printed', got {self.knee!r}")
         if self.ankle_gate not in ("step", "force"):

@@ -137,12 +137,17 @@ class ReferenceEngine:
     # ------------------------------------------------------------------ ground
     def _refresh(self) -> None:
         p, _ = feet_from_x(self.x, self.xd, self.body)
-        ground.refresh_anchors(self.anchor, p, ground.below(p, self.table))
+        ground.refresh_anchors(self.anchor, p, self._below(p))
+
+    def _below(self, p: np.ndarray) -> np.ndarray:
+        """Feet below the terrain (Decisions D7, D8: the reading, and under the anchor)."""
+        at = self.anchor if self.options.terrain_contact == "anchor" else None
+        return ground.below(p, self.table, self.options.terrain, at)
 
     def ground_forces(self, x: np.ndarray, xd: np.ndarray):
         """(Fg (k, 2, 2), below (k, 2), feet, feet_vel) at a state, with the current anchors."""
         p, v = feet_from_x(x, xd, self.body)
-        is_below = ground.below(p, self.table)
+        is_below = self._below(p)
         fg = ground.forces(p, v, self.anchor, is_below, self.body.kg, self.body.bg)
         return fg, is_below, p, v
 

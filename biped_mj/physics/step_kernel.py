@@ -43,13 +43,29 @@ if (ACT["torque"].stop - _TORQUE, ACT["hip_damping"].stop - _HIP,
 
 
 @njit(cache=True, inline="always")
-def _height(table, i, flat, x):
-    """yg(x) (m) of simulation i: :func:`biped_mj.physics.terrain.height` for one position."""
+def _height(table, i, flat, linear, x):
+    """yg(x) (m) of simulation i: :func:`biped_mj.physics.terrain.height` for one position,
+    with the ``"linear"`` reading when ``linear`` (else ``"step"``)."""
     if flat:
         return 0.0
-    v = np.floor((x - X_START) / CELL)  # a float (math.floor would be an integer)
-    if not np.isfinite(v):
+    u = (x - X_START) / CELL
+    if not np.isfinite(u):
         return table[i, 0]
+    if linear:  # samples at the cell centres, straight lines between them
+        u += 0.5
+        k = np.floor(u)
+        if k < 0.0:
+            k = 0.0
+        elif k > N_CELLS:
+            k = float(N_CELLS)
+        f = u - k
+        if f < 0.0:
+            f = 0.0
+        elif f > 1.0:
+            f = 1.0
+        ik = int(k)
+        return table[i, ik] * (1.0 - f) + table[i, ik + 1] * f
+    v = np.floor(u)  # a float (math.floor would be an integer)
     v += 1.0
     if v < 0.0:
         v = 0.0
@@ -79,11 +95,12 @@ def _state(qpos, qvel, i, l1, l2, q, qd, f):
 
 
 @njit(cache=True)
-def observe(qpos, qvel, ids, anchor, table, flat, l1, l2, kg, bg, q, qd, feet, feet_vel,
-            contact, fg):  # fmt: skip
+def observe(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, q, qd, feet,
+            feet_vel, contact, fg):  # fmt: skip
     """The step-start observation of the active rows, written into q, qd (k, 6), feet,
     feet_vel (k, 2, 2), contact (k, 2) and fg (k, 4); refreshes the anchors of feet above the
-    terrain (the step starts here, as in the reference)."""
+    terrain (the step starts here, as in the reference). ``linear``: the terrain reading;
+    ``at_anchor``: the contact test reads the terrain under the anchor's x (Decision D8)."""
     qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
     for j in range(ids.shape[0]):
         i = ids[j]
@@ -92,7 +109,7 @@ def observe(qpos, qvel, ids, anchor, table, flat, l1, l2, kg, bg, q, qd, feet, f
             q[j, c], qd[j, c] = qi[c], qdi[c]
         for s in range(2):
             px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
-            below = py < _height(table, i, flat, px)
+            below = py < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else px)
             if not below:
                 anchor[i, s, 0], anchor[i, s, 1] = px, py
             feet[j, s, 0], feet[j, s, 1] = px, py
@@ -107,8 +124,8 @@ def observe(qpos, qvel, ids, anchor, table, flat, l1, l2, kg, bg, q, qd, feet, f
 
 
 @njit(cache=True)
-def prepare(qpos, qvel, ids, anchor, table, flat, l1, l2, kg, bg, kk, bk, printed, h, ctrl,
-            mocap, theta_mid, omega_shank, fg_mid):  # fmt: skip
+def prepare(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, kk, bk,
+            printed, h, ctrl, mocap, theta_mid, omega_shank, fg_mid):  # fmt: skip
     """Everything of a physics step but the motor torques, for the active rows.
 
     Refreshes the anchors of feet above the terrain; writes into ``ctrl`` the hip-damping
@@ -128,10 +145,10 @@ def prepare(qpos, qvel, ids, anchor, table, flat, l1, l2, kg, bg, kk, bk, printe
         omega_shank[j, 0], omega_shank[j, 1] = qdi[4], qdi[5]
         for s in range(2):
             px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
-            if not py < _height(table, i, flat, px):
+            if not py < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else px):
                 anchor[i, s, 0], anchor[i, s, 1] = px, py
             mx, my = px + h * vx, py + h * vy
-            gate = my < _height(table, i, flat, mx)
+            gate = my < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else mx)
             g = 1.0 if gate else 0.0
             ctrl[i, _GX_R if s == 0 else _GX_L] = g
             ctrl[i, _GY_R if s == 0 else _GY_L] = g
