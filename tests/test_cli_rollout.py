@@ -68,7 +68,8 @@ def check_meta(meta: dict, engine: str, controller: str) -> None:
     assert set(meta["body"]) == {"M", "m1", "m2", "l1", "l2", "g", "b1", "b2", "bk", "kk",
                                  "kg", "bg"}  # fmt: skip
     assert set(meta["options"]) == {"ground_moment", "knee", "ankle_gate", "ankle_flight",
-                                    "feedback", "stabilization"}  # fmt: skip
+                                    "feedback", "stabilization", "terrain",
+                                    "terrain_contact"}  # fmt: skip
     assert meta["seconds"] == 0.05 and meta["every"] == 10 and meta["dt"] == 1e-4
     assert meta["success"]["reason"] in ("slow", "ok")  # 0.05 s: too short to walk 0.6 m/s
 
@@ -85,7 +86,8 @@ def test_rollout_cpg(workdir, engine, capsys):
     assert meta["body"] == {k: float(v) for k, v in BodyParams().__dict__.items()}
     assert meta["options"] == {"ground_moment": True, "knee": "spring", "ankle_gate": "step",
                                "ankle_flight": "removed", "feedback": "symmetric",
-                               "stabilization": 500.0}  # fmt: skip
+                               "stabilization": 500.0, "terrain": "linear",
+                               "terrain_contact": "anchor"}  # fmt: skip
     assert meta["torques"] is None
     assert meta["integrator"] == ("RK4" if engine == "mujoco" else "RK4 (reference)")
     out = capsys.readouterr().out
