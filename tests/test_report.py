@@ -54,7 +54,7 @@ def test_builds_deterministically(tmp_path):
         assert re.search(rf"\| \[{re.escape(item)}\]\(#[^)]*\) \|.*\| \*\*[a-z ]+\*\* \|", text)
     # today's statuses of the committed results
     assert status["Table 2"] == "differs" and status["Table 4"] == "reproduced"
-    assert status["Table 10"] == "not run" and status["Fig. 14"] == "differs"
+    assert status["Table 3"] == "not run" and status["Fig. 14"] == "differs"
 
 
 def test_missing_results_show_as_not_run(tmp_path):

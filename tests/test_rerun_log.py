@@ -17,7 +17,7 @@ import rerun as rr
 from biped_mj.physics import signals as sig
 from biped_mj.physics.geometry import feet_from_x, q_to_x
 from biped_mj.physics.params import BodyParams, initial_q
-from biped_mj.physics.terrain import Terrain
+from biped_mj.physics.terrain import Terrain, height, terrain_table
 from biped_mj.viz import rerun_log as rl
 
 T = 200
@@ -165,13 +165,17 @@ def test_save_rrd_roundtrip(tmp_path):
     colors = np.array(column(chunks[f"{W}/robot/feet"], "Points2D:colors"))
     np.testing.assert_array_equal(colors == rl.CONTACT, traj["ground_force"][:, [1, 3]] > 0)
 
-    # Terrain: a step profile covering the walked x range.
+    # Terrain: the surface the contact reads (the linear reading, D7) over the walked x range,
+    # through every 0.1 m sample in it
     terr = np.array(column(chunks[f"{W}/terrain"], "LineStrips2D:strips", static=True)[0][0])
     slope = terr @ rot  # back to the slope frame
     assert slope[0, 0] < feet[..., 0].min() and slope[-1, 0] > feet[..., 0].max()
-    assert np.all(np.diff(slope[:, 0]) >= -1e-5)
-    heights = Terrain(0.01, 0).heights()
-    assert np.isin(np.round(slope[:, 1], 5), np.round(np.r_[heights, 0.0], 5)).all()
+    assert np.all(np.diff(slope[:, 0]) > 0)
+    table = terrain_table([Terrain(0.01, 0)])
+    want = height(table, slope[None, :, 0].astype(float), "linear")[0]
+    np.testing.assert_allclose(slope[:, 1], want, atol=1e-5)
+    inner = np.diff(slope[1:-1, 0])
+    np.testing.assert_allclose(inner, 0.1, atol=1e-5)
 
     # The file is a valid recording for the CLI.
     res = subprocess.run(

@@ -260,19 +260,26 @@ def traj_geometry(traj: dict[str, Any], world_frame: bool = True) -> dict[str, n
     # (T, 2, 3, 2) = [right, left] x [hip, knee, foot] x [x, y]
     contact = traj["ground_force"][:, [1, 3]] > 0.0
 
-    # Terrain steps over the walked range (slope frame), cell by cell.
+    # The terrain over the walked range (slope frame), as the contact reads it (Decision D7):
+    # straight lines between the 0.1 m samples ("linear"), or cell by cell ("step")
     xs = np.concatenate([hip[:, 0], feet[..., 0].ravel()])
     xs = xs[np.isfinite(xs)]
     lo, hi = (float(xs.min()) - 0.5, float(xs.max()) + 0.5) if xs.size else (-1.0, 1.0)
     terr = Terrain(meta["roughness"], meta["terrain_seed"])
+    table = terrain_table([terr])
     edges = terr.cell_edges()
-    inner = edges[(edges > lo) & (edges < hi)]
-    bounds = np.concatenate([[lo], inner, [hi]])
-    mids = 0.5 * (bounds[:-1] + bounds[1:])
-    hgt = height(terrain_table([terr]), mids[None, :])[0]
-    terrain = np.stack(
-        [np.repeat(bounds, 2)[1:-1], np.repeat(hgt, 2)], -1
-    )  # (2 * cells, 2): (a, h), (b, h) per cell; risers join consecutive cells
+    if (meta.get("options") or {}).get("terrain", "linear") == "step":
+        inner = edges[(edges > lo) & (edges < hi)]
+        bounds = np.concatenate([[lo], inner, [hi]])
+        mids = 0.5 * (bounds[:-1] + bounds[1:])
+        hgt = height(table, mids[None, :], "step")[0]
+        terrain = np.stack(
+            [np.repeat(bounds, 2)[1:-1], np.repeat(hgt, 2)], -1
+        )  # (2 * cells, 2): (a, h), (b, h) per cell; risers join consecutive cells
+    else:
+        centres = 0.5 * (edges[:-1] + edges[1:])
+        px = np.concatenate([[lo], centres[(centres > lo) & (centres < hi)], [hi]])
+        terrain = np.stack([px, height(table, px[None, :], "linear")[0]], -1)
 
     if world_frame and meta["ramp_deg"] != 0.0:
         r = _rotation(meta["ramp_deg"]).T
