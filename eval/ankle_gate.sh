@@ -13,7 +13,8 @@
 # Reduced:  GRIDS=sub2_val eval/ankle_gate.sh
 # Time here (2 cores shared by 4-6 jobs, one thread each, fast mode): the torque network
 #   140-300 s per quarter grid and plant, NN + NN 245-360 s; NN + PID is checked on four
-#   configurations only (its default PID applies no ankle torque, so D4 cannot change it).
+#   configurations only (its default PID applies no ankle torque, so D4 cannot change it);
+#   the exact-mode confirmation of the torque network 180-200 s per quarter grid.
 # Dry run:  DRY_RUN=1 eval/ankle_gate.sh   (or --dry-run first): prints the commands only.
 set -euo pipefail
 PHYSICS=${PHYSICS:-fast}
@@ -32,6 +33,14 @@ for g in $grids; do
     files+=("torque, $flight=$out/${g}_${flight}.csv" "NN + NN, $flight=$out/nnnn_${g}_${flight}.csv")
   done
 done
+# the torque network under D4 confirmed in the exact mode (CONFIRM=0 skips it)
+if [ "${CONFIRM:-1}" != 0 ]; then
+  for g in $grids; do
+    run biped-mj eval --physics exact --pipeline torque --checkpoint checkpoints/torque.pt \
+      --grid "$g" --threads 1 --out "$out/${g}_removed_exact.csv"
+    files+=("torque, removed, exact=$out/${g}_removed_exact.csv")
+  done
+fi
 for flight in removed applied; do
   run biped-mj eval "${PHYSICS_ARGS[@]}" --pipeline nn+pid --checkpoint checkpoints/position.pt \
     --pid-json checkpoints/pid.json --configs "$out/nnpid_few_configs.csv" --seconds 3 \

@@ -295,6 +295,8 @@ def test_hand_written_readme_numbers_match_the_result_files():
         assert rest.startswith(f" {sum(r['success'] for r in free)}/{len(free)} (")
         cpg = src.cpg_on(s)
         assert f"{cpg[0]}/{cpg[1]} (" in rest
+        exact = _read(RESULTS / "ankle_gate" / f"{s}_removed_exact.csv")
+        assert f"| {sum(r['success'] for r in exact)}/{len(exact)} (" in rest
     rows = rows[:3] + rows[6:]
     for i, (s, w, n, rest) in enumerate(rows):
         assert (int(w), int(n)) == (recs[i // 3]["scores"][s]["walks"],

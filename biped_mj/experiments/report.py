@@ -1172,10 +1172,14 @@ def _walk_ramps(src: Sources) -> dict[str, str]:
 
 def _ankle_gate_torque(src: Sources, split: str) -> Measured | None:
     """The selected torque network on the quarter grid of ``split`` under the plant's ankle
-    gate (Decision D4; ``ankle_gate/sub2_<split>_removed.csv`` of ``eval/ankle_gate.sh``)."""
-    name = f"ankle_gate/sub2_{split}_removed.csv"
-    got = src.csv(name)
-    if got is None:
+    gate (Decision D4; ``ankle_gate/sub2_<split>_removed[_exact].csv`` of
+    ``eval/ankle_gate.sh``, the exact mode's where it exists)."""
+    for name in (f"ankle_gate/sub2_{split}_removed_exact.csv",
+                 f"ankle_gate/sub2_{split}_removed.csv"):  # the exact mode first  # fmt: skip
+        got = src.csv(name)
+        if got is not None:
+            break
+    else:
         return None
     header, rows = got
     walks, n = sum(bool(r["success"]) for r in rows), len(rows)
