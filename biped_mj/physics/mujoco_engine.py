@@ -130,7 +130,7 @@ class MujocoEngine:
         self.t = 0.0
         # every anchor starts at its foot, also for a foot that starts below a rough cell
         self.anchor = feet_from_q(q, qd, self.body)[0].copy()
-        self._cache = self._pending = None
+        self._cache = None
         self.last_applied = np.zeros((n, 6))
 
     def restart(self, slots: np.ndarray, ramp_deg: np.ndarray, mass_scale: np.ndarray,
@@ -174,7 +174,7 @@ class MujocoEngine:
         for s in slots:
             self.reason.pop(int(s), None)
         self.ids = np.concatenate([self.ids, slots])
-        self._cache = self._sorted = self._ident = self._pending = None
+        self._cache = self._sorted = self._ident = None
 
     # ------------------------------------------------------------------ snapshots
     def snapshot(self, rows: np.ndarray | None = None) -> dict[str, Any]:
@@ -241,7 +241,7 @@ class MujocoEngine:
     def select(self, keep: np.ndarray) -> None:
         """Keep stepping only the active rows ``keep`` (local indices or a boolean mask)."""
         self.ids = self.ids[keep]
-        self._cache = self._sorted = self._ident = self._pending = None
+        self._cache = self._sorted = self._ident = None
 
     def generalized(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) (k, 6) of the active simulations with absolute angles theta1..theta4."""
@@ -302,9 +302,11 @@ class MujocoEngine:
         what acted. Returns the local indices of simulations that diverged in this step (they
         are no longer stepped; the caller should mark them failed and ``select`` them away).
         """
-        if torque is None or self._pending is not True:
-            self._prepare()
-        self._pending = None
+        self._prepare()
+        return self._advance(torque)
+
+    def _advance(self, torque: np.ndarray | None) -> np.ndarray:
+        """The rest of :meth:`step`, after :meth:`_prepare`: motor torques in, one MuJoCo step."""
         ids = self.ids
         k = len(ids)
         tr = np.zeros((k, 6)) if torque is None else np.asarray(torque, dtype=float)
@@ -343,8 +345,7 @@ class MujocoEngine:
         """
         self._prepare()
         tr = cpg.step(self._theta_mid, self._omega_shank, self._fg_mid, self.dt)
-        self._pending = True
-        self.last_bad = self.step(tr)
+        self.last_bad = self._advance(tr)
         return tr
 
     # ------------------------------------------------------------------ energy

@@ -94,6 +94,16 @@ def _state(qpos, qvel, i, l1, l2, q, qd, f):
     f[7] = qd[1] - l1 * c2 * qd[3] - l2 * c4 * qd[5]
 
 
+@njit(cache=True, inline="always")
+def _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py):
+    """Whether foot s of simulation i at (px, py) is below the terrain at the step start (read
+    under its anchor's x with ``at_anchor``, D8); a foot above it carries its anchor along."""
+    below = py < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else px)
+    if not below:
+        anchor[i, s, 0], anchor[i, s, 1] = px, py
+    return below
+
+
 @njit(cache=True)
 def observe(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, q, qd, feet,
             feet_vel, contact, fg):  # fmt: skip
@@ -109,9 +119,7 @@ def observe(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg,
             q[j, c], qd[j, c] = qi[c], qdi[c]
         for s in range(2):
             px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
-            below = py < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else px)
-            if not below:
-                anchor[i, s, 0], anchor[i, s, 1] = px, py
+            below = _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py)
             feet[j, s, 0], feet[j, s, 1] = px, py
             feet_vel[j, s, 0], feet_vel[j, s, 1] = vx, vy
             contact[j, s] = below
@@ -145,8 +153,7 @@ def prepare(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg,
         omega_shank[j, 0], omega_shank[j, 1] = qdi[4], qdi[5]
         for s in range(2):
             px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
-            if not py < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else px):
-                anchor[i, s, 0], anchor[i, s, 1] = px, py
+            _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py)
             mx, my = px + h * vx, py + h * vy
             gate = my < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else mx)
             g = 1.0 if gate else 0.0
