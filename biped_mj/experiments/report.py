@@ -182,16 +182,13 @@ class Sources:
         return self._cache[key]
 
     def json(self, name: str, what: str = "result file") -> Any:
+        """A JSON file's content, or None when it is missing (malformed: BipedError)."""
+        from biped_mj.files import read_json
+
         key = "json:" + name
         if key not in self._cache:
             path = self.root / name
-            if not path.is_file():
-                self._cache[key] = None
-            else:
-                try:
-                    self._cache[key] = json.loads(path.read_text())
-                except (json.JSONDecodeError, UnicodeDecodeError) as e:
-                    raise BipedError(f"{path} is not a JSON {what} ({e})") from None
+            self._cache[key] = read_json(path, f"JSON {what}") if path.is_file() else None
         return self._cache[key]
 
     def table(self, name: str) -> dict[str, Any] | None:
