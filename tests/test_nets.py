@@ -167,3 +167,54 @@ def test_controller_steps_equal_sequence_and_select() -> None:
     np.testing.assert_array_equal(ctrl(phys[[0, 1], 10], ids=[0, 1]), outs[[0, 1], 10])
     with pytest.raises(ValueError, match="rows"):
         ctrl(phys[:2, 0])
+
+
+
+def test_learned_initial_state_trains_runs_and_is_not_penalised(tmp_path) -> None:
+    """A learned (h0, c0) is what forward(state=None), step() and the controller start from;
+    training moves it, the checkpoint keeps it, and the L2 term leaves it out."""
+    import dataclasses
+
+    from biped_mj.learning.nets import weight_parameters
+    from biped_mj.learning.training import TrainConfig, load_model, train
+
+    torch.manual_seed(2)
+    cfg = dataclasses.replace(architecture("c2", 4, 2), initial="learned")
+    assert NetConfig.from_dict(cfg.to_dict()) == cfg
+    assert NetConfig.from_dict(architecture("c2", 4, 2).to_dict()).initial == "zero"
+    net = build(cfg)
+    learned = [*net.initial_h, *net.initial_c]
+    assert len(learned) == 4
+    assert not any(p is w for p in learned for w in weight_parameters(net))
+    with torch.no_grad():
+        for p in learned:
+            p.normal_()
+    x = torch.randn(3, 12, 4)
+    net.eval()
+    full, _ = net(x)
+    zero, _ = net(x, build(architecture("c2", 4, 2)).initial_state(3))
+    assert not torch.allclose(full[:, 0], zero[:, 0])  # the learned state changes the start
+    state, steps = net.initial_state(3), []
+    for t in range(12):
+        y, state = net.step(x[:, t], state)
+        steps.append(y)
+    assert torch.equal(torch.stack(steps, 1), full)
+    ctrl = NetworkController(net, _metadata(4, 2))
+    ctrl.reset(3)
+    assert torch.equal(ctrl.state[0][0], net.initial_h[0].detach().expand(1, 3, -1))
+
+    # two epochs move h0 and c0 (they get gradients); the checkpoint reloads them
+    y = torch.randn(3, 12, 2)
+    train(TrainConfig(scenario="torque", epochs=2, batch_size=3, device="cpu"), cfg,
+          {"train": (x.numpy(), y.numpy())}, {}, tmp_path, progress=False)  # fmt: skip
+    model, _ = load_model(tmp_path / "ckpt_epoch000002.pt")
+    assert model.config.initial == "learned"
+    torch.manual_seed(0)
+    start = build(cfg)  # train() seeds 0 before building: its starting point
+    moved = [not torch.equal(a.detach(), b.detach())
+             for a, b in zip(model.initial_h, start.initial_h, strict=True)]  # fmt: skip
+    assert all(moved)
+    with pytest.raises(ValueError, match="initial state"):
+        NetConfig("lstm", 3, 2, [("lstm", 4)], initial="burnt")
+    with pytest.raises(ValueError, match="LSTM"):
+        NetConfig("ffn", 3, 2, [("tanh", 4)], initial="learned")

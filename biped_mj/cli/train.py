@@ -36,7 +36,7 @@ from typing import Any
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
 from biped_mj.files import check_writable_dir, provenance
-from biped_mj.learning.names import ARCHITECTURE_NAMES, INITS, SCENARIOS
+from biped_mj.learning.names import ARCHITECTURE_NAMES, INITIAL_STATES, INITS, SCENARIOS
 
 ARCH_NAMES = ARCHITECTURE_NAMES
 
@@ -88,6 +88,9 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--init", choices=INITS, default="pytorch",
                    help="weight initialisation: PyTorch's defaults, or MATLAB's (Glorot inputs, "
                         "orthogonal recurrent weights, forget-gate bias 1), which the paper used")
+    p.add_argument("--initial-state", choices=INITIAL_STATES, default="zero",
+                   help="the LSTM state a sequence starts from: zero (the paper's) or learned "
+                   "(one trainable h0, c0 per layer, also used at run time)")
     p.add_argument("--horizon", default=None, metavar="START:EPOCHS",
                    help="sequence-length curriculum: train the first EPOCHS epochs on the first "
                         "START..T steps (growing linearly), then on whole sequences; e.g. 100:200")
@@ -215,7 +218,7 @@ def cmd_train(args) -> int:
         xv, yv, _ = ds.split("val")
         data["val"] = (xv, yv)
     net_config = architecture(args.arch, len(ds.input_names), len(ds.output_names), args.dropout)
-    net_config = dataclasses.replace(net_config, init=args.init)
+    net_config = dataclasses.replace(net_config, init=args.init, initial=args.initial_state)
     h_start, h_epochs = _horizon(args.horizon)
     config = TrainConfig(scenario=args.scenario, l2=args.l2, batch_size=args.batch_size,
                          epochs=args.epochs, lr=args.lr, save_every=args.save_every,

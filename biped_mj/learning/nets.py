@@ -49,7 +49,12 @@ NetKind = Literal["lstm", "ffn"]
 LayerSpec = tuple[str, int]
 State = tuple[tuple[torch.Tensor, torch.Tensor], ...]
 
-from biped_mj.learning.names import ARCHITECTURE_NAMES, INITS, LAYER_TYPES  # noqa: E402
+from biped_mj.learning.names import (  # noqa: E402
+    ARCHITECTURE_NAMES,
+    INITIAL_STATES,
+    INITS,
+    LAYER_TYPES,
+)
 
 
 @dataclass
@@ -69,6 +74,12 @@ class NetConfig:
             paper used: Glorot-uniform input and fully connected weights, orthogonal recurrent
             weights, the LSTM forget-gate bias at 1 and every other bias at 0 (see
             :func:`init_matlab`).
+        initial: the recurrent state every sequence starts from. ``"zero"`` (the paper's and
+            MATLAB's): h = c = 0. ``"learned"``: one trainable (h0, c0) per LSTM layer, shared
+            by all sequences, trained with the weights (not L2-penalised) and used at run time
+            too. Every pattern starts from the same robot state, so one learned state can
+            match the first samples, which a zero state fits badly (the start-up transient of
+            the torque network, docs/results.md).
     """
 
     kind: NetKind
@@ -77,6 +88,7 @@ class NetConfig:
     layers: list[LayerSpec] = field(default_factory=list)
     dropout: float = 0.0
     init: str = "pytorch"
+    initial: str = "zero"
 
     def __post_init__(self) -> None:
         self.layers = [(str(t), int(n)) for t, n in self.layers]
@@ -106,6 +118,12 @@ class NetConfig:
         self.dropout = float(self.dropout)
         if self.init not in INITS:
             raise ValueError(f"unknown init {self.init!r} (expected one of {INITS})")
+        if self.initial not in INITIAL_STATES:
+            raise ValueError(
+                f"unknown initial state {self.initial!r} (expected one of {INITIAL_STATES})"
+            )
+        if self.initial == "learned" and self.kind != "lstm":
+            raise ValueError("a learned initial state needs an LSTM layer")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python form (lists, str, int, float) for checkpoints and JSON."""
@@ -116,6 +134,7 @@ class NetConfig:
             "layers": [[t, n] for t, n in self.layers],
             "dropout": self.dropout,
             "init": self.init,
+            "initial": self.initial,
         }
 
     @classmethod
@@ -128,6 +147,7 @@ class NetConfig:
             layers=[(t, n) for t, n in d["layers"]],
             dropout=d.get("dropout", 0.0),
             init=d.get("init", "pytorch"),
+            initial=d.get("initial", "zero"),
         )
 
 
@@ -283,6 +303,22 @@ class SequenceNet(nn.Module):
         self.hidden = nn.ModuleList(hidden)
         self.dropout = nn.Dropout(config.dropout) if config.dropout > 0 else nn.Identity()
         self.regression = TimeLinear(width, config.n_out)
+        if config.initial == "learned":
+            # named without "weight": the L2 term leaves them alone (weight_parameters)
+            self.initial_h = nn.ParameterList(
+                nn.Parameter(torch.zeros(1, 1, h)) for h in self.lstm_sizes
+            )
+            self.initial_c = nn.ParameterList(
+                nn.Parameter(torch.zeros(1, 1, h)) for h in self.lstm_sizes
+            )
+
+    def _learned_state(self, batch_size: int) -> State:
+        """The learned (h0, c0) per LSTM layer, expanded to ``(1, batch_size, H)`` (with
+        gradients, for training)."""
+        return tuple(
+            (h.expand(1, batch_size, -1).contiguous(), c.expand(1, batch_size, -1).contiguous())
+            for h, c in zip(self.initial_h, self.initial_c, strict=True)
+        )
 
     @property
     def lstm_sizes(self) -> list[int]:
@@ -295,7 +331,13 @@ class SequenceNet(nn.Module):
         device: torch.device | str | None = None,
         dtype: torch.dtype = torch.float32,
     ) -> State:
-        """Zero recurrent state for ``batch_size`` sequences."""
+        """The recurrent state ``batch_size`` sequences start from (copies, no gradient):
+        zeros, or the learned one (``NetConfig.initial``)."""
+        if self.config.initial == "learned":
+            return tuple(
+                (h.detach().to(device, dtype).clone(), c.detach().to(device, dtype).clone())
+                for h, c in self._learned_state(batch_size)
+            )
         return tuple(
             (
                 torch.zeros(1, batch_size, h, device=device, dtype=dtype),
@@ -309,7 +351,8 @@ class SequenceNet(nn.Module):
 
         Args:
             x: inputs ``(B, T, n_in)``.
-            state: per-LSTM-layer ``(h, c)`` pairs of shape ``(1, B, H)``, or None for zeros.
+            state: per-LSTM-layer ``(h, c)`` pairs of shape ``(1, B, H)``, or None for the
+                initial state (zeros, or the learned one).
 
         Returns:
             ``(outputs (B, T, n_out), new_state)``.
@@ -321,6 +364,8 @@ class SequenceNet(nn.Module):
         n_lstm = len(self.lstm_sizes)
         if state is not None and len(state) != n_lstm:
             raise ValueError(f"state has {len(state)} layer(s), the network has {n_lstm}")
+        if state is None and self.config.initial == "learned":
+            state = self._learned_state(x.shape[0])
         new_state: list[tuple[torch.Tensor, torch.Tensor]] = []
         k = 0
         for layer in self.hidden:
