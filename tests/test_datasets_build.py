@@ -86,3 +86,24 @@ def test_bad_arguments(tmp_path):
                  "--configs-train", "nope.csv"]) == 2  # fmt: skip
     assert main(["datasets", "build", "--out", str(tmp_path), "--pid-gains", "1,2"]) == 2
     assert not (tmp_path / "torque.h5").exists()
+
+
+def test_train_split_alone_shares_the_full_build(built, tmp_path):
+    """--splits train writes data sets of the training split only, equal to the full build's
+    training split, and reuses the full build's finished chunks (no simulation)."""
+    import shutil
+
+    out, d, args = built
+    early = tmp_path / "data"
+    shutil.copytree(out / ".build", early / ".build")
+    args = [a if a != str(out) else str(early) for a in args]
+    args = [a for a in args if not a.startswith("--grid-results") and a != str(d / "grids")]
+    assert main([*args, "--no-pid", "--splits", "train"]) == 0
+    full, part = read_dataset(out / "torque.h5"), read_dataset(early / "torque.h5")
+    assert tuple(part.splits) == ("train",)
+    x_full, y_full, _ = full.split("train")
+    x_part, y_part, _ = part.split("train")
+    np.testing.assert_array_equal(x_full, x_part)
+    np.testing.assert_array_equal(y_full, y_part)
+    for bad in ("val", "train,train", "train,dev"):
+        assert main([*args, "--splits", bad]) == 2

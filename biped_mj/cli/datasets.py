@@ -28,6 +28,9 @@ def _args(p: argparse.ArgumentParser) -> None:
     for split in ("train", "val", "test"):
         b.add_argument(f"--configs-{split}", default=None,
                        help=f"CSV of configurations instead of the paper's {split} grid")
+    b.add_argument("--splits", default="train,val,test",
+                   help="the splits to record and write, e.g. train (train first: the networks "
+                   "need only it; a later full build reuses its finished chunks)")
     b.add_argument("--seconds", type=float, default=10.0)
     b.add_argument("--chunk", type=int, default=64, help="simulations per chunk (memory)")
     b.add_argument("--no-pid", action="store_true", help="skip pid.h5")
@@ -72,6 +75,11 @@ def cmd_datasets(args) -> int:
         raise UsageError("the data sets are recorded in the exact mode (RK4 at 1e-4 s: the "
                          "decimation filter is designed for 10 kHz); drop --physics, "
                          "--integrator and --dt")
+    splits = tuple(s.strip() for s in args.splits.split(","))
+    bad = [s for s in splits if s not in ("train", "val", "test")]
+    if bad or "train" not in splits or len(set(splits)) != len(splits):
+        raise UsageError(f"--splits must name train and optionally val, test, each once, got "
+                         f"{args.splits!r}")  # fmt: skip
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     grids = {}
     for split in ("train", "val", "test"):
@@ -87,7 +95,7 @@ def cmd_datasets(args) -> int:
         if args.pid_gains:
             pid.update(parse_gains(args.pid_gains))
     summary = build(out, grids, cpg, body, opts, seconds=args.seconds,
-                    chunk=args.chunk, force=args.force, pid=pid,
+                    chunk=args.chunk, force=args.force, pid=pid, splits=splits,
                     command=command_line(), progress=sys.stderr.isatty(),
                     grid_results=Path(args.grid_results) if args.grid_results else None,
                     )  # fmt: skip

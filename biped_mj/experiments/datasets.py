@@ -174,8 +174,14 @@ def position_split(data) -> tuple[np.ndarray, np.ndarray]:
 def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds: float = 10.0,
           chunk: int = 64, force: bool = False, pid: dict | None = None,
           command: str = "", progress: bool = True, log=print,
-          grid_results: Path | None = None) -> dict[str, Any]:  # fmt: skip
-    """Build torque.h5, position.h5 (and pid.h5 unless pid is None) in ``out``."""
+          grid_results: Path | None = None,
+          splits: tuple[str, ...] | None = None) -> dict[str, Any]:  # fmt: skip
+    """Build torque.h5, position.h5 (and pid.h5 unless pid is None) in ``out``.
+
+    ``splits`` (default: all of ``grids``) are the splits recorded and written; the resume
+    manifest still describes every grid, so a build of ``("train",)`` and a later full build
+    share their finished chunks (the training split, which fixes the scaling, is the same).
+    """
     from tqdm import tqdm
 
     from biped_mj.learning.dataset_files import SplitData, write_dataset
@@ -192,6 +198,8 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
     t0 = time.time()
     data = {}
     for split, cfgs in grids.items():
+        if splits is not None and split not in splits:
+            continue
         bar = tqdm(total=len(cfgs) * nsteps, desc=f"CPG {split}", unit="sim-step",
                    unit_scale=True, disable=not progress)  # fmt: skip
         data[split] = build_split(split, cfgs, cpg_params, body, options, seconds, work, chunk,
@@ -209,7 +217,7 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
     filt = design().to_attrs()
     common = {"cpg_params": cpg_params.to_dict(), "body": body.__dict__,
               "options": options.__dict__, "filter": filt, "seconds": seconds,
-              "grids": {k: _grid_desc(v) for k, v in grids.items()},
+              "grids": {k: _grid_desc(grids[k]) for k in data},
               "table2": {k: {"configurations": len(v["table"]), "patterns": len(v["walked"])}
                          for k, v in data.items()}}  # fmt: skip
     summary = {"table2": common["table2"]}
