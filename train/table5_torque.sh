@@ -10,7 +10,10 @@
 #           table, out/grids/cpg_mujoco_{train,val,test}.csv (written by that build with
 #           `--grid-results out/grids`, or eval/table2_cpg_grids.sh).
 # Usage:    train/table5_torque.sh   (knobs: CELLS="L2:M ...", EPOCHS, SAVE_EVERY, SELECT,
-#           TRACK, FINAL; a run resumes from its checkpoints, an evaluation from its results)
+#           TRACK, FINAL, INITIAL_STATE=zero|learned, SEED; a run resumes from its checkpoints,
+#           an evaluation from its results). INITIAL_STATE=learned (runs/..._learned) trains
+#           the LSTM's initial state with the weights (the start-up transient fix, beyond the
+#           paper); zero is the paper's.
 # Reduced:  what fits in a 2-core session (the README's Table 5 cells were run this way):
 #   CELLS="0.5:199 0:199" EPOCHS=400 SELECT=sub2_val TRACK=none \
 #       FINAL=sub2_train,sub2_val,sub2_test train/table5_torque.sh
@@ -29,13 +32,19 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"
 epochs=${EPOCHS:-2000}; every=${SAVE_EVERY:-100}
 select=${SELECT:-val}; track=${TRACK:-train,test}; final=${FINAL:-train,val,test}
+initial=${INITIAL_STATE:-zero}; seed=${SEED:-0}
+case "$initial" in zero) suffix="" ;; learned) suffix="_learned" ;; *)
+  echo "$(basename "$0"): INITIAL_STATE must be zero or learned, got '$initial'" >&2; exit 2 ;;
+esac
+[ "$seed" = 0 ] || suffix="${suffix}_seed${seed}"
 cells=${CELLS:-"0:1 0:40 0:199 0.0005:1 0.0005:40 0.0005:199 0.005:1 0.005:40 0.005:199 0.05:1 0.05:40 0.05:199 0.5:1 0.5:40 0.5:199"}
 runs=()
 for cell in $cells; do
   l2=${cell%%:*}; m=${cell##*:}
-  dir="runs/torque_l2-${l2}_m${m}"
-  run biped-mj train --scenario torque --data data/torque.h5 --arch c1 --l2 "$l2" \
-    --batch-size "$m" --epochs "$epochs" --save-every "$every" --out "$dir"
+  dir="runs/torque_l2-${l2}_m${m}${suffix}"
+  run biped-mj train --scenario torque --data "${DATA:-data/torque.h5}" --arch c1 --l2 "$l2" \
+    --batch-size "$m" --epochs "$epochs" --save-every "$every" --initial-state "$initial" \
+    --seed "$seed" --out "$dir"
   run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline torque --checkpoint "$dir" \
     --select --grids "$select" \
     --track "$track" --final "$final"
