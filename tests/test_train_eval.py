@@ -443,6 +443,15 @@ def test_approximation_mse_matches_training_loss(runs, data) -> None:
         x, y, _ = ds.split(split)
         loss = evaluate(net, torch.as_tensor(x), torch.as_tensor(y), 0.01)
         assert mse[split] * 0.5 * 0.01 * T * 6 == pytest.approx(loss, rel=1e-5)
+    # the same error by time step: its mean is the MSE, sample 0's share its weight in eq. 15
+    from biped_mj.experiments.evaluation import approximation_error_by_step, startup_share
+
+    by_step = approximation_error_by_step(ckpt, splits=["train"])["train"]
+    assert by_step.shape == (T,)
+    share = startup_share(by_step)
+    assert share["mean"] == pytest.approx(mse["train"], rel=1e-12)
+    assert share["first"][0] == by_step[0] and len(share["first"]) == 5
+    assert 0 < share["sample0_share"] == pytest.approx(by_step[0] / by_step.sum())
 
 
 def test_select_over_checkpoints(runs, data, tmp_path, capsys) -> None:

@@ -43,7 +43,7 @@ from biped_mj.control.pipelines import PIPELINES, LoadedNet, make_factory
 from biped_mj.errors import UsageError
 from biped_mj.experiments.evaluation import (
     SelectionSpec,
-    approximation_mse,
+    approximation_error_by_step,
     config_set,
     config_sets,
     job_description,
@@ -51,6 +51,7 @@ from biped_mj.experiments.evaluation import (
     score,
     score_line,
     select_checkpoint,
+    startup_share,
 )
 from biped_mj.files import check_writable, check_writable_dir
 
@@ -232,10 +233,15 @@ def cmd_eval(args) -> int:
     if args.mse:
         for i, n in enumerate([net] + ([rep] if rep else [])):
             t0 = time.time()
-            mse = approximation_mse(n, args.data if i == 0 else None)
+            by_step = approximation_error_by_step(n, args.data if i == 0 else None)
+            start = {k: startup_share(v) for k, v in by_step.items() if v.size}
             print(f"approximation MSE of {n.path} (scaled): "
-                  + ", ".join(f"{k} {v:.6g}" for k, v in mse.items())
+                  + ", ".join(f"{k} {v['mean']:.6g}" for k, v in start.items())
                   + f" ({time.time() - t0:.1f} s)")  # fmt: skip
+            for k, v in start.items():
+                print(f"  {k}: MSE of samples 0..4 "
+                      + " ".join(f"{e:.3g}" for e in v["first"])
+                      + f"; sample 0 carries {100 * v['sample0_share']:.2f} % of the loss")
     return 0
 
 

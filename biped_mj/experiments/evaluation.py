@@ -55,6 +55,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from biped_mj.control.pipelines import PIPELINES
 from biped_mj.errors import BipedError
 from biped_mj.experiments.grid import read_header
@@ -78,7 +80,26 @@ GRID_NAMES = ("train", "val", "test")
 
 def approximation_mse(checkpoint, dataset_path=None, splits=None,
                       batch_size: int = 64) -> dict[str, float]:  # fmt: skip
-    """Per-split MSE of a network's open-loop sequence outputs on a data set (scaled units).
+    """Per-split MSE of a network's open-loop sequence outputs on a data set (scaled units):
+    the mean over time of :func:`approximation_error_by_step` (see there for the arguments);
+    NaN for a split without patterns."""
+    return {k: float(np.mean(v)) if v.size else math.nan
+            for k, v in approximation_error_by_step(checkpoint, dataset_path, splits,
+                                                    batch_size).items()}  # fmt: skip
+
+
+def startup_share(error_by_step: np.ndarray, k: int = 5) -> dict[str, Any]:
+    """The start-up transient in an :func:`approximation_error_by_step` curve: the MSE of the
+    first ``k`` samples (scaled units) and the share of the whole-sequence loss that sample 0
+    carries (eq. 15 sums the squared error over the samples, so that share is its weight)."""
+    e = np.asarray(error_by_step, dtype=float)
+    return {"first": [float(v) for v in e[:k]], "sample0_share": float(e[0] / e.sum()),
+            "mean": float(e.mean())}  # fmt: skip
+
+
+def approximation_error_by_step(checkpoint, dataset_path=None, splits=None,
+                                batch_size: int = 64) -> dict[str, np.ndarray]:  # fmt: skip
+    """Per-split squared error of a network's open-loop sequence outputs, by time step.
 
     Args:
         checkpoint: checkpoint file, run directory or
@@ -88,12 +109,11 @@ def approximation_mse(checkpoint, dataset_path=None, splits=None,
         batch_size: patterns per forward pass.
 
     Returns:
-        ``{split: mse}``, the mean of ``(o - d)^2`` over patterns, steps and output channels,
-        with ``o`` the network's outputs and ``d`` the targets, both in the scaling of the
-        checkpoint (the file's arrays are re-mapped if the checkpoint's scaling differs);
-        NaN for a split without patterns.
+        ``{split: (T,) array}``, sample ``k``'s mean of ``(o - d)^2`` over patterns and output
+        channels, with ``o`` the network's outputs (from its initial state at sample 0) and
+        ``d`` the targets, both in the scaling of the checkpoint (the file's arrays are
+        re-mapped if the checkpoint's scaling differs); empty for a split without patterns.
     """
-    import numpy as np
     import torch
 
     from biped_mj.control.pipelines import as_loaded
@@ -125,22 +145,22 @@ def approximation_mse(checkpoint, dataset_path=None, splits=None,
         phys = file_s.inverse(a)
         return phys if net_s is None else net_s.transform(phys)
 
-    out: dict[str, float] = {}
+    out: dict[str, np.ndarray] = {}
     model = net.net.eval()
     for split in splits or ds.splits:
         x, y, _ = ds.split(split)
         if x.shape[0] == 0:
-            out[split] = math.nan
+            out[split] = np.zeros(0)
             continue
         x = remap(x[..., in_idx], file_in, net_in).astype(np.float32)
         y = remap(y[..., out_idx], file_out, net_out)
-        sse = 0.0
+        sse = np.zeros(y.shape[1])
         with torch.no_grad():
             for i in range(0, x.shape[0], batch_size):
                 o, _ = model(torch.as_tensor(x[i : i + batch_size]))
                 d = o.double().numpy() - y[i : i + batch_size]
-                sse += float(np.sum(d * d))
-        out[split] = sse / y.size
+                sse += np.sum(d * d, axis=(0, 2))
+        out[split] = sse / (y.shape[0] * y.shape[2])
     return out
 
 
