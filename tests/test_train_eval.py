@@ -401,6 +401,10 @@ def test_eval_torque_on_two_configs(runs, data, tmp_path, capsys) -> None:
     assert [r["u0"] for r in rows] == [4.5, 6.0] and png.stat().st_size > 0
     text = capsys.readouterr().out
     assert "walk" in text and " s" in text and "approximation MSE" in text
+    mse = json.loads((tmp_path / "res.mse.json").read_text())
+    (first,) = mse["networks"]
+    assert set(first["splits"]) == {"train", "val", "test"} and "command" in mse["provenance"]
+    assert f"train {first['splits']['train']['mean']:.6g}" in text
     with open(out) as f:
         assert any(line.startswith("# job: ") for line in f)
 

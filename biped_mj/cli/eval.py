@@ -20,9 +20,11 @@ The library side is :mod:`biped_mj.experiments.evaluation`.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from biped_mj.cli.common import (
     add_backend_args,
@@ -53,7 +55,7 @@ from biped_mj.experiments.evaluation import (
     select_checkpoint,
     startup_share,
 )
-from biped_mj.files import check_writable, check_writable_dir
+from biped_mj.files import atomic_write_text, check_writable, check_writable_dir, plain, provenance
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
@@ -231,6 +233,7 @@ def cmd_eval(args) -> int:
     print(score_line(f"{args.pipeline} on {label}", sc, wall, False)
           + f"; failures: {dict(counts)}; wrote {out}" + (f" and {args.map}" if args.map else ""))
     if args.mse:
+        record: dict[str, Any] = {"provenance": provenance(), "networks": []}
         for i, n in enumerate([net] + ([rep] if rep else [])):
             t0 = time.time()
             by_step = approximation_error_by_step(n, args.data if i == 0 else None)
@@ -242,6 +245,11 @@ def cmd_eval(args) -> int:
                 print(f"  {k}: MSE of samples 0..4 "
                       + " ".join(f"{e:.3g}" for e in v["first"])
                       + f"; sample 0 carries {100 * v['sample0_share']:.2f} % of the loss")
+            record["networks"].append({"checkpoint": str(n.path), "epoch": n.epoch,
+                                       "scaled": True, "splits": start})  # fmt: skip
+        mse_path = Path(out).with_suffix(".mse.json")
+        atomic_write_text(mse_path, json.dumps(plain(record), indent=1) + "\n")
+        print(f"wrote {mse_path}")
     return 0
 
 
