@@ -73,6 +73,22 @@ def _dropout(text: str) -> float:
     return _num(text, float, lo=0.0, hi=1.0, hi_open=True)
 
 
+def _unit(text: str) -> float:
+    return _num(text, float, lo=0.0, hi=1.0)
+
+
+def _decay(text: str) -> float:
+    return _num(text, float, lo=0.0, lo_open=True, hi=1.0)
+
+
+#: the aggregation options and their defaults (given without --aggregate: a usage error)
+_AGGREGATE_ONLY = {"aggregate_from": None, "aggregate_configs": "patterns",
+                   "aggregate_stride": 1, "beta": 0.0, "beta_decay": 1.0, "noise": 0.0,
+                   "rollout_seconds": None, "fall_margin": 0.2, "round_epochs": None,
+                   "from_scratch": False, "aggregate_select": None,
+                   "rollout_chunk": 32}  # fmt: skip
+
+
 def _train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", choices=SCENARIOS, required=True,
                    help="which network: torque (32 -> 6), position (3 -> 4), pid (8 -> 6)")
@@ -99,6 +115,41 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-val", action="store_true", help="do not evaluate the val split")
     p.add_argument("--out", "-o", default=None, help="run directory (checkpoints, log.csv)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    g = p.add_argument_group(
+        "aggregation (torque only; DAgger and noise injection, biped_mj.experiments.aggregation)")
+    g.add_argument("--aggregate", type=_pos_int, default=None, metavar="N",
+                   help="after round 0 (the plain training), N rounds of: closed-loop rollouts of "
+                        "the last network with the CPG in shadow mode labelling the states, "
+                        "added to the training data, retraining; resumable round by round")
+    g.add_argument("--aggregate-from", default=None, metavar="CKPT",
+                   help="round 0 is this torque checkpoint (no round-0 training)")
+    g.add_argument("--aggregate-configs", default="patterns", metavar="SET",
+                   help="where the rollouts run: patterns (the train split's configurations, "
+                        "where the CPG walks; default), a grid name or a .csv")
+    g.add_argument("--aggregate-stride", type=_pos_int, default=1, metavar="K",
+                   help="every K-th configuration of the set only")
+    g.add_argument("--beta", type=_unit, default=0.0,
+                   help="applied torque = beta CPG + (1 - beta) network in round 1 (0: the "
+                        "network drives; 1: the CPG drives, for noise injection)")
+    g.add_argument("--beta-decay", type=_decay, default=1.0,
+                   help="beta of round r = beta * decay^(r-1) (DAgger's schedule; default 1)")
+    g.add_argument("--noise", type=_nonneg_float, default=0.0, metavar="NM",
+                   help="std (N m) of seeded Gaussian noise added to the applied torques, one "
+                        "draw per joint and 10 ms; the clean CPG torques are recorded")
+    g.add_argument("--rollout-seconds", type=positive_float, default=None,
+                   help="simulated time per rollout (default: the data set's pattern length)")
+    g.add_argument("--fall-margin", type=_nonneg_float, default=0.2, metavar="S",
+                   help="a fallen rollout is kept up to this long before its fall (s)")
+    g.add_argument("--round-epochs", type=_pos_int, default=None,
+                   help="epochs of each retraining (default --epochs)")
+    g.add_argument("--from-scratch", action="store_true",
+                   help="retrain every round from a fresh network (default: warm start from "
+                        "the previous round's network and Adam state)")
+    g.add_argument("--aggregate-select", default=None, metavar="SETS",
+                   help="select each round's checkpoint by walking success on these sets "
+                        "(grid names or CSVs, fast physics); default: its last checkpoint")
+    g.add_argument("--rollout-chunk", type=_pos_int, default=32,
+                   help="rollouts simulated in lockstep (14.4 MB each for 10 s)")
 
 
 def _horizon(text: str | None) -> tuple[int, int]:
@@ -183,6 +234,11 @@ def cmd_train(args) -> int:
     """Train a network on a data set file (resumes when --out holds checkpoints)."""
     from biped_mj.learning.dataset_files import read_dataset
 
+    if args.aggregate is not None:
+        return cmd_aggregate(args)
+    given = [k for k, v in _AGGREGATE_ONLY.items() if getattr(args, k, v) != v]
+    if given:
+        raise UsageError(f"--{given[0].replace('_', '-')} needs --aggregate N")
     data_path = Path(args.data) if args.data else Path("data") / f"{args.scenario}.h5"
     if not data_path.exists():
         raise FileNotFoundError(f"{data_path}: no such data set file (build it with "
@@ -243,6 +299,106 @@ def cmd_train(args) -> int:
           + (f", val loss {val:.6g}" if val is not None else "")
           + f"; {wall:.1f} s; wrote {path} and {out / 'log.csv'}")  # fmt: skip
     return 0
+
+
+def cmd_aggregate(args) -> int:
+    """``train --scenario torque --aggregate N``: round 0, then N aggregation rounds."""
+    import dataclasses as dc
+
+    from biped_mj.experiments.aggregation import AggregationPlan, CollectSpec, run_rounds
+    from biped_mj.learning.dataset_files import read_dataset
+
+    if args.scenario != "torque":
+        raise UsageError(f"--aggregate needs --scenario torque (the CPG labels torques), got "
+                         f"{args.scenario!r}")  # fmt: skip
+    if not re_device(args.device):
+        raise UsageError(f"--device must be auto, cpu, cuda or cuda:N, got {args.device!r}")
+    if args.threads < 0:
+        raise UsageError(f"--threads must be >= 0, got {args.threads}")
+    if args.beta == 1.0 and args.noise == 0.0:
+        raise UsageError("--beta 1 without --noise only replays the CPG (the data set's own "
+                         "patterns); give --noise or a beta < 1")  # fmt: skip
+    data_path = Path(args.data) if args.data else Path("data") / "torque.h5"
+    if not data_path.exists():
+        raise FileNotFoundError(f"{data_path}: no such data set file (build it with "
+                                "`biped-mj datasets build`)")  # fmt: skip
+    round0 = None
+    if args.aggregate_from is not None:
+        round0 = Path(args.aggregate_from)
+        if not round0.is_file():
+            raise FileNotFoundError(f"--aggregate-from {round0}: no such checkpoint file")
+    out = args.out if args.out else Path(str(default_out(args)) + "_agg")
+    out = check_writable_dir(out, "--out")
+    ds = read_dataset(data_path)
+    if ds.scenario != "torque":
+        raise UsageError(f"{data_path} is the {ds.scenario!r} data set, not the torque one")
+    if ds.n_patterns("train") < 1:
+        raise UsageError(f"{data_path}: the train split has no patterns")
+    configs, label = _aggregate_configs(args.aggregate_configs, ds)
+    configs = configs[:: args.aggregate_stride]
+    if args.aggregate_stride > 1:
+        label += f" (every {args.aggregate_stride}th)"
+    seconds = float(args.rollout_seconds if args.rollout_seconds is not None
+                    else ds.meta.get("seconds", ds.shapes["train"][0][1] * 0.01))  # fmt: skip
+    collect = CollectSpec(beta=args.beta, noise=args.noise, seed=args.seed, seconds=seconds,
+                          margin=args.fall_margin, chunk=args.rollout_chunk)  # fmt: skip
+    select_sets = []
+    if args.aggregate_select:
+        from biped_mj.experiments.evaluation import config_sets
+
+        select_sets = config_sets(args.aggregate_select, {})
+
+    import torch
+
+    from biped_mj.learning.nets import architecture
+    from biped_mj.learning.training import TrainConfig
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    net_config = metadata = None
+    if round0 is None:
+        net_config = architecture(args.arch, len(ds.input_names), len(ds.output_names),
+                                  args.dropout)  # fmt: skip
+        net_config = dc.replace(net_config, init=args.init, initial=args.initial_state)
+        metadata = dataset_metadata(ds)
+        metadata["arch"] = args.arch
+        metadata["provenance"] = provenance()
+        metadata["command"] = metadata["provenance"]["command"]
+    h_start, h_epochs = _horizon(args.horizon)
+    config = TrainConfig(scenario="torque", l2=args.l2, batch_size=args.batch_size,
+                         epochs=args.epochs, lr=args.lr, save_every=args.save_every,
+                         seed=args.seed, device=args.device, horizon_start=h_start,
+                         horizon_epochs=h_epochs)  # fmt: skip
+    plan = AggregationPlan(rounds=args.aggregate, out=out, data_path=data_path, configs=configs,
+                           configs_label=label, collect=collect, train_config=config,
+                           round_epochs=args.round_epochs or args.epochs,
+                           beta_decay=args.beta_decay, net_config=net_config,
+                           metadata=metadata, round0=round0, warm_start=not args.from_scratch,
+                           select_sets=select_sets, use_val=not args.no_val)  # fmt: skip
+    print(f"aggregate: round 0 = {round0 or 'training on ' + str(data_path)}, then "
+          f"{args.aggregate} round(s) of rollouts on {len(configs)} configurations ({label}), "
+          f"beta {args.beta:g} (decay {args.beta_decay:g}), noise {args.noise:g} N m, "
+          f"{seconds:g} s, seed {args.seed}; into {out}", flush=True)  # fmt: skip
+    t0 = time.time()
+    doc = run_rounds(plan, progress=not args.quiet and sys.stderr.isatty(),
+                     log=lambda m: print(m, flush=True))  # fmt: skip
+    for r in doc["rounds"]:
+        print(f"round {r['round']}: {r['checkpoint']} ({r['patterns']} training patterns, "
+              f"{r['added']} added)")  # fmt: skip
+    print(f"{time.time() - t0:.1f} s; wrote {out / 'aggregate.json'}")
+    return 0
+
+
+def _aggregate_configs(text: str, ds) -> tuple[list, str]:
+    """The rollout configurations: the train split's patterns, a grid or a CSV."""
+    from biped_mj.experiments.evaluation import config_set
+    from biped_mj.physics.config import RunConfig
+
+    if text == "patterns":
+        cols = ds.patterns("train")
+        return [RunConfig(u0=float(u), ramp_deg=float(r))
+                for u, r in zip(cols["u0"], cols["ramp_deg"], strict=True)], "train patterns"
+    return config_set(text, {})
 
 
 def re_device(text: str) -> bool:

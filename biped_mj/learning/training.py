@@ -7,8 +7,13 @@ For one pattern (a 10 s episode, ``T = 1000`` steps at ``dt = 0.01`` s) eq. 15 i
     E_p = (dt / 2) * sum_t ||o[t] - d[t]||^2
 
 with ``o`` the network outputs and ``d`` the desired (scaled) outputs. A mini-batch's data
-loss is the mean of ``E_p`` over its patterns (:func:`sequence_loss`). When the L2 constant
-is non-zero the objective adds
+loss is the mean of ``E_p`` over its patterns (:func:`sequence_loss`). Patterns of different
+lengths (the closed-loop rollouts of :mod:`biped_mj.experiments.aggregation`, kept up to a
+fall) are padded to ``T`` and carry a per-sample mask ``m[t]`` in {0, 1}; then
+``E_p = (dt / 2) * sum_t m[t] ||o[t] - d[t]||^2``, eq. 15 over the valid samples only (the
+LSTM is causal, so padding after a pattern's end never changes its valid outputs).
+
+When the L2 constant is non-zero the objective adds
 
     L2 * W^T W / (2 n)
 
@@ -158,20 +163,26 @@ class TrainConfig:
 # ----------------------------------------------------------------------------- loss
 
 
-def sequence_loss(outputs: torch.Tensor, targets: torch.Tensor, dt: float) -> torch.Tensor:
-    """Eq. 15 averaged over the batch: ``mean_p (dt/2) sum_t ||o_p[t] - d_p[t]||^2``.
+def sequence_loss(outputs: torch.Tensor, targets: torch.Tensor, dt: float,
+                  mask: torch.Tensor | None = None) -> torch.Tensor:  # fmt: skip
+    """Eq. 15 averaged over the batch: ``mean_p (dt/2) sum_t m_p[t] ||o_p[t] - d_p[t]||^2``.
 
     Args:
         outputs: network outputs ``(B, T, C)``.
         targets: desired outputs ``(B, T, C)``.
         dt: time step (s).
+        mask: ``(B, T)`` sample weights (1 valid, 0 padding); None: every sample counts.
     """
     if outputs.shape != targets.shape:
         raise BipedError(
             f"outputs {tuple(outputs.shape)} and targets {tuple(targets.shape)} differ in shape"
         )
-    per_pattern = (outputs - targets).pow(2).sum(dim=(1, 2))
-    return 0.5 * dt * per_pattern.mean()
+    err = (outputs - targets).pow(2).sum(dim=2)
+    if mask is not None:
+        if mask.shape != err.shape:
+            raise BipedError(f"mask {tuple(mask.shape)} does not match (B, T) {tuple(err.shape)}")
+        err = err * mask  # padding must be finite (the rollouts pad with zeros)
+    return 0.5 * dt * err.sum(dim=1).mean()
 
 
 def l2_penalty(model: nn.Module, l2: float, n_patterns: int) -> torch.Tensor:
@@ -192,10 +203,12 @@ def objective(
     dt: float,
     l2: float,
     n_patterns: int,
+    mask: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(total, data)`` loss of one mini-batch: eq. 15 plus the L2 term."""
+    """``(total, data)`` loss of one mini-batch: eq. 15 (over ``mask``'s valid samples) plus
+    the L2 term."""
     outputs, _ = model(inputs)
-    data = sequence_loss(outputs, targets, dt)
+    data = sequence_loss(outputs, targets, dt, mask)
     return data + l2_penalty(model, l2, n_patterns), data
 
 
@@ -383,10 +396,15 @@ def _as_tensor(a: Any, name: str) -> torch.Tensor:
 
 def _split(
     data: dict[str, Any], key: str, net_config: NetConfig
-) -> tuple[torch.Tensor, torch.Tensor]:
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
     pair = data[key]
-    if not isinstance(pair, list | tuple) or len(pair) != 2:
-        raise BipedError(f"data[{key!r}] must be (inputs, outputs)")
+    if not isinstance(pair, list | tuple) or len(pair) not in (2, 3):
+        raise BipedError(f"data[{key!r}] must be (inputs, outputs) or (inputs, outputs, mask)")
+    mask = None
+    if len(pair) == 3 and pair[2] is not None:
+        mask = torch.as_tensor(np.asarray(pair[2], dtype=np.float32))
+        if mask.dim() != 2 or not bool(((mask == 0) | (mask == 1)).all()):
+            raise BipedError(f"data[{key!r}] mask must be (P, T) of 0 and 1")
     x, y = (
         _as_tensor(pair[0], f"data[{key!r}] inputs"),
         _as_tensor(pair[1], f"data[{key!r}] outputs"),
@@ -402,7 +420,10 @@ def _split(
             f"data[{key!r}] has {x.shape[2]} inputs / {y.shape[2]} outputs, "
             f"the network {net_config.n_in} / {net_config.n_out}"
         )
-    return x, y
+    if mask is not None and tuple(mask.shape) != tuple(x.shape[:2]):
+        raise BipedError(f"data[{key!r}] mask {tuple(mask.shape)} differs from (P, T) "
+                         f"{tuple(x.shape[:2])}")  # fmt: skip
+    return x, y, mask
 
 
 def _check_resume(
@@ -437,7 +458,8 @@ def _latest_checkpoint(out_dir: Path) -> tuple[Path, dict[str, Any]] | None:
 
 @torch.no_grad()
 def evaluate(
-    model: nn.Module, inputs: torch.Tensor, targets: torch.Tensor, dt: float, batch_size: int = 256
+    model: nn.Module, inputs: torch.Tensor, targets: torch.Tensor, dt: float, batch_size: int = 256,
+    mask: torch.Tensor | None = None,
 ) -> float:
     """Mean eq. 15 loss of ``model`` (eval mode) over patterns, without the L2 term."""
     was_training = model.training
@@ -447,8 +469,9 @@ def evaluate(
     for i in range(0, inputs.shape[0], batch_size):
         x = inputs[i : i + batch_size].to(device)
         y = targets[i : i + batch_size].to(device)
+        m = None if mask is None else mask[i : i + batch_size].to(device)
         out, _ = model(x)
-        total += float(sequence_loss(out, y, dt)) * x.shape[0]
+        total += float(sequence_loss(out, y, dt, m)) * x.shape[0]
     model.train(was_training)
     return total / inputs.shape[0]
 
@@ -460,6 +483,7 @@ def train(
     metadata: dict[str, Any] | None,
     out_dir: str | os.PathLike[str],
     progress: bool = True,
+    init_from: str | os.PathLike[str] | None = None,
 ) -> Path:
     """Train a network and return the path of the final checkpoint.
 
@@ -475,7 +499,12 @@ def train(
             checkpoints, training continues from the latest one (model, optimiser, RNG
             states, epoch counter and history restored); its configs must match except for
             ``epochs``, ``save_every`` and ``device``.
+            An entry may be ``(inputs, outputs, mask)`` with a ``(P, T)`` 0/1 mask of the
+            valid samples (variable-length patterns, see :func:`sequence_loss`).
         progress: show a tqdm bar with the loss.
+        init_from: a warm start: a checkpoint of the same ``net_config`` whose weights (and
+            Adam state, when it has one) a fresh run starts from, at epoch 0. Ignored when
+            ``out_dir`` already holds checkpoints (the run resumes from them).
 
     Returns:
         The path of the checkpoint of epoch ``config.epochs`` (or of the latest checkpoint
@@ -483,7 +512,7 @@ def train(
     """
     if "train" not in data:
         raise BipedError("data needs a 'train' entry (inputs, outputs)")
-    x_train, y_train = _split(data, "train", net_config)
+    x_train, y_train, m_train = _split(data, "train", net_config)
     val = _split(data, "val", net_config) if data.get("val") is not None else None
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -515,8 +544,20 @@ def train(
         last_loss = ckpt.get("loss")
         if start_epoch >= config.epochs:
             return last_path
+    elif init_from is not None:
+        warm = load_checkpoint(init_from)
+        if NetConfig.from_dict(warm["net_config"]).to_dict() != net_config.to_dict():
+            raise BipedError(f"cannot warm-start from {init_from}: its net_config "
+                             f"{warm['net_config']} differs from "
+                             f"{net_config.to_dict()}")  # fmt: skip
+        model.load_state_dict(warm["model_state"])
+        if warm.get("optimizer_state") is not None:
+            # Adam's moment estimates belong to these weights: a fresh Adam would take
+            # lr-sized first steps on every weight and throw a converged network off
+            optimizer.load_state_dict(warm["optimizer_state"])
 
     x_dev, y_dev = x_train.to(device), y_train.to(device)
+    m_dev = None if m_train is None else m_train.to(device)
     elapsed = float(history[-1]["elapsed_s"]) if history else 0.0
     bar = None
     if progress:
@@ -538,8 +579,9 @@ def train(
             steps = config.horizon(epoch, x_dev.shape[1])
             for i in range(0, n_patterns, config.batch_size):
                 idx = perm[i : i + config.batch_size].to(device)
+                m = None if m_dev is None else m_dev[idx, :steps]
                 loss, _ = objective(model, x_dev[idx, :steps], y_dev[idx, :steps], config.dt,
-                                    config.l2, n_patterns)  # fmt: skip
+                                    config.l2, n_patterns, m)  # fmt: skip
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
@@ -547,7 +589,8 @@ def train(
             last_loss = total / n_patterns
             if not math.isfinite(last_loss):
                 raise FloatingPointError(f"training loss became {last_loss} at epoch {epoch}")
-            val_loss = evaluate(model, *val, config.dt) if val is not None else None
+            val_loss = (evaluate(model, val[0], val[1], config.dt, mask=val[2])
+                        if val is not None else None)  # fmt: skip
             seconds = time.perf_counter() - t0
             elapsed += seconds
             history.append(
