@@ -20,6 +20,20 @@ A run resumes automatically when ``--out`` already holds checkpoints (same data 
 hyper-parameters required; ``--epochs`` may grow). The default ``--out`` is
 ``runs/<scenario>_l2-<l2>_m<batch>`` (``_<arch>`` appended unless c1, ``_d<dropout>`` unless 0,
 ``_s<seed>`` unless 0).
+
+Aggregation (torque only; :mod:`biped_mj.experiments.aggregation`)::
+
+    biped-mj train --scenario torque --aggregate 2 [--aggregate-from checkpoints/torque.pt] \
+        --l2 0.5 --batch-size 199 --round-epochs 100 [--beta 0 --beta-decay 1] [--noise 0] \
+        [--aggregate-configs patterns --aggregate-stride 4] [--aggregate-select sub4_val] \
+        --out runs/torque_dagger/
+
+Round 0 is the plain training of these options (or ``--aggregate-from``'s checkpoint); each
+further round rolls the last network out with the CPG in shadow mode on the rollout
+configurations, adds the CPG-labelled rollouts to the training data and retrains (warm start
+unless ``--from-scratch``). ``--out`` (default ``<the default above>_agg``) holds
+``aggregate.json`` and ``round_<r>/`` (``data.h5``, the checkpoints, ``selected.pt``); a rerun
+resumes round by round, ``--aggregate`` may grow, the other settings may not change.
 """
 
 from __future__ import annotations

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Beyond Table 5: aggregation rounds for the torque network (issue 16, item 3; an option that
+# never replaces the paper-faithful network): DAgger with the CPG as the shadow teacher, and
+# DART-style noise injection, each round evaluated beside round 0 on the quarter grids.
+#
+# Outputs:  runs/torque_dagger/ (aggregate.json, round_<r>/{data.h5, ckpt_epoch*.pt, log.csv,
+#           eval/, selection.csv, selected.pt, selected.json}), runs/torque_dart/ (the same,
+#           noise injection), out/aggregation/<run>_<round>_<grid>.csv (the evaluations).
+# Needs:    data/torque.h5 (`biped-mj datasets build --out data`) and ROUND0 (default
+#           checkpoints/torque.pt, the selected Configuration #1, L2 = 0.5, M = 199).
+# Usage:    train/aggregation.sh   (knobs: ROUNDS, EPOCHS per round, SAVE_EVERY, STRIDE (every
+#           STRIDE-th training pattern is rolled out), SELECT (selection sets, fast physics),
+#           GRIDS (evaluation grids), NOISE (N m, the DART run; 0 skips it), DART_ROUNDS)
+# Reduced:  ROUNDS=1 EPOCHS=50 STRIDE=8 NOISE=0 train/aggregation.sh
+# Time here (2 CPU cores, no GPU, shared): rollouts ~4 s per configuration (10 s, exact
+#   physics), training ~1.5 s per epoch at M = 199, a fast sub2_val evaluation ~40 s.
+# Dry run:  DRY_RUN=1 train/aggregation.sh   (or --dry-run first): prints the commands.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"
+round0=${ROUND0:-checkpoints/torque.pt}
+rounds=${ROUNDS:-2}; epochs=${EPOCHS:-100}; every=${SAVE_EVERY:-25}; stride=${STRIDE:-4}
+select=${SELECT:-sub2_val}; grids=${GRIDS:-sub2_val sub2_test}
+noise=${NOISE:-10}; dart_rounds=${DART_ROUNDS:-1}
+common=(--scenario torque --data data/torque.h5 --aggregate-from "$round0" --l2 0.5
+        --batch-size 199 --round-epochs "$epochs" --save-every "$every"
+        --aggregate-stride "$stride" --aggregate-select "$select" --seed 0)
+run biped-mj train "${common[@]}" --aggregate "$rounds" --beta 0 --out runs/torque_dagger
+runs=("torque_dagger:$rounds")
+if [ "$noise" != 0 ]; then
+  run biped-mj train "${common[@]}" --aggregate "$dart_rounds" --beta 1 --noise "$noise" \
+    --out runs/torque_dart
+  runs+=("torque_dart:$dart_rounds")
+fi
+run mkdir -p out/aggregation
+first=0
+for entry in "${runs[@]}"; do
+  name=${entry%%:*}; n=${entry##*:}
+  # round 0 is the same network (ROUND0) in every run: evaluated once, in the first
+  for ((r = first; r <= n; r++)); do
+    rd=$(printf "round_%02d" "$r")
+    for g in $grids; do
+      run biped-mj eval --pipeline torque --checkpoint "runs/$name/$rd/selected.pt" --grid "$g" \
+        --physics fast --out "out/aggregation/${name}_${rd}_${g}.csv"
+    done
+  done
+  first=1
+done
