@@ -26,7 +26,7 @@ from biped_mj.experiments.aggregation import (
     kept_samples,
     read_round_data,
 )
-from biped_mj.experiments.datasets import _Recorder
+from biped_mj.experiments.datasets import Recorder
 from biped_mj.experiments.simulate import simulate
 from biped_mj.learning.dataset_files import SplitData, write_dataset
 from biped_mj.learning.decimate import decimate, design
@@ -56,7 +56,7 @@ def _cpg_run(configs, seconds):
     cpg = CPG(CPGParams(), n=len(configs), u0=np.array([c.u0 for c in configs]))
     cpg.physics_rate = True
     steps = int(round(seconds / 1e-4))
-    rec = _Recorder(len(configs), steps, cpg.feedback)
+    rec = Recorder(len(configs), steps, cpg.feedback)
     eng = make_engine("mujoco", configs, nthread=1)
     res = simulate(eng, cpg, seconds, observer=rec, record_every=10)
     return rec.buf, res
@@ -108,7 +108,7 @@ def test_shadow_with_beta_1_is_the_cpg_driving():
     cpg = CPG(CPGParams(), n=2, u0=np.array([c.u0 for c in CONFIGS[:2]]))
     eng = make_engine("mujoco", CONFIGS[:2], nthread=1)
     shadow = ShadowCPG(eng, cpg, None, beta=1.0, noise=0.0)
-    rec = _Recorder(2, int(round(SECONDS / 1e-4)), cpg.feedback)
+    rec = Recorder(2, int(round(SECONDS / 1e-4)), cpg.feedback)
     applied = []
 
     def observer(step, obs, torque, engine):

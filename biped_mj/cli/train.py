@@ -351,7 +351,7 @@ def cmd_aggregate(args) -> int:
     configs, label = _aggregate_configs(args.aggregate_configs, ds)
     configs = configs[:: args.aggregate_stride]
     if args.aggregate_stride > 1:
-        label += f" (every {args.aggregate_stride}th)"
+        label += f", stride {args.aggregate_stride}"
     seconds = float(args.rollout_seconds if args.rollout_seconds is not None
                     else ds.meta.get("seconds", ds.shapes["train"][0][1] * 0.01))  # fmt: skip
     collect = CollectSpec(beta=args.beta, noise=args.noise, seed=args.seed, seconds=seconds,

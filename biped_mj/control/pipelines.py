@@ -239,14 +239,18 @@ def _keep_ids(keep: Any, n: int) -> np.ndarray:
     return keep.astype(np.intp).reshape(-1)
 
 
-def _options_from(d: Any) -> Options:
+def options_from(d: Any) -> Options:
+    """The model Decisions of a recorded dict (a data set's ``options``); unknown keys are
+    ignored, anything but a dict gives the defaults."""
     if not isinstance(d, dict):
         return Options()
     names = {f.name for f in fields(Options)}
     return Options(**{k: v for k, v in d.items() if k in names})
 
 
-def _body_from(d: Any) -> BodyParams:
+def body_from(d: Any) -> BodyParams:
+    """The body of a recorded dict (a data set's ``body``); unknown keys are ignored, anything
+    but a dict gives the defaults."""
     if not isinstance(d, dict):
         return BodyParams()
     names = {f.name for f in fields(BodyParams)}
@@ -259,7 +263,7 @@ def feedback_function(net: LoadedNet) -> Callable[[np.ndarray, np.ndarray, np.nd
 
     p = net.dataset_value("cpg_params")
     params = CPGParams.from_dict(p) if isinstance(p, dict) else CPGParams()
-    return CPG(params, n=1, options=_options_from(net.dataset_value("options"))).feedback
+    return CPG(params, n=1, options=options_from(net.dataset_value("options"))).feedback
 
 
 # ----------------------------------------------------------------------------- torque
@@ -421,7 +425,7 @@ class PositionNNPID(TrackingPID):
                  body: BodyParams | None = None) -> None:  # fmt: skip
         settings = resolve_pid_settings(pid_settings)
         reference = PositionReference(checkpoint, configs, settings["reference"])
-        body = body or _body_from(reference.net.dataset_value("body"))
+        body = body or body_from(reference.net.dataset_value("body"))
         super().__init__(reference, len(configs), body, settings)
         self.mode = settings["reference"]
 
@@ -542,7 +546,9 @@ __all__ = [
     "PositionNNPID",
     "PositionReference",
     "TorqueNN",
+    "body_from",
     "feedback_function",
     "make_factory",
+    "options_from",
         "resolve_checkpoint",
 ]

@@ -236,7 +236,7 @@ def record_shadow_patterns(
     """
     from biped_mj.control.cpg import CPG
     from biped_mj.control.pipelines import TorqueNN
-    from biped_mj.experiments.datasets import _Recorder
+    from biped_mj.experiments.datasets import Recorder
     from biped_mj.experiments.simulate import simulate
     from biped_mj.learning.decimate import decimate, design
     from biped_mj.physics.config import make_engine
@@ -253,7 +253,7 @@ def record_shadow_patterns(
     rngs = [np.random.default_rng([int(spec.seed) % 2**32, round_index, first_index + i])
             for i in range(n)] if spec.noise > 0 else []  # fmt: skip
     shadow = ShadowCPG(eng, cpg, net, spec.beta, spec.noise, rngs)
-    rec = _Recorder(n, nsteps, cpg.feedback)
+    rec = Recorder(n, nsteps, cpg.feedback)
 
     def observer(step: int, obs: Any, applied: np.ndarray, engine: Any) -> None:
         # the targets are the shadow CPG's torques, not what was applied
@@ -527,7 +527,7 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
     """Round 0, then ``plan.rounds`` aggregation rounds (see the module docstring); returns
     the manifest (settings and one record per round)."""
     from biped_mj.control.cpg import CPGParams
-    from biped_mj.control.pipelines import LoadedNet, _body_from, _options_from
+    from biped_mj.control.pipelines import LoadedNet, body_from, options_from
     from biped_mj.files import atomic_write_bytes, provenance
     from biped_mj.learning.dataset_files import read_dataset
     from biped_mj.learning.nets import NetConfig
@@ -609,8 +609,8 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
     if val is not None:
         val = (_rescale(val[0], ds.scaling_in, s_in), _rescale(val[1], ds.scaling_out, s_out))
     attrs = ds.meta
-    body = _body_from(attrs.get("body"))
-    options = _options_from(attrs.get("options"))
+    body = body_from(attrs.get("body"))
+    options = options_from(attrs.get("options"))
     cpg_params = CPGParams.from_dict(attrs["cpg_params"]) if isinstance(
         attrs.get("cpg_params"), dict) else CPGParams()  # fmt: skip
     if 0 not in done:

@@ -47,8 +47,9 @@ REC_CHANNELS = 36
 SAMPLES = 1000
 
 
-class _Recorder:
-    """Preallocated float32 buffers, (n, T, 36), filled by the simulate() observer."""
+class Recorder:
+    """Preallocated float32 buffers, (n, T, 36), filled by the simulate() observer (also the
+    recorder of the shadow-CPG rollouts, :mod:`biped_mj.experiments.aggregation`)."""
 
     def __init__(self, n: int, nsteps: int, feed_fn) -> None:
         self.buf = np.zeros((n, nsteps, REC_CHANNELS), dtype=np.float32)
@@ -76,7 +77,7 @@ def record_cpg_patterns(configs, cpg_params, body, options, seconds, progress=No
     nsteps = int(round(seconds / DT))
     cpg = CPG(cpg_params, n=len(configs), u0=np.array([c.u0 for c in configs]), options=options)
     cpg.physics_rate = True
-    rec = _Recorder(len(configs), nsteps, cpg.feedback)
+    rec = Recorder(len(configs), nsteps, cpg.feedback)
     eng = make_engine("mujoco", configs, body, options)
     res = simulate(eng, cpg, seconds, progress=progress, count_sim_steps=True, observer=rec)
     ok = np.flatnonzero(res.success.success)
