@@ -8,7 +8,7 @@
 #           noise injection), out/aggregation/<run>_<round>_<grid>.csv (the evaluations).
 # Needs:    data/torque.h5 (`biped-mj datasets build --out data`) and ROUND0 (default
 #           checkpoints/torque.pt, the selected Configuration #1, L2 = 0.5, M = 199).
-# Usage:    train/aggregation.sh   (knobs: ROUNDS, EPOCHS per round, SAVE_EVERY, STRIDE (every
+# Usage:    train/aggregation.sh   (knobs: DATA, ROUND0, ROUNDS, EPOCHS per round, SAVE_EVERY, STRIDE (every
 #           STRIDE-th training pattern is rolled out), SELECT (selection sets, fast physics),
 #           GRIDS (evaluation grids), NOISE (N m, the DART run; 0 skips it), DART_ROUNDS)
 # Reduced:  ROUNDS=1 EPOCHS=50 STRIDE=8 NOISE=0 train/aggregation.sh
@@ -17,11 +17,11 @@
 # Dry run:  DRY_RUN=1 train/aggregation.sh   (or --dry-run first): prints the commands.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"
-round0=${ROUND0:-checkpoints/torque.pt}
+round0=${ROUND0:-checkpoints/torque.pt}; data=${DATA:-data/torque.h5}
 rounds=${ROUNDS:-2}; epochs=${EPOCHS:-100}; every=${SAVE_EVERY:-25}; stride=${STRIDE:-4}
 select=${SELECT:-sub2_val}; grids=${GRIDS:-sub2_val sub2_test}
 noise=${NOISE:-10}; dart_rounds=${DART_ROUNDS:-1}
-common=(--scenario torque --data data/torque.h5 --aggregate-from "$round0" --l2 0.5
+common=(--scenario torque --data "$data" --aggregate-from "$round0" --l2 0.5
         --batch-size 199 --round-epochs "$epochs" --save-every "$every"
         --aggregate-stride "$stride" --aggregate-select "$select" --seed 0)
 run biped-mj train "${common[@]}" --aggregate "$rounds" --beta 0 --out runs/torque_dagger
