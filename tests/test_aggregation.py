@@ -284,6 +284,7 @@ def test_aggregate_round_adds_patterns_and_resumes(dataset, tmp_path):
     assert attrs["collect"]["noise"] == 5.0 and attrs["collect"]["seed"] == 3
     assert attrs["checkpoint_sha256"] == doc["rounds"][0]["sha256"]
     assert attrs["checkpoint"].endswith("round_00/selected.pt")
+    assert doc["rounds"][1]["checkpoint"] == "round_01/selected.pt"
     with h5py.File(out / "round_01" / "data.h5") as f:
         assert f.attrs["format"] == "biped-mj-aggregation"
     ck = torch.load(out / "round_01" / "selected.pt", weights_only=True)

@@ -397,7 +397,7 @@ def cmd_aggregate(args) -> int:
     doc = run_rounds(plan, progress=not args.quiet and sys.stderr.isatty(),
                      log=lambda m: print(m, flush=True))  # fmt: skip
     for r in doc["rounds"]:
-        print(f"round {r['round']}: {r['checkpoint']} ({r['patterns']} training patterns, "
+        print(f"round {r['round']}: {out / r['checkpoint']} ({r['patterns']} training patterns, "
               f"{r['added']} added)")  # fmt: skip
     print(f"{time.time() - t0:.1f} s; wrote {out / 'aggregate.json'}")
     return 0

@@ -615,7 +615,8 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         attrs.get("cpg_params"), dict) else CPGParams()  # fmt: skip
     if 0 not in done:
         path0 = r0 / "selected.pt" if plan.round0 is not None else finish(0, r0)
-        done[0] = {"round": 0, "checkpoint": str(path0), "sha256": sha256(path0),
+        # paths in the manifest are relative to the run directory (it may move)
+        done[0] = {"round": 0, "checkpoint": str(path0.relative_to(out)), "sha256": sha256(path0),
                    "source": str(plan.round0) if plan.round0 else "trained",
                    "patterns": int(x0.shape[0]), "added": 0}  # fmt: skip
         doc["rounds"] = [done[k] for k in sorted(done)]
@@ -626,7 +627,7 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
     for r in range(1, plan.rounds + 1):
         rdir = round_dir(out, r)
         rdir.mkdir(exist_ok=True)
-        prev = Path(done[r - 1]["checkpoint"])
+        prev = out / done[r - 1]["checkpoint"]
         data_file = rdir / "data.h5"
         spec = CollectSpec(**{**plan.collect.to_dict(), "beta": plan.beta(r)})
         t0 = time.time()
@@ -682,8 +683,8 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         train(cfg, net_config, {"train": (x, y, m), "val": val}, md, rdir, progress=progress,
               init_from=prev if plan.warm_start else None)  # fmt: skip
         path = finish(r, rdir)
-        done[r] = {"round": r, "checkpoint": str(path), "sha256": sha256(path),
-                   "data": str(data_file), "data_sha256": sha256(data_file),
+        done[r] = {"round": r, "checkpoint": str(path.relative_to(out)), "sha256": sha256(path),
+                   "data": str(data_file.relative_to(out)), "data_sha256": sha256(data_file),
                    "rollouts": len(tab), "walked": walked, "added": n_pat,
                    "patterns": int(x.shape[0]), "beta": spec.beta, "noise": spec.noise}
         doc["rounds"] = [done[k] for k in sorted(done)]
