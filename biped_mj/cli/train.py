@@ -124,6 +124,9 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--horizon", default=None, metavar="START:EPOCHS",
                    help="sequence-length curriculum: train the first EPOCHS epochs on the first "
                         "START..T steps (growing linearly), then on whole sequences; e.g. 100:200")
+    p.add_argument("--init-from", default=None, metavar="CKPT",
+                   help="warm start: a new run starts from this checkpoint's weights and Adam "
+                        "state (same network options), at epoch 0")
     p.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
     p.add_argument("--no-val", action="store_true", help="do not evaluate the val split")
@@ -249,6 +252,9 @@ def cmd_train(args) -> int:
     from biped_mj.learning.dataset_files import read_dataset
 
     if args.aggregate is not None:
+        if args.init_from is not None:
+            raise UsageError("--init-from does not apply to --aggregate (round 0 is "
+                             "--aggregate-from's checkpoint, later rounds warm-start)")
         return cmd_aggregate(args)
     given = [k for k, v in _AGGREGATE_ONLY.items() if getattr(args, k, v) != v]
     if given:
@@ -262,6 +268,8 @@ def cmd_train(args) -> int:
     if args.threads < 0:
         raise UsageError(f"--threads must be >= 0, got {args.threads}")
     out = check_writable_dir(args.out if args.out else default_out(args), "--out")
+    if args.init_from is not None and not Path(args.init_from).is_file():
+        raise FileNotFoundError(f"--init-from {args.init_from}: no such checkpoint file")
     ds = read_dataset(data_path)
     if ds.scenario != args.scenario:
         raise UsageError(f"{data_path} is the {ds.scenario!r} data set, not "
@@ -303,8 +311,11 @@ def cmd_train(args) -> int:
           + (f"resuming {out} at epoch {resumed}" if resumed else f"into {out}"),
           flush=True)  # fmt: skip
     t0 = time.time()
+    if args.init_from is not None:
+        metadata["init_from"] = str(args.init_from)
     path = train(config, net_config, data, metadata, out,
-                 progress=not args.quiet and sys.stderr.isatty())  # fmt: skip
+                 progress=not args.quiet and sys.stderr.isatty(),
+                 init_from=args.init_from)  # fmt: skip
     wall = time.time() - t0
     ckpt = load_checkpoint(path)
     last = (ckpt.get("history") or [{}])[-1]

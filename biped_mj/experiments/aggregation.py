@@ -658,7 +658,9 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         tab = got["table"]
         walked = sum(bool(t["success"]) for t in tab)
         n_pat = len(got["mask"])
-        log(f"round {r}: round {r - 1}'s network walks on {walked} of {len(tab)}; "
+        who = (f"round {r - 1}'s network" if spec.beta == 0 and spec.noise == 0
+               else f"the rollouts (beta {spec.beta:g}, noise {spec.noise:g} N m)")
+        log(f"round {r}: {who} walk(s) on {walked} of {len(tab)}; "
             f"{n_pat} patterns added ({int(got['mask'].sum())} valid samples)")  # fmt: skip
         if n_pat:
             extra_x.append(s_in.transform(got["inputs"]).astype(np.float32))
