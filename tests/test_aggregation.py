@@ -323,6 +323,8 @@ def test_aggregate_round_adds_patterns_and_resumes(dataset, tmp_path):
     ["--beta", "0.5"], ["--noise", "3"],
     ["--aggregate", "1", "--aggregate-from", "/nonexistent/ckpt.pt"],
     ["--aggregate", "1", "--aggregate-configs", "nonsense"],
+    ["--aggregate", "1", "--init-from", "/nonexistent/ckpt.pt"],
+    ["--init-from", "/nonexistent/ckpt.pt"],
 ])  # fmt: skip
 def test_bad_aggregate_arguments_exit_2(dataset, tmp_path, argv, capsys):
     args = ["train", "--scenario", "torque", "--data", str(dataset), "--epochs", "1",
@@ -338,3 +340,27 @@ def test_bad_aggregate_arguments_exit_2(dataset, tmp_path, argv, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error" in err[0]
     assert not (tmp_path / "bad" / "round_00").exists()
+
+
+def test_warm_start(tmp_path):
+    """``train(init_from=...)`` starts from the checkpoint's weights (a tiny lr keeps them);
+    another network is refused."""
+    from biped_mj.errors import BipedError
+
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-0.5, 0.5, (4, 20, 32)).astype(np.float32)
+    y = rng.uniform(-0.5, 0.5, (4, 20, 6)).astype(np.float32)
+    cfg = TrainConfig(scenario="torque", batch_size=4, epochs=2, seed=0, device="cpu")
+    first = train(cfg, architecture("c1", 32, 6), {"train": (x, y)}, {}, tmp_path / "a",
+                  progress=False)  # fmt: skip
+    tiny = TrainConfig(scenario="torque", batch_size=4, epochs=1, seed=5, lr=1e-12, device="cpu")
+    warm = train(tiny, architecture("c1", 32, 6), {"train": (x, y)}, {}, tmp_path / "b",
+                 progress=False, init_from=first)  # fmt: skip
+    cold = train(tiny, architecture("c1", 32, 6), {"train": (x, y)}, {}, tmp_path / "c",
+                 progress=False)  # fmt: skip
+    w0, w1, w2 = (torch.load(p, weights_only=True)["model_state"] for p in (first, warm, cold))
+    assert all(torch.allclose(w0[k], w1[k], rtol=0, atol=1e-9) for k in w0)
+    assert not all(torch.allclose(w0[k], w2[k], rtol=0, atol=1e-3) for k in w0)
+    with pytest.raises(BipedError, match="warm-start"):
+        train(tiny, architecture("c1", 32, 6, 0.1), {"train": (x, y)}, {}, tmp_path / "d",
+              progress=False, init_from=first)  # fmt: skip

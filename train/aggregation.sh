@@ -9,13 +9,16 @@
 #           out/aggregation/table.md (each beside the CPG on the same configurations).
 # Needs:    data/torque.h5 (`biped-mj datasets build --out data`) and ROUND0 (default
 #           checkpoints/torque.pt, the selected Configuration #1, L2 = 0.5, M = 199).
-# Usage:    train/aggregation.sh   (knobs: DATA, ROUND0, ROUNDS, EPOCHS per round, SAVE_EVERY, STRIDE (every
-#           STRIDE-th training pattern is rolled out), SELECT (selection sets, fast physics;
-#           default none), THREADS (torch threads, default 1),
-#           GRIDS (evaluation grids), NOISE (N m, the DART run; 0 skips it), DART_ROUNDS)
+# Usage:    train/aggregation.sh   (knobs: DATA, ROUND0, ROUNDS, EPOCHS per round, SAVE_EVERY,
+#           STRIDE (every STRIDE-th training pattern is rolled out), SELECT (selection sets,
+#           fast physics; default none), THREADS (torch threads, default 1), GRIDS (evaluation
+#           grids), NOISE (N m, the DART run; 0 skips it), DART_ROUNDS)
+# Measured: docs/results/aggregation.md ran DATA=out/torque_train.h5 STRIDE=6 EPOCHS=40
+#           SAVE_EVERY=20 (the default epochs and stride were not run).
 # Reduced:  ROUNDS=1 EPOCHS=50 STRIDE=8 NOISE=0 train/aggregation.sh
-# Time here (2 CPU cores, no GPU, shared): rollouts ~4 s per configuration (10 s, exact
-#   physics), training ~1.5 s per epoch at M = 199, a fast sub2_val evaluation ~40 s.
+# Time here (2 CPU cores, no GPU, shared by 4-6 jobs): rollouts ~5 s per configuration (10 s,
+#   exact physics), training ~2.3 s per epoch at M = 199 on one thread (10-40 s on two threads
+#   of a loaded machine: keep THREADS=1), a fast sub2_val or sub2_test evaluation 40-65 s.
 # Dry run:  DRY_RUN=1 train/aggregation.sh   (or --dry-run first): prints the commands.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"

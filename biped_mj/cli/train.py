@@ -17,9 +17,10 @@ parameters and options)::
               of the file, e.g. cpg_params, options, body, filter, pid}}
 
 A run resumes automatically when ``--out`` already holds checkpoints (same data set and
-hyper-parameters required; ``--epochs`` may grow). The default ``--out`` is
-``runs/<scenario>_l2-<l2>_m<batch>`` (``_<arch>`` appended unless c1, ``_d<dropout>`` unless 0,
-``_s<seed>`` unless 0).
+hyper-parameters required; ``--epochs`` may grow). ``--init-from CKPT`` warm-starts a new run
+from a checkpoint's weights and Adam state (the same network options), at epoch 0.
+The default ``--out`` is ``runs/<scenario>_l2-<l2>_m<batch>`` (``_<arch>`` appended unless c1,
+``_d<dropout>`` unless 0, ``_s<seed>`` unless 0).
 
 Aggregation (torque only; :mod:`biped_mj.experiments.aggregation`)::
 
