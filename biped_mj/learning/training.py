@@ -555,6 +555,8 @@ def train(
             # Adam's moment estimates belong to these weights: a fresh Adam would take
             # lr-sized first steps on every weight and throw a converged network off
             optimizer.load_state_dict(warm["optimizer_state"])
+            for group in optimizer.param_groups:  # the state is loaded, the settings are ours
+                group.update(lr=config.lr, betas=(0.9, 0.999), eps=1e-8)
 
     x_dev, y_dev = x_train.to(device), y_train.to(device)
     m_dev = None if m_train is None else m_train.to(device)
