@@ -12,7 +12,8 @@ For each (controller, physics mode) it measures, in the same run and on the same
   :func:`~biped_mj.experiments.sweep.sweep`: a slot takes the next configuration when its
   simulation falls) over the whole grid and the whole ``--seconds``, counting only the steps
   actually simulated (early exit never counts), and the share of its wall time spent inside
-  ``Batch.step``;
+  the compiled step loop (per-step kernels and MuJoCo's steps, one call per stretch of steps;
+  the rest is Python: refills, controllers at their own rate);
 * the same two rates by this process's CPU time instead of wall time (``ratio by CPU time``:
   the measure that other jobs on the cores do not distort);
 * cost per 10 s rollout in core-seconds (CPU time / equivalent full rollouts), beside
@@ -29,8 +30,6 @@ import json
 import os
 import time
 from pathlib import Path
-
-import mujoco
 
 from biped_mj.control.pipelines import make_factory
 from biped_mj.experiments.grid import cpg_factory, grid_configs, run_grid
@@ -59,26 +58,27 @@ def raw_rate(n: int, physics: Physics, nthread: int, seconds: float = 0.05) -> t
 
 
 class StepClock:
-    """Wall time spent inside ``mujoco.batch.Batch.step`` (the C stepping) during a sweep."""
+    """Wall time spent inside the engine's compiled step loop (``MujocoEngine._run``: the
+    kernels and MuJoCo's steps, :mod:`biped_mj.physics.fused_step`) during a sweep."""
 
     def __init__(self) -> None:
         self.seconds = 0.0
 
     def __enter__(self):
-        self._orig = orig = mujoco.batch.Batch.step
+        self._orig = orig = MujocoEngine._run
 
-        def timed(batch, *a, **k):
+        def timed(engine, *a, **k):
             t0 = time.perf_counter()
             try:
-                return orig(batch, *a, **k)
+                return orig(engine, *a, **k)
             finally:
                 self.seconds += time.perf_counter() - t0
 
-        mujoco.batch.Batch.step = timed
+        MujocoEngine._run = timed
         return self
 
     def __exit__(self, *exc) -> None:
-        mujoco.batch.Batch.step = self._orig
+        MujocoEngine._run = self._orig
 
 
 def factory(controller: str):
@@ -144,8 +144,9 @@ def main() -> None:
             print(f"{controller:7s} {mode:5s}: {res.sim_steps / 1e6:7.1f} M sim-steps in "
                   f"{res.wall_seconds:6.1f} s = {rate / 1e3:6.1f} k/s; raw {raw / 1e3:6.1f} k/s;"
                   f" ratio {rate / raw:.2f} (target {TARGET}), by CPU time "
-                  f"{rate_cpu / raw_cpu:.2f}; in Batch.step "
-                  f"{100 * row['c_share']:.0f} %; {per_rollout:.3f} core-s per 10 s rollout "
+                  f"{rate_cpu / raw_cpu:.2f}; "
+                  f"{100 * row['c_share']:.0f} % in the compiled loop; {per_rollout:.3f} core-s "
+                  "per 10 s rollout "
                   f"(C++ {CPP_SECONDS_PER_ROLLOUT} s: x{row['vs_cpp']:.2f}); walks "
                   f"{row['walks']}", flush=True)  # fmt: skip
     load1 = os.getloadavg()
@@ -157,8 +158,8 @@ def main() -> None:
                "cpp_seconds_per_rollout": CPP_SECONDS_PER_ROLLOUT, "rows": rows}  # fmt: skip
         atomic_write_text(out / "grid_speed.json", json.dumps(doc, indent=1) + "\n")
         head = ("| controller | mode | configs | M sim-steps | wall (s) | k sim-steps/s | raw k/s "
-                "| ratio | CPU (s) | ratio by CPU time | in Batch.step | core-s per 10 s rollout "
-                "| C++ / ours |\n"
+                "| ratio | CPU (s) | ratio by CPU time | in the compiled loop "
+                "| core-s per 10 s rollout | C++ / ours |\n"
                 "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
         body = "".join(
             f"| {r['controller']} | {r['mode']} ({r['integrator']} {r['dt']:g} s) | "

@@ -255,7 +255,7 @@ def _csr_columns(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 #: rows per block of the compiled step: its scratch arrays (12 x block) stay in the L1 cache
-_BLOCK = 64
+BLOCK = 64
 
 
 @njit(cache=True, inline="always")
@@ -287,72 +287,91 @@ def _axpy(m, x, a, d, out):
 
 
 @njit(cache=True)
-def _step_kernel(u, v, u0, theta, omega_shank, fg_vertical, dt, wt_ptr, wt_idx, wt_val,
-                 k_ptr, k_idx, k_val, p_ptr, p_idx, p_val, beta, inv_tau, inv_tau_a,
-                 midpoint, force_gate, un, vn, tr):  # fmt: skip
-    """:meth:`CPG.step` for rows (k, 12) into un, vn (k, 12) and tr (k, 6): the feedback held,
-    RK4 over dt, the torque of the midpoint (or start) state, the ankle gate. Rows are worked
-    in blocks, neuron-major, so that every loop runs over contiguous rows."""
-    nb = _BLOCK
-    z, drive = np.empty((20, nb)), np.empty((12, nb))
-    scratch = np.empty((13, 12, nb))
+def cpg_scratch():
+    """Scratch arrays (z, drive, scratch) of :func:`step_block` for one block (one per
+    thread)."""
+    return np.empty((20, BLOCK)), np.empty((12, BLOCK)), np.empty((13, 12, BLOCK))
+
+
+@njit(cache=True, inline="always")
+def step_block(b0, m, status, u, v, u0, theta, omega_shank, fg_vertical, dt, prm, z, drive,
+               scratch, un, vn, tr):  # fmt: skip
+    """:meth:`CPG.step` for the m <= :data:`BLOCK` rows b0.. of every array: the feedback held,
+    RK4 over dt, the torque of the midpoint (or start) state, the ankle gate. The rows are
+    worked neuron-major, so that every loop runs over contiguous rows; a row whose ``status``
+    is not 0 is computed but its un, vn are not written (a simulation that stopped keeps its
+    state). ``un``, ``vn`` may be ``u``, ``v``: the block's rows are read before any is
+    written. ``prm`` = :meth:`CPG.kernel_params`; z, drive, scratch from :func:`cpg_scratch`.
+    """
+    (wt_ptr, wt_idx, wt_val, k_ptr, k_idx, k_val, p_ptr, p_idx, p_val, beta, inv_tau,
+     inv_tau_a, midpoint, force_gate) = prm  # fmt: skip
     uu, vv, y, ua, va = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
     k1u, k1v, k2u, k2v = scratch[5], scratch[6], scratch[7], scratch[8]
     k3u, k3v, k4u, k4v = scratch[9], scratch[10], scratch[11], scratch[12]
     h, s = 0.5 * dt, dt / 6.0
-    for b0 in range(0, u.shape[0], nb):
-        m = min(nb, u.shape[0] - b0)
-        for j in range(m):
-            row = b0 + j
-            st_r = 1.0 if fg_vertical[row, 0] > 0.0 else 0.0
-            st_l = 1.0 if fg_vertical[row, 1] > 0.0 else 0.0
-            for c in range(4):
-                z[c, j] = theta[row, c] - HALF_PI
-            z[4, j], z[5, j] = omega_shank[row, 0], omega_shank[row, 1]
-            for c in range(6):
-                z[6 + c, j] = z[c, j] * st_r
-                z[12 + c, j] = z[c, j] * st_l
-            z[18, j], z[19, j] = st_r, st_l
-            for c in range(12):
-                uu[c, j], vv[c, j] = u[row, c], v[row, c]
-        for r in range(12):  # drive = Feed + u0, Feed = z @ K
-            for j in range(m):
-                drive[r, j] = 0.0
-            for e in range(k_ptr[r], k_ptr[r + 1]):
-                w, src = k_val[e], k_idx[e]
-                for j in range(m):
-                    drive[r, j] += z[src, j] * w
-            for j in range(m):
-                drive[r, j] += u0[b0 + j]
-        _rate(m, uu, vv, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k1u, k1v)
-        _axpy(m, uu, h, k1u, ua)
-        _axpy(m, vv, h, k1v, va)
-        _rate(m, ua, va, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k2u, k2v)
-        _axpy(m, uu, h, k2u, ua)
-        _axpy(m, vv, h, k2v, va)
-        _rate(m, ua, va, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k3u, k3v)
-        _axpy(m, uu, dt, k3u, ua)
-        _axpy(m, vv, dt, k3v, va)
-        _rate(m, ua, va, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k4u, k4v)
+    for j in range(m):
+        row = b0 + j
+        st_r = 1.0 if fg_vertical[row, 0] > 0.0 else 0.0
+        st_l = 1.0 if fg_vertical[row, 1] > 0.0 else 0.0
+        for c in range(4):
+            z[c, j] = theta[row, c] - HALF_PI
+        z[4, j], z[5, j] = omega_shank[row, 0], omega_shank[row, 1]
+        for c in range(6):
+            z[6 + c, j] = z[c, j] * st_r
+            z[12 + c, j] = z[c, j] * st_l
+        z[18, j], z[19, j] = st_r, st_l
         for c in range(12):
-            for j in range(m):
-                un_c = uu[c, j] + s * ((((k2u[c, j] + k3u[c, j]) * 2.0) + k1u[c, j]) + k4u[c, j])
-                vn_c = vv[c, j] + s * ((((k2v[c, j] + k3v[c, j]) * 2.0) + k1v[c, j]) + k4v[c, j])
-                un[b0 + j, c], vn[b0 + j, c] = un_c, vn_c
-                y[c, j] = max(0.5 * (uu[c, j] + un_c) if midpoint else uu[c, j], 0.0)
+            uu[c, j], vv[c, j] = u[row, c], v[row, c]
+    for r in range(12):  # drive = Feed + u0, Feed = z @ K
         for j in range(m):
-            row = b0 + j
-            for col in range(6):
-                acc = 0.0
-                for e in range(p_ptr[col], p_ptr[col + 1]):
-                    acc += y[p_idx[e], j] * p_val[e]
-                tr[row, col] = acc
-            for a in range(2):
-                f = fg_vertical[row, a]
-                if force_gate:
-                    tr[row, 4 + a] *= max(f, 0.0)
-                else:
-                    tr[row, 4 + a] *= 1.0 if f > 0.0 else 0.0
+            drive[r, j] = 0.0
+        for e in range(k_ptr[r], k_ptr[r + 1]):
+            w, src = k_val[e], k_idx[e]
+            for j in range(m):
+                drive[r, j] += z[src, j] * w
+        for j in range(m):
+            drive[r, j] += u0[b0 + j]
+    _rate(m, uu, vv, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k1u, k1v)
+    _axpy(m, uu, h, k1u, ua)
+    _axpy(m, vv, h, k1v, va)
+    _rate(m, ua, va, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k2u, k2v)
+    _axpy(m, uu, h, k2u, ua)
+    _axpy(m, vv, h, k2v, va)
+    _rate(m, ua, va, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k3u, k3v)
+    _axpy(m, uu, dt, k3u, ua)
+    _axpy(m, vv, dt, k3v, va)
+    _rate(m, ua, va, drive, wt_ptr, wt_idx, wt_val, beta, inv_tau, inv_tau_a, y, k4u, k4v)
+    for c in range(12):
+        for j in range(m):
+            un_c = uu[c, j] + s * ((((k2u[c, j] + k3u[c, j]) * 2.0) + k1u[c, j]) + k4u[c, j])
+            vn_c = vv[c, j] + s * ((((k2v[c, j] + k3v[c, j]) * 2.0) + k1v[c, j]) + k4v[c, j])
+            if status[b0 + j] == 0:
+                un[b0 + j, c], vn[b0 + j, c] = un_c, vn_c
+            y[c, j] = max(0.5 * (uu[c, j] + un_c) if midpoint else uu[c, j], 0.0)
+    for j in range(m):
+        row = b0 + j
+        for col in range(6):
+            acc = 0.0
+            for e in range(p_ptr[col], p_ptr[col + 1]):
+                acc += y[p_idx[e], j] * p_val[e]
+            tr[row, col] = acc
+        for a in range(2):
+            f = fg_vertical[row, a]
+            if force_gate:
+                tr[row, 4 + a] *= max(f, 0.0)
+            else:
+                tr[row, 4 + a] *= 1.0 if f > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _step_kernel(u, v, u0, theta, omega_shank, fg_vertical, dt, prm, un, vn, tr):
+    """:meth:`CPG.step` for rows (k, 12) into un, vn (k, 12) and tr (k, 6), block by block."""
+    z, drive, scratch = cpg_scratch()
+    status = np.zeros(u.shape[0], dtype=np.int8)
+    for b0 in range(0, u.shape[0], BLOCK):
+        m = min(BLOCK, u.shape[0] - b0)
+        step_block(b0, m, status, u, v, u0, theta, omega_shank, fg_vertical, dt, prm, z, drive,
+                   scratch, un, vn, tr)  # fmt: skip
 
 
 class CPG:
@@ -443,6 +462,12 @@ class CPG:
         dv *= self.inv_tau_a
         return du, dv
 
+    def kernel_params(self) -> tuple:
+        """The constants of the compiled step (:func:`step_block`'s ``prm``): the sparse W^T,
+        K and P, beta, 1/tau, 1/tau' (1/s), the torque hold and the ankle-gate form."""
+        return (*self._sparse, float(self.params.beta), self.inv_tau, self.inv_tau_a,
+                self.hold == "midpoint", self.options.ankle_gate == "force")  # fmt: skip
+
     # controller protocol
     def reset(self, n: int | None = None) -> None:
         """Neuron states back to 0 (the paper's initial condition)."""
@@ -499,9 +524,7 @@ class CPG:
         un, vn, tr = np.empty((k, 12)), np.empty((k, 12)), np.empty((k, 6))
         f64 = np.float64
         _step_kernel(u, v, u0, np.asarray(theta, f64), np.asarray(omega_shank, f64),
-                     np.asarray(fg_vertical, f64), float(dt), *self._sparse,
-                     float(self.params.beta), self.inv_tau, self.inv_tau_a,
-                     self.hold == "midpoint", self.options.ankle_gate == "force", un, vn, tr)
+                     np.asarray(fg_vertical, f64), float(dt), self.kernel_params(), un, vn, tr)
         if ids is None:
             self.u, self.v = un, vn
         else:

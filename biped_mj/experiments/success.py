@@ -62,6 +62,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 #: Failure reasons; ``'ok'`` is success. Index = the integer code used internally.
 REASONS = ("ok", "slow", "low_hip", "jump", "foot_above_hip", "nonfinite", "unstable", "diverged")
@@ -103,6 +104,10 @@ class SuccessCriteria:
                     f"SuccessCriteria.{f.name} must be a positive finite number, got {value!r}"
                 )
             object.__setattr__(self, f.name, float(value))
+
+    def kernel_params(self) -> tuple[float, float, float]:
+        """(min_hip_height, max_jump, max_abs_state) for the compiled check, :func:`judge`."""
+        return (self.min_hip_height, self.max_jump, self.max_abs_state)
 
 
 #: The paper's criteria (the default everywhere).
@@ -164,70 +169,79 @@ class SuccessResult:
         ]
 
 
-def _checks(
-    hip: np.ndarray,
-    feet: np.ndarray,
-    hip_ground: np.ndarray,
-    feet_ground: np.ndarray,
-    contact: np.ndarray,
-    velocity_max: np.ndarray | None,
-    c: SuccessCriteria,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The per-row checks, for any leading shape S.
+@njit(cache=True, inline="always")
+def judge(t, hx, hy, rx, ry, lx, ly, hg, gr, gl, c_r, c_l, vmax, crit, b, alive, code, t_fail,
+          min_h, max_j, x_last, t_x):  # fmt: skip
+    """One check of sim ``b`` (alive) at time t (s), the home of the per-check criteria.
 
-    Args: hip (S, 2), feet (S, 2, 2), hip_ground S, feet_ground (S, 2), contact (S, 2) bool,
-    velocity_max S or None.
-
-    Returns:
-        code: S int, index into REASONS (0 = passed), the first failing check of CHECK_ORDER.
-        height: S, hip height above terrain (m); NaN where the row is nonfinite/unstable.
-        jump: S, lower-foot clearance (m) where in flight; NaN elsewhere or where untrusted.
-        hip_x: S, hip x (m); NaN where nonfinite/unstable.
+    Inputs: hip (hx, hy), feet (rx, ry), (lx, ly) (m), the terrain heights under the hip and
+    the feet hg, gr, gl (m), contact flags c_r, c_l, vmax the max |velocity| (m/s, rad/s; 0
+    when unknown); ``crit`` = :meth:`SuccessCriteria.kernel_params`. Updates the monitor's
+    per-sim arrays in place (metrics, and alive / code / t_fail on a failure) and returns the
+    code of the first failing check of :data:`CHECK_ORDER` (0 = passed).
     """
-    # Column-wise ops only: numpy reductions over a trailing axis of length 2 are slow.
-    with np.errstate(invalid="ignore", over="ignore"):
-        hip_y = hip[..., 1]
-        r_y, l_y = feet[..., 0, 1], feet[..., 1, 1]
-        # max |coordinate|: NaN and inf propagate, so one isfinite covers hip and feet.
-        a_hip = np.abs(hip)
-        a_feet = np.abs(feet)
-        big = np.maximum(
-            np.maximum(a_hip[..., 0], a_hip[..., 1]),
-            np.maximum(
-                np.maximum(a_feet[..., 0, 0], a_feet[..., 0, 1]),
-                np.maximum(a_feet[..., 1, 0], a_feet[..., 1, 1]),
-            ),
-        )
-        if velocity_max is not None:
-            big = np.maximum(big, np.abs(velocity_max))
-        finite = np.isfinite(big) & np.isfinite(
-            hip_ground + feet_ground[..., 0] + feet_ground[..., 1]
-        )
-        unstable = big > c.max_abs_state  # False where NaN
-        height = hip_y - hip_ground
-        flight = ~(contact[..., 0] | contact[..., 1])
-        clearance = np.minimum(r_y - feet_ground[..., 0], l_y - feet_ground[..., 1])
-        low = height < c.min_hip_height
-        above = (r_y > hip_y) | (l_y > hip_y)
-        jumping = flight & (clearance > c.max_jump)
-        bad = ~finite | unstable | low | above | jumping
-        if bad.any():
-            # Assign in reverse priority, so that the first failing check of CHECK_ORDER wins.
-            code = np.where(jumping, _JUMP, _OK)
-            code = np.where(above, _ABOVE, code)
-            code = np.where(low, _LOW, code)
-            code = np.where(unstable, _UNSTABLE, code)
-            code = np.where(finite, code, _NONFINITE)
-        else:  # the usual case: skip the five selects
-            code = np.zeros(bad.shape, dtype=np.int8)
-        jump = np.where(flight, clearance, np.nan)
-        hip_x = hip[..., 0]
-        good = finite & ~unstable
-        if not good.all():  # keep untrusted rows out of the metrics
-            height = np.where(good, height, np.nan)
-            jump = np.where(good, jump, np.nan)
-            hip_x = np.where(good, hip_x, np.nan)
-    return code, height, jump, hip_x
+    min_hip, max_jump, max_abs = crit
+    # every value finite (hence no NaN below); the heights as one sum, as the vector form had
+    finite = (math.isfinite(hx) and math.isfinite(hy) and math.isfinite(rx)
+              and math.isfinite(ry) and math.isfinite(lx) and math.isfinite(ly)
+              and math.isfinite(vmax) and math.isfinite(hg + gr + gl))  # fmt: skip
+    if not finite:
+        c = _NONFINITE
+    else:
+        big = max(abs(hx), abs(hy), abs(rx), abs(ry), abs(lx), abs(ly), abs(vmax))
+        if big > max_abs:
+            c = _UNSTABLE
+        else:
+            height = hy - hg
+            clearance = min(ry - gr, ly - gl)
+            flight = not (c_r or c_l)
+            # the metrics of a trustworthy row, also of one that fails below
+            if height < min_h[b]:
+                min_h[b] = height
+            if flight and clearance > max_j[b]:
+                max_j[b] = clearance
+            x_last[b], t_x[b] = hx, t
+            if height < min_hip:
+                c = _LOW
+            elif ry > hy or ly > hy:
+                c = _ABOVE
+            elif flight and clearance > max_jump:
+                c = _JUMP
+            else:
+                c = _OK
+    if c != _OK:
+        alive[b] = False
+        code[b] = c
+        t_fail[b] = t
+    return c
+
+
+@njit(cache=True)
+def _update_rows(t, hip, feet, hip_ground, feet_ground, contact, vmax, sel, crit, alive, code,
+                 t_fail, min_h, max_j, x_last, t_x, newly):  # fmt: skip
+    """:meth:`SuccessMonitor.update` for rows r of sims sel[r] (alive), each at t[r]."""
+    for r in range(sel.shape[0]):
+        b = sel[r]
+        c = judge(t[r], hip[r, 0], hip[r, 1], feet[r, 0, 0], feet[r, 0, 1], feet[r, 1, 0],
+                  feet[r, 1, 1], hip_ground[r], feet_ground[r, 0], feet_ground[r, 1],
+                  contact[r, 0], contact[r, 1], vmax[r], crit, b, alive, code, t_fail, min_h,
+                  max_j, x_last, t_x)  # fmt: skip
+        if c != _OK:
+            newly[b] = True
+
+
+@njit(cache=True)
+def _update_series(t, hip, feet, hip_ground, feet_ground, contact, vmax, crit, alive, code,
+                   t_fail, min_h, max_j, x_last, t_x):  # fmt: skip
+    """The rows of (R, n, ...) arrays in time order, each for every sim still alive."""
+    for r in range(t.shape[0]):
+        for b in range(alive.shape[0]):
+            if alive[b]:
+                judge(t[r], hip[r, b, 0], hip[r, b, 1], feet[r, b, 0, 0], feet[r, b, 0, 1],
+                      feet[r, b, 1, 0], feet[r, b, 1, 1], hip_ground[r, b],
+                      feet_ground[r, b, 0], feet_ground[r, b, 1], contact[r, b, 0],
+                      contact[r, b, 1], vmax[r, b], crit, b, alive, code, t_fail, min_h, max_j,
+                      x_last, t_x)  # fmt: skip
 
 
 def _as_float(a: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -366,22 +380,19 @@ class SuccessMonitor:
             if sel.size == 0:
                 return newly
 
-        code, height, jump, hip_x = _checks(
-            hip, feet, hip_ground, feet_ground, contact, velocity_max, self.criteria
-        )
-        self._min_h[sel] = np.fmin(self._min_h[sel], height)
-        self._max_j[sel] = np.fmax(self._max_j[sel], jump)
-        has_x = ~np.isnan(hip_x)
-        self._x_last[sel] = np.where(has_x, hip_x, self._x_last[sel])
-        self._t_x[sel] = np.where(has_x, t_arr, self._t_x[sel])
-        failed = code != _OK
-        if failed.any():
-            idx = np.arange(self.n)[sel][failed]
-            self._alive[idx] = False
-            self._code[idx] = code[failed]
-            self._t_fail[idx] = t_arr[failed] if t_arr.ndim else t_arr
-            newly[idx] = True
+        if isinstance(sel, slice):
+            sel = np.arange(self.n)
+        k = sel.shape[0]
+        vmax = np.zeros(k) if velocity_max is None else np.abs(velocity_max)
+        _update_rows(np.broadcast_to(t_arr, (k,)), hip, feet, hip_ground, feet_ground, contact,
+                     vmax, sel, *self.kernel_state(), newly)  # fmt: skip
         return newly
+
+    def kernel_state(self) -> tuple:
+        """What the compiled checks update in place: (criteria, alive, code, t_fail,
+        min_height, max_jump, last trustworthy hip x, its time), per sim (see :func:`judge`)."""
+        return (self.criteria.kernel_params(), self._alive, self._code, self._t_fail,
+                self._min_h, self._max_j, self._x_last, self._t_x)  # fmt: skip
 
     def _update_block(
         self,
@@ -394,33 +405,9 @@ class SuccessMonitor:
         velocity_max: np.ndarray | None,
     ) -> None:
         """As ``update`` called for each row in turn, for all n sims: t (R,), arrays (R, n, ...)."""
-        rows = t.shape[0]
-        if rows == 0:
-            return
-        code, height, jump, hip_x = _checks(
-            hip, feet, hip_ground, feet_ground, contact, velocity_max, self.criteria
-        )
-        alive = self._alive
-        failed = code != _OK
-        any_fail = failed.any(0) & alive
-        first = np.where(any_fail, failed.argmax(0), rows - 1)
-        # rows that a row-by-row monitor would have used: up to and including the failure
-        used = (np.arange(rows)[:, None] <= first[None, :]) & alive[None, :]
-        self._min_h = np.fmin(
-            self._min_h, np.fmin.reduce(np.where(used, height, np.nan), axis=0, initial=np.inf)
-        )
-        self._max_j = np.fmax(
-            self._max_j, np.fmax.reduce(np.where(used, jump, np.nan), axis=0, initial=0.0)
-        )
-        has_x = used & ~np.isnan(hip_x)
-        any_x = has_x.any(0)
-        last = rows - 1 - has_x[::-1].argmax(0)
-        cols = np.arange(self.n)
-        self._x_last = np.where(any_x, hip_x[last, cols], self._x_last)
-        self._t_x = np.where(any_x, t[last], self._t_x)
-        self._code = np.where(any_fail, code[first, cols], self._code).astype(np.int8)
-        self._t_fail = np.where(any_fail, t[first], self._t_fail)
-        self._alive = alive & ~any_fail
+        vmax = np.zeros(t.shape + (self.n,)) if velocity_max is None else np.abs(velocity_max)
+        _update_series(t, hip, feet, hip_ground, feet_ground, contact, vmax,
+                       *self.kernel_state())  # fmt: skip
 
     def fail(self, ids: Any, reason: str, t: float) -> None:
         """Record an external failure (engine divergence, solver error) of some sims at t (s).

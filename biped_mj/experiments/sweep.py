@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 
 from biped_mj.errors import BipedError
-from biped_mj.experiments.simulate import check_every_steps, terrain_under
+from biped_mj.experiments.simulate import check_every_steps
 from biped_mj.experiments.success import SuccessCriteria, SuccessMonitor
 from biped_mj.physics.config import Physics, RunConfig, config_torque_limits
+from biped_mj.physics.fused_step import DIVERGED, OVER, RUNNING, Checks
 from biped_mj.physics.observation import Observation
 from biped_mj.physics.params import BodyParams, Options, initial_q
-from biped_mj.physics.step_kernel import advance_clock
 
 
 class ControllerGroups:
@@ -155,9 +155,8 @@ def sweep(
     )  # fmt: skip
     slot_cfg = np.array(first, dtype=np.intp)  # configuration index of each slot
     slot_start = np.zeros(nslot, dtype=np.int64)  # global step at which each slot started
-    # each simulation's own clock (s), accumulated step by step as the engine's own clock is,
-    # so that its times are those of a batch of its own to the last bit
-    slot_t = np.zeros(nslot)
+    # each simulation's own clock (s) is the engine's ``clock``: accumulated step by step as
+    # the engine's own clock is, so that its times are those of a batch of its own to the bit
     probe = controller_factory(cf)
     physics_rate = getattr(probe, "physics_rate", False)
     if physics_rate:
@@ -178,6 +177,11 @@ def sweep(
     step = 0
     pending: list[int] = []
     first_end = nsteps  # the earliest step at which an active simulation reaches ``seconds``
+    judged = False  # whether the compiled loop has run the check of this step already
+
+    def checks() -> Checks:
+        return Checks(step, check_every, first_end, nsteps, slot_start, slot_cfg,
+                      monitor.kernel_state())  # fmt: skip
 
     def flush(force: bool = False) -> None:
         if done is None or not pending or (len(pending) < flush_every and not force):
@@ -208,21 +212,14 @@ def sweep(
             if not queue:
                 break
             step = -(-step // refill_every) * refill_every  # idle until the next refill step
-        ids = eng.ids
+            judged = False
         at_check = step % check_every == 0
         if at_check or step >= first_end:
-            ending = step - slot_start[ids] >= nsteps
-            obs = eng.observe()
-            rows = slice(None) if at_check else ending
-            cfg_ids = slot_cfg[ids]
-            failed = monitor.update(
-                slot_t[ids][rows], obs.q[rows, :2], obs.feet[rows],
-                terrain_under(eng, obs.q[:, 0])[rows], terrain_under(eng, obs.feet[:, :, 0])[rows],
-                obs.contact[rows], velocity_max=np.abs(obs.qd).max(axis=1)[rows],
-                ids=cfg_ids[rows])  # fmt: skip
-            over = failed[cfg_ids] | ending
+            if not judged:  # the first step, or after idling: the check from here
+                eng.check(checks(), np.arange(eng.active), at_check)
+            over = eng.status == OVER  # failed the success test, or reached ``seconds``
             if over.any():
-                pending.extend(int(i) for i in cfg_ids[over])
+                pending.extend(int(i) for i in slot_cfg[eng.ids[over]])
                 drop(~over)
                 flush()
             free = nslot - eng.active
@@ -237,44 +234,44 @@ def sweep(
                             config_torque_limits(nc), [c.terrain for c in nc])
                 slot_cfg[new_slots] = new_cfg
                 slot_start[new_slots] = step
-                slot_t[new_slots] = 0.0
                 if physics_rate:
                     ctrl.extend(controller_factory(nc))
                 else:
                     ctrl.add(nc, step * dt)
                 torque = np.concatenate([torque, np.zeros((len(new_slots), 6))])
-                # a new simulation is checked at its start, as in a batch of its own
-                obs = eng.observe()
-                new_rows = slice(eng.active - len(new_slots), None)
-                monitor.update(0.0, obs.q[new_rows, :2], obs.feet[new_rows],
-                               terrain_under(eng, obs.q[:, 0])[new_rows],
-                               terrain_under(eng, obs.feet[:, :, 0])[new_rows],
-                               obs.contact[new_rows],
-                               velocity_max=np.abs(obs.qd).max(axis=1)[new_rows],
-                               ids=np.asarray(new_cfg))  # fmt: skip
+                # a new simulation is checked at its start, as in a batch of its own; as
+                # before, that verdict is recorded but does not stop it (it cannot fail there)
+                new_rows = np.arange(eng.active - len(new_slots), eng.active)
+                eng.check(checks(), new_rows)
+                eng.status[new_rows] = RUNNING
             first_end = int(slot_start[eng.ids].min()) + nsteps if eng.active else 0
             if eng.active == 0:
                 continue
-        if physics_rate:
-            eng.step_cpg(ctrl)
-            bad = eng.last_bad
-        else:
+        # one compiled call up to the next control step (a discrete controller holds its
+        # torque until then) or progress report, or the first check at which a simulation
+        # fails, ends or has diverged: then the slots are refilled here, at that step
+        until = (step // 1000 + 1) * 1000
+        if not physics_rate:
             if step % every_ctrl == 0:
                 torque = np.asarray(ctrl(_with_t(eng.observe(), step * dt)), dtype=float)
-            bad = eng.step(torque)
-        sim_steps += eng.active
-        advance_clock(slot_t, eng.ids, dt)
+            until = min(until, (step // every_ctrl + 1) * every_ctrl)
+        if physics_rate:
+            step = eng.run_checked(checks(), until, cpg=ctrl)
+        else:
+            step = eng.run_checked(checks(), until, torque=torque)
+        judged = True
+        sim_steps += eng.sim_steps
         if step % 1000 == 0:
             report()
-        if len(bad):
-            gids = slot_cfg[eng.ids[bad]]
-            t_bad = slot_t[eng.ids[bad]]
-            monitor.fail(gids, "diverged", t_bad)
+        bad = eng.status == DIVERGED
+        if bad.any():
+            # in the order they diverged (each clock stopped at its simulation's last step)
+            rows = np.flatnonzero(bad)
+            rows = rows[np.argsort(eng.clock[eng.ids[rows]], kind="stable")]
+            gids = slot_cfg[eng.ids[rows]]
+            monitor.fail(gids, "diverged", eng.clock[eng.ids[rows]])
             pending.extend(int(i) for i in gids)
-            keep = np.ones(eng.active, dtype=bool)
-            keep[bad] = False
-            drop(keep)
-        step += 1
+            drop(~bad)
     flush(force=True)
     report()
     return monitor.result(seconds).to_records(), sim_steps

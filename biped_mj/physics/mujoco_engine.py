@@ -33,13 +33,18 @@ MuJoCo reports as diverged (error or warning) is marked and stops being stepped.
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import mujoco
 import mujoco.batch
+import numba
 import numpy as np
 
-from biped_mj.physics import step_kernel
+from biped_mj.control.cpg import CPG
+from biped_mj.experiments.success import SuccessMonitor
+from biped_mj.physics import fused_step, step_kernel
+from biped_mj.physics.fused_step import DIVERGED, Checks
 from biped_mj.physics.geometry import feet_from_q, q_to_qpos, qpos_to_q
 from biped_mj.physics.model import build_model
 from biped_mj.physics.observation import Observation
@@ -113,6 +118,11 @@ class MujocoEngine:
         self._flat_table = np.zeros((1, 1))
         self.diverged = np.zeros(n, dtype=bool)
         self.reason: dict[int, str] = {}
+        fused_step.check_model(self.model, b.nstate)
+        # the workers of the compiled loop: at most one per block of rows, each with its own
+        # scratch mjData (results do not depend on their number)
+        self.nthread = int(nthread) if nthread > 0 else (os.cpu_count() or 1)
+        self._workers = fused_step.Workers(b, self.nthread)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -132,6 +142,9 @@ class MujocoEngine:
         self.anchor = feet_from_q(q, qd, self.body)[0].copy()
         self._cache = None
         self.last_applied = np.zeros((n, 6))
+        self.last_torque = np.zeros((n, 6))
+        self.clock = np.zeros(n)  # each simulation's own clock (s since its start)
+        self.status = np.zeros(n, dtype=np.int8)
 
     def restart(self, slots: np.ndarray, ramp_deg: np.ndarray, mass_scale: np.ndarray,
                 torque_limit: np.ndarray, terrains: list[Terrain]) -> None:  # fmt: skip
@@ -171,16 +184,20 @@ class MujocoEngine:
         self.batch.warning[slots] = 0
         self.anchor[slots] = feet_from_q(q, np.zeros_like(q), self.body)[0]
         self.diverged[slots] = False
+        self.clock[slots] = 0.0
         for s in slots:
             self.reason.pop(int(s), None)
+        self._workers.refresh(slots)  # the slots' new gravity and masses
         self.ids = np.concatenate([self.ids, slots])
+        self.status = np.concatenate([self.status, np.zeros(len(slots), dtype=np.int8)])
         self._cache = self._sorted = self._ident = None
 
     # ------------------------------------------------------------------ snapshots
     def snapshot(self, rows: np.ndarray | None = None) -> dict[str, Any]:
         """The complete dynamic state of active rows ``rows`` (local indices, may repeat;
         default all), as copies: MuJoCo's qpos, qvel, qacc_warmstart, ctrl, mocap_pos and time,
-        the ground anchors (m, robot frame) and the clock ``t`` (s).
+        the ground anchors (m, robot frame), the clock ``t`` (s) and each simulation's own
+        ``clock`` (s).
 
         :meth:`restore` on an engine of ``len(rows)`` simulations with the same per-simulation
         settings (ramp, masses, torque limit, terrain, in that row order) continues bit for bit
@@ -192,7 +209,7 @@ class MujocoEngine:
                 "qacc_warmstart": b.bind("qacc_warmstart")[ids].copy(),
                 "ctrl": self.ctrl[ids].copy(), "mocap": self.mocap[ids].copy(),
                 "time": self.time[ids].copy(), "anchor": self.anchor[ids].copy(),
-                "t": float(self.t)}  # fmt: skip
+                "t": float(self.t), "clock": self.clock[ids].copy()}  # fmt: skip
 
     def restore(self, state: dict[str, Any]) -> None:
         """Set every simulation to the rows of a :meth:`snapshot` (one row per simulation);
@@ -208,10 +225,12 @@ class MujocoEngine:
         self.time[:] = state["time"]
         self.anchor = np.array(state["anchor"], dtype=float)
         self.t = float(state["t"])
+        self.clock = np.array(state.get("clock", np.zeros(k)), dtype=float)
         self.batch.warning[:] = 0
         self.diverged[:] = False
         self.reason.clear()
         self.ids = np.arange(self.n)
+        self.status = np.zeros(self.n, dtype=np.int8)
         self._cache = self._sorted = self._ident = None
 
     def set_generalized(self, q: np.ndarray, qd: np.ndarray) -> None:
@@ -241,6 +260,7 @@ class MujocoEngine:
     def select(self, keep: np.ndarray) -> None:
         """Keep stepping only the active rows ``keep`` (local indices or a boolean mask)."""
         self.ids = self.ids[keep]
+        self.status = self.status[keep]
         self._cache = self._sorted = self._ident = None
 
     def generalized(self) -> tuple[np.ndarray, np.ndarray]:
@@ -301,52 +321,168 @@ class MujocoEngine:
         force at the step's midpoint is not positive is removed; ``last_applied`` (k, 6) holds
         what acted. Returns the local indices of simulations that diverged in this step (they
         are no longer stepped; the caller should mark them failed and ``select`` them away).
+        This is :meth:`run_torque` with ``nstep = 1``.
         """
-        self._prepare()
-        return self._advance(torque)
-
-    def _advance(self, torque: np.ndarray | None) -> np.ndarray:
-        """The rest of :meth:`step`, after :meth:`_prepare`: motor torques in, one MuJoCo step."""
-        ids = self.ids
-        k = len(ids)
-        tr = np.zeros((k, 6)) if torque is None else np.asarray(torque, dtype=float)
-        if tr.shape != (k, 6):
-            raise ValueError(f"torque must have shape ({k}, 6), got {tr.shape}")
-        self.last_applied = np.empty((k, 6))
-        step_kernel.apply_torques(ids, tr, self.torque_limit, self._clip,
-                                  self.options.ankle_flight == "removed", self._fg_mid,
-                                  self.ctrl, self.last_applied)  # fmt: skip
-        bad = np.zeros(0, dtype=np.intp)
-        try:
-            # the rows keep the caller's order; a Batch steps its simulations in sorted order
-            # (all n active, in any row order, is every simulation: no ids to validate)
-            self.batch.step(None if len(ids) == self.n else self._step_ids())
-        except mujoco.batch.SimulationError as e:
-            bad_global = np.asarray(e.ids)
-            for i in bad_global:
-                self.reason[int(i)] = self.batch.error(int(i))
-            bad = np.flatnonzero(np.isin(ids, bad_global))
-        warn = np.empty(k, dtype=bool)
-        step_kernel.any_warning(self.batch.warning, ids, warn)
-        if warn.any():
-            for i in np.flatnonzero(warn):
-                self.reason.setdefault(int(ids[i]), "MuJoCo warning")
-            bad = np.union1d(bad, np.flatnonzero(warn))
-        self.diverged[ids[bad]] = True
-        self.t += self.dt
-        self._cache = None
-        return bad
+        return self.run_torque(torque, 1)
 
     def step_cpg(self, cpg, obs: Observation | None = None) -> np.ndarray:
         """One physics step driven by a :class:`biped_mj.control.cpg.CPG`; returns its torques.
 
         The CPG reads its feedback at the step's predicted midpoint (see :meth:`step`): the limb
-        angles, the shank rates and the vertical ground forces there.
+        angles, the shank rates and the vertical ground forces there. This is :meth:`run_cpg`
+        with ``nstep = 1``; the diverged rows are in ``last_bad``.
         """
-        self._prepare()
-        tr = cpg.step(self._theta_mid, self._omega_shank, self._fg_mid, self.dt)
-        self.last_bad = self._advance(tr)
+        if _compiled(cpg):
+            self.last_bad = self.run_cpg(cpg, 1)
+            return self.last_torque
+        tr = self._held_cpg_torque(cpg)
+        self.last_bad = self.run_torque(tr, 1)
+        self.last_torque = tr
         return tr
+
+    def _held_cpg_torque(self, cpg) -> np.ndarray:
+        """The torques of a physics-rate controller that is not the compiled CPG (a bank of
+        CPGs, a wrapped ``step``) for this step: its ``step`` fed the midpoint feedback. The
+        step's own prepare then repeats :meth:`_prepare` on the same state, which changes
+        nothing (the anchor refresh is idempotent)."""
+        self._prepare()
+        return np.asarray(cpg.step(self._theta_mid, self._omega_shank, self._fg_mid, self.dt),
+                          dtype=float)  # fmt: skip
+
+    def run_torque(self, torque: np.ndarray | None, nstep: int) -> np.ndarray:
+        """Advance the active simulations by ``nstep`` physics steps with the motor torques
+        Tr1..Tr6 (k, 6) (N m) held, in one compiled call (:mod:`biped_mj.physics.fused_step`).
+
+        Each step is :meth:`step`'s; a simulation that diverges stops there. Returns the local
+        indices of the simulations that diverged in this call (``diverged``, ``reason``).
+        """
+        k = len(self.ids)
+        tr = np.zeros((k, 6)) if torque is None else np.asarray(torque, dtype=float)
+        if tr.shape != (k, 6):
+            raise ValueError(f"torque must have shape ({k}, 6), got {tr.shape}")
+        return self._bad(self._run(self.step_count + nstep, np.ascontiguousarray(tr)))
+
+    def run_cpg(self, cpg, nstep: int) -> np.ndarray:
+        """Advance the active simulations by ``nstep`` physics steps driven by a
+        :class:`~biped_mj.control.cpg.CPG` (whose rows are the active rows, its state updated in
+        place), in one compiled call; ``last_torque`` (k, 6) has the CPG's torques of the last
+        step (N m, before the plant's limit and gate). Returns the diverged rows, as
+        :meth:`run_torque`."""
+        if not _compiled(cpg):
+            bad = np.zeros(0, dtype=np.intp)
+            for _ in range(nstep):
+                self.step_cpg(cpg)
+                bad = np.union1d(bad, self.last_bad)
+            return bad.astype(np.intp)
+        return self._bad(self._run(self.step_count + nstep, None, cpg))
+
+    def run_checked(self, checks: Checks, until: int, cpg=None,
+                    torque: np.ndarray | None = None) -> int:  # fmt: skip
+        """A sweep's stretch: from global step ``checks.step`` towards ``until``, with its
+        success test in the loop (:class:`~biped_mj.physics.fused_step.Checks`). Returns the
+        step reached: ``until``, or the first check step at which a row failed, ended
+        (``status`` OVER) or diverged before it (``status`` DIVERGED, also in ``diverged``,
+        ``reason``). Each simulation's ``clock`` advances with its own steps."""
+        if cpg is not None and not _compiled(cpg):  # one step, its torque from Python
+            torque, cpg, until = self._held_cpg_torque(cpg), None, int(checks.step) + 1
+        if cpg is None:
+            k = len(self.ids)
+            torque = np.zeros((k, 6)) if torque is None else torque
+            torque = np.ascontiguousarray(torque, dtype=float)
+        reached = self._run(until, torque, cpg, checks)
+        self._bad(reached)
+        return reached
+
+    def check(self, checks: Checks, rows: np.ndarray, at_check: bool = True) -> np.ndarray:
+        """The in-loop success test of :meth:`run_checked`, for the local ``rows`` now (at
+        global step ``checks.step``): marks ``status`` OVER where a row failed or ended and
+        returns that mask over the active rows."""
+        geo, qpos, qvel, anchor, table = self._geo()
+        fused_step.check_rows(np.asarray(rows, dtype=np.intp), int(checks.step), at_check,
+                              self.ids, self.status, self.clock, geo, qpos, qvel, anchor, table,
+                              checks.slot_start, checks.nsteps, checks.slot_cfg,
+                              checks.monitor)  # fmt: skip
+        return self.status == fused_step.OVER
+
+    @property
+    def step_count(self) -> int:
+        """Physics steps taken since the last reset (the loop's global step count)."""
+        return int(round(self.t / self.dt))
+
+    def _geo(self) -> tuple:
+        """The model constants of the row kernels and the arrays they read and write."""
+        b, o = self.body, self.options
+        h = MIDPOINT * self.dt if self.predict else 0.0
+        table = self._flat_table if self.table is None else self.table
+        geo = (self.table is None, o.terrain == "linear", o.terrain_contact == "anchor",
+               float(b.l1), float(b.l2), float(b.kg), float(b.bg), float(b.kk), float(b.bk),
+               o.knee == "printed", float(h))  # fmt: skip
+        return geo, self.qpos, self.qvel, self.anchor, table
+
+    def _run(self, until: int, torque: np.ndarray | None, cpg=None,
+             checks: Checks | None = None) -> int:  # fmt: skip
+        """The compiled loop over the active rows up to global step ``until`` (see
+        :mod:`biped_mj.physics.fused_step`); returns the step reached."""
+        k = len(self.ids)
+        geo, qpos, qvel, anchor, table = self._geo()
+        # rows of simulations that diverged before stay where they are
+        self.status = np.where(self.diverged[self.ids], np.int8(DIVERGED), np.int8(0))
+        self._bad_before = self.status == DIVERGED
+        self._theta_mid, self._omega_shank = np.zeros((k, 4)), np.zeros((k, 2))
+        self._fg_mid = np.zeros((k, 2))
+        self.last_applied = np.zeros((k, 6))
+        if cpg is not None:
+            if cpg.u.shape != (k, 12):
+                raise ValueError(f"the CPG has {cpg.u.shape[0]} rows for {k} active simulations")
+            tq = self.last_torque = np.zeros((k, 6))
+            u, v, u0, prm = cpg.u, cpg.v, cpg.u0, cpg.kernel_params()
+        else:
+            tq = torque
+            u, v, u0, prm = _NO_CPG.u, _NO_CPG.v, _NO_CPG.u0, _NO_CPG.kernel_params()
+        if checks is None:
+            step, judging, check_every, first_end = self.step_count, False, 1, 0
+            slot_start, nsteps, slot_cfg = _NO_SLOTS, 0, _NO_SLOTS
+            mon = _NO_MONITOR.kernel_state()
+        else:
+            step, judging, check_every = int(checks.step), True, int(checks.check_every)
+            first_end, nsteps = int(checks.first_end), int(checks.nsteps)
+            slot_start, slot_cfg, mon = checks.slot_start, checks.slot_cfg, checks.monitor
+        nworker = min(self.nthread, max(1, -(-k // fused_step.BLOCK)))
+        counts = np.zeros(nworker, dtype=np.int64)
+        t = np.array([self.t])
+        fns = (fused_step.MJ_STEP, fused_step.SET_STATE, fused_step.GET_STATE)
+        w = self._workers
+        sims = (self.batch.state, w.per_sim, w.mptr, w.faddr, w.foff, w.dptr, w.wptr,
+                self.batch.warning)  # fmt: skip
+        rows = (self.ids, self.status, self.clock, tq, self.last_applied, self._theta_mid,
+                self._omega_shank, self._fg_mid)  # fmt: skip
+        arrays = (qpos, qvel, self.ctrl, self.mocap, anchor, table, self.torque_limit)
+        plant = (self._clip, self.options.ankle_flight == "removed")
+        args = (step, int(until), nworker, self.dt, t, geo, plant, fns, sims, rows, arrays,
+                (cpg is not None, u, v, u0, prm),
+                (judging, check_every, first_end, slot_start, nsteps, slot_cfg, mon),
+                counts)  # fmt: skip
+        if nworker == 1:
+            reached = fused_step.run_serial(*args)
+        else:
+            before = numba.get_num_threads()
+            numba.set_num_threads(min(nworker, numba.config.NUMBA_NUM_THREADS))
+            try:
+                reached = fused_step.run_parallel(*args)
+            finally:
+                numba.set_num_threads(before)
+        self.t = float(t[0])
+        self.sim_steps = int(counts.sum())
+        self._cache = None
+        return reached
+
+    def _bad(self, reached: int) -> np.ndarray:
+        """The rows that diverged in the last call: marked, with MuJoCo's reason."""
+        bad = np.flatnonzero((self.status == DIVERGED) & ~self._bad_before)
+        for i in self.ids[bad]:
+            self.reason.setdefault(int(i), "MuJoCo warning")
+        self.diverged[self.ids[bad]] = True
+        return bad
 
     # ------------------------------------------------------------------ energy
     def energy(self) -> np.ndarray:
@@ -360,3 +496,16 @@ class MujocoEngine:
             mujoco.mj_energyVel(m, d)
             out[j] = d.energy[0] + d.energy[1]
         return out
+
+
+# what the compiled loop reads in place of a CPG, a sweep's slots and its monitor when it has
+# none (arrays of the types it always gets, so that it is compiled once)
+_NO_CPG = CPG(n=0)
+_NO_SLOTS = np.zeros(1, dtype=np.intp)
+_NO_MONITOR = SuccessMonitor(1)
+
+
+def _compiled(cpg) -> bool:
+    """Whether a physics-rate controller is a :class:`CPG` whose step is the compiled one
+    (the fused loop runs it itself); anything else is stepped through its own ``step``."""
+    return isinstance(cpg, CPG) and getattr(cpg.step, "__func__", None) is CPG.step

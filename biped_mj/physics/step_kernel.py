@@ -104,31 +104,78 @@ def _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py):
     return below
 
 
+@njit(cache=True, inline="always")
+def _observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, q, qd,
+                 f, contact, fg):  # fmt: skip
+    """The step-start observation of simulation i into q, qd (6,), feet f (8,) (as
+    :func:`_state`), contact (2,) and fg (4,) = Fg1..Fg4 (N); refreshes the anchors of its feet
+    above the terrain (the step starts here, as in the reference)."""
+    _state(qpos, qvel, i, l1, l2, q, qd, f)
+    for s in range(2):
+        px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
+        below = _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py)
+        contact[s] = below
+        if below:  # ground.forces
+            fg[2 * s] = -kg * (px - anchor[i, s, 0]) - bg * vx
+            fg[2 * s + 1] = -kg * (py - anchor[i, s, 1]) + bg * max(0.0, -vy)
+        else:
+            fg[2 * s] = 0.0
+            fg[2 * s + 1] = 0.0
+
+
 @njit(cache=True)
 def observe(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, q, qd, feet,
             feet_vel, contact, fg):  # fmt: skip
     """The step-start observation of the active rows, written into q, qd (k, 6), feet,
-    feet_vel (k, 2, 2), contact (k, 2) and fg (k, 4); refreshes the anchors of feet above the
-    terrain (the step starts here, as in the reference). ``linear``: the terrain reading;
-    ``at_anchor``: the contact test reads the terrain under the anchor's x (Decision D8)."""
+    feet_vel (k, 2, 2), contact (k, 2) and fg (k, 4) (:func:`_observe_row` per row).
+    ``linear``: the terrain reading; ``at_anchor``: the contact test reads the terrain under
+    the anchor's x (Decision D8)."""
     qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
+    below, fgi = np.empty(2, dtype=np.bool_), np.empty(4)
     for j in range(ids.shape[0]):
-        i = ids[j]
-        _state(qpos, qvel, i, l1, l2, qi, qdi, f)
+        _observe_row(qpos, qvel, ids[j], anchor, table, flat, linear, at_anchor, l1, l2, kg, bg,
+                     qi, qdi, f, below, fgi)  # fmt: skip
         for c in range(6):
             q[j, c], qd[j, c] = qi[c], qdi[c]
         for s in range(2):
-            px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
-            below = _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py)
-            feet[j, s, 0], feet[j, s, 1] = px, py
-            feet_vel[j, s, 0], feet_vel[j, s, 1] = vx, vy
-            contact[j, s] = below
-            if below:  # ground.forces
-                fg[j, 2 * s] = -kg * (px - anchor[i, s, 0]) - bg * vx
-                fg[j, 2 * s + 1] = -kg * (py - anchor[i, s, 1]) + bg * max(0.0, -vy)
-            else:
-                fg[j, 2 * s] = 0.0
-                fg[j, 2 * s + 1] = 0.0
+            feet[j, s, 0], feet[j, s, 1] = f[2 * s], f[2 * s + 1]
+            feet_vel[j, s, 0], feet_vel[j, s, 1] = f[4 + 2 * s], f[5 + 2 * s]
+            contact[j, s] = below[s]
+        for c in range(4):
+            fg[j, c] = fgi[c]
+
+
+@njit(cache=True, inline="always")
+def _prepare_row(qpos, qvel, i, j, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, kk,
+                 bk, printed, h, ctrl, mocap, theta_mid, omega_shank, fg_mid, qi, qdi,
+                 f):  # fmt: skip
+    """:func:`prepare` for simulation i, whose outputs are row j; qi, qdi (6,), f (8,) are
+    scratch."""
+    _state(qpos, qvel, i, l1, l2, qi, qdi, f)
+    for c in range(4):
+        theta_mid[j, c] = qi[2 + c] + h * qdi[2 + c]
+    omega_shank[j, 0], omega_shank[j, 1] = qdi[4], qdi[5]
+    for s in range(2):
+        px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
+        _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py)
+        mx, my = px + h * vx, py + h * vy
+        gate = my < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else mx)
+        g = 1.0 if gate else 0.0
+        ctrl[i, _GX_R if s == 0 else _GX_L] = g
+        ctrl[i, _GY_R if s == 0 else _GY_L] = g
+        ctrl[i, _GD_R if s == 0 else _GD_L] = 1.0 if (gate and vy < 0.0) else 0.0
+        mocap[i, s, 0], mocap[i, s, 2] = anchor[i, s, 0], anchor[i, s, 1]
+        # the vertical force of ground.forces at the predicted point, with the step-start
+        # velocity (what MujocoEngine.step_cpg gives the CPG)
+        fg_mid[j, s] = (-kg * (my - anchor[i, s, 1]) + bg * max(0.0, -vy)) * g
+        th_thigh, th_shank = theta_mid[j, s], theta_mid[j, 2 + s]
+        ctrl[i, _HIP + s] = abs(th_thigh - HALF_PI)
+        hyper = th_thigh > th_shank  # the knee hyperextended
+        if printed:  # Q_knee = kk h(-q) - bk f(-q) q', held
+            qk_dot = qdi[4 + s] - qdi[2 + s]
+            ctrl[i, _KNEE + s] = kk * hyper - bk * max(th_thigh - th_shank, 0.0) * qk_dot
+        else:
+            ctrl[i, _KNEE + s] = 1.0 if hyper else 0.0
 
 
 @njit(cache=True)
@@ -146,32 +193,23 @@ def prepare(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg,
     """
     qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
     for j in range(ids.shape[0]):
-        i = ids[j]
-        _state(qpos, qvel, i, l1, l2, qi, qdi, f)
-        for c in range(4):
-            theta_mid[j, c] = qi[2 + c] + h * qdi[2 + c]
-        omega_shank[j, 0], omega_shank[j, 1] = qdi[4], qdi[5]
-        for s in range(2):
-            px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
-            _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py)
-            mx, my = px + h * vx, py + h * vy
-            gate = my < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else mx)
-            g = 1.0 if gate else 0.0
-            ctrl[i, _GX_R if s == 0 else _GX_L] = g
-            ctrl[i, _GY_R if s == 0 else _GY_L] = g
-            ctrl[i, _GD_R if s == 0 else _GD_L] = 1.0 if (gate and vy < 0.0) else 0.0
-            mocap[i, s, 0], mocap[i, s, 2] = anchor[i, s, 0], anchor[i, s, 1]
-            # the vertical force of ground.forces at the predicted point, with the step-start
-            # velocity (what MujocoEngine.step_cpg gives the CPG)
-            fg_mid[j, s] = (-kg * (my - anchor[i, s, 1]) + bg * max(0.0, -vy)) * g
-            th_thigh, th_shank = theta_mid[j, s], theta_mid[j, 2 + s]
-            ctrl[i, _HIP + s] = abs(th_thigh - HALF_PI)
-            hyper = th_thigh > th_shank  # the knee hyperextended
-            if printed:  # Q_knee = kk h(-q) - bk f(-q) q', held
-                qk_dot = qdi[4 + s] - qdi[2 + s]
-                ctrl[i, _KNEE + s] = kk * hyper - bk * max(th_thigh - th_shank, 0.0) * qk_dot
-            else:
-                ctrl[i, _KNEE + s] = 1.0 if hyper else 0.0
+        _prepare_row(qpos, qvel, ids[j], j, anchor, table, flat, linear, at_anchor, l1, l2, kg,
+                     bg, kk, bk, printed, h, ctrl, mocap, theta_mid, omega_shank, fg_mid, qi,
+                     qdi, f)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _apply_row(i, j, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied):
+    """:func:`apply_torques` for simulation i, row j."""
+    for c in range(6):
+        t = torque[j, c]
+        if clip:
+            lim = limit[i, c]
+            t = lim if t > lim else (-lim if t < -lim else t)
+        if gate_ankles and c >= 4 and not fg_mid[j, c - 4] > 0.0:
+            t = 0.0
+        ctrl[i, _TORQUE + c] = t
+        applied[j, c] = t
 
 
 @njit(cache=True)
@@ -181,31 +219,4 @@ def apply_torques(ids, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied):
     positive removed when ``gate_ankles`` (the plant's ankle gate); ``applied`` (k, 6) gets
     what was applied."""
     for j in range(ids.shape[0]):
-        i = ids[j]
-        for c in range(6):
-            t = torque[j, c]
-            if clip:
-                lim = limit[i, c]
-                t = lim if t > lim else (-lim if t < -lim else t)
-            if gate_ankles and c >= 4 and not fg_mid[j, c - 4] > 0.0:
-                t = 0.0
-            ctrl[i, _TORQUE + c] = t
-            applied[j, c] = t
-
-
-@njit(cache=True)
-def any_warning(warning, ids, out):
-    """out[j] = simulation ids[j] raised a MuJoCo warning (``Batch.warning`` (n, W, 2) counts)."""
-    for j in range(ids.shape[0]):
-        w = False
-        for c in range(warning.shape[1]):
-            if warning[ids[j], c, 1] != 0:
-                w = True
-        out[j] = w
-
-
-@njit(cache=True)
-def advance_clock(slot_t, ids, dt):
-    """slot_t[ids] += dt (s): each simulation's own clock, one step."""
-    for j in range(ids.shape[0]):
-        slot_t[ids[j]] += dt
+        _apply_row(ids[j], j, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied)

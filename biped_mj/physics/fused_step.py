@@ -1,0 +1,410 @@
+"""The physics step loop in one compiled call: stretches of steps without a Python round trip.
+
+:class:`~biped_mj.physics.mujoco_engine.MujocoEngine` advances its active simulations by
+``nstep`` physics steps in one numba call (:func:`run_serial`, or :func:`run_parallel` on
+several threads). Per block of :data:`~biped_mj.control.cpg.BLOCK` rows, so that the rows and
+the CPG's neuron-major scratch stay in cache, every step is, per simulation and in this order:
+
+1. the step-start work of :func:`biped_mj.physics.step_kernel.prepare` (anchors, gates, held
+   factors into ctrl and mocap; the CPG's feedback at the predicted midpoint);
+2. the CPG's step (:func:`biped_mj.control.cpg.step_block`) or the held torque;
+3. :func:`~biped_mj.physics.step_kernel.apply_torques` (torque limit, the ankle gate D4);
+4. MuJoCo's own step on the simulation's state row: ``mj_setState`` into a scratch
+   ``mjData``, ``mj_step`` with that simulation's model, ``mj_getState`` back into the row,
+   with its warning counters loaded before and stored after, exactly as
+   ``mujoco.batch.Batch.step`` does (the rows are the Batch's own ``state``; the models are
+   ``Batch.get_model(i)``, so the fields a Batch expands per simulation are those it would
+   use). A simulation whose counters are above zero after its step has *diverged*: it is not
+   stepped again (status :data:`DIVERGED`), as the one-step engine drops it.
+
+Each rule has one home (the row functions of ``step_kernel``, ``cpg.step_block`` and
+:func:`biped_mj.experiments.success.judge`); this module only orders them. A sweep also hands
+in its success test (:class:`Checks`): every ``check_every`` steps of the global count (and
+where a simulation reaches its end) the rows are judged in the loop, and the call returns at
+the first such boundary where a simulation failed, ended or diverged, so that Python refills
+the slot at the same step as before.
+
+**Bit-identity.** Every simulation's arithmetic is that of a batch of its own: MuJoCo reads
+only its state row, its model and the loaded counters (the scratch ``mjData`` carries nothing
+from one simulation to the next, as in a Batch), and the kernels are row-wise. Results are
+therefore the same bits for any thread count, any block or worker assignment and any packing
+of configurations into batches (``tests/test_fused_step.py``), and the same as the former
+one-step loop over ``Batch.step`` (same tests).
+
+**Errors.** MuJoCo's warnings (NaN or huge values in ctrl, qpos, qvel, qacc) are counters in
+``mjData`` and print once, as under a Batch. ``mju_error`` is different: called outside the
+Python bindings (which install a handler per call) it prints the message, writes
+``MUJOCO_LOG.TXT`` and exits the process. For this model ``mj_step`` has no run-time error
+path: there are no contacts (``mjDSBL_CONTACT``), no limits, equalities or other
+constraints, so its arena use is fixed by the model and the same on every step (an arena
+overflow would show on the first step of any simulation, with a Batch as here); this is
+checked once, when the engine is made (:func:`check_model`), with the state layout, and the
+state signature is a constant. Numerical trouble only ever raises warnings, which end that
+simulation alone.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+from typing import NamedTuple
+
+import mujoco
+import mujoco.batch
+import numpy as np
+from numba import carray, njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from biped_mj.control.cpg import BLOCK, cpg_scratch, step_block
+from biped_mj.experiments.success import judge
+from biped_mj.physics.step_kernel import _apply_row, _height, _observe_row, _prepare_row
+
+#: Row status after a call: still running; failed or ended at a check; diverged (MuJoCo).
+RUNNING, OVER, DIVERGED = 0, 1, 2
+#: The state a step reads and writes: what ``mujoco.batch.Batch`` keeps per simulation.
+SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+NWARNING = int(mujoco.mjtWarning.mjNWARNING)
+
+
+def _library() -> ctypes.CDLL:
+    """The MuJoCo library the bindings loaded (the same file, so the same process image)."""
+    here = os.path.dirname(mujoco.__file__)
+    exact = os.path.join(here, f"libmujoco.so.{mujoco.__version__}")
+    names = [exact] if os.path.exists(exact) else sorted(glob.glob(f"{here}/libmujoco*"))
+    if not names:
+        raise ImportError(f"no MuJoCo shared library next to {mujoco.__file__}")
+    return ctypes.CDLL(names[0])
+
+
+_LIB = _library()
+_u64 = ctypes.c_uint64
+# pointers travel as integers, so the compiled code holds no address of this process (it is
+# cached on disk); numba passes each ctypes function's address at every call
+MJ_STEP = _LIB.mj_step
+MJ_STEP.argtypes, MJ_STEP.restype = [_u64, _u64], None
+SET_STATE = _LIB.mj_setState
+SET_STATE.argtypes, SET_STATE.restype = [_u64, _u64, _u64, ctypes.c_int], None
+GET_STATE = _LIB.mj_getState
+GET_STATE.argtypes, GET_STATE.restype = [_u64, _u64, _u64, ctypes.c_int], None
+
+
+@intrinsic
+def _voidptr(typingctx, addr):
+    """An integer address as a ``void*`` (for ``numba.carray``)."""
+    sig = types.voidptr(addr)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return sig, codegen
+
+
+def check_model(model: mujoco.MjModel, nstate: int) -> None:
+    """Refuse a model whose ``mj_step`` could raise ``mju_error`` at run time (see the module
+    docstring) or whose state rows differ from the loop's assumptions."""
+    if mujoco.mj_stateSize(model, SPEC) != nstate:
+        raise ValueError(f"state rows of {nstate} numbers, mjSTATE_INTEGRATION has "
+                         f"{mujoco.mj_stateSize(model, SPEC)}")  # fmt: skip
+    if not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT and model.ngeom:
+        raise ValueError("the fused step loop needs a model without contacts")
+    if (model.neq or model.nflex or model.jnt_limited.any() or model.tendon_limited.any()
+            or model.dof_frictionloss.any() or model.tendon_frictionloss.any()):  # fmt: skip
+        raise ValueError("the fused step loop needs a model without constraints")
+
+
+class Workers:
+    """What each worker thread steps with: a copy of the Batch's model and a scratch mjData.
+
+    A simulation's model is the Batch's with that simulation's expanded fields (gravity, and
+    with mass scales the masses, inertias and what ``mj_setConst`` derives from them): those
+    fields are copied into the worker's model before each of its steps, from ``per_sim``
+    (n, L), all expanded fields of a simulation side by side. One model per worker, not one
+    per simulation, is what a Batch does too: a model read by every step stays in cache
+    (one per simulation, 640 of them, measured a third slower). Call :meth:`refresh` after
+    writing expanded fields (``Batch.expand``, ``set_const``).
+    """
+
+    def __init__(self, batch: mujoco.batch.Batch, nworker: int) -> None:
+        self.batch = batch
+        self.models = [batch.get_model(0) for _ in range(nworker)]
+        self.mptr = np.array([m._address for m in self.models], dtype=np.uint64)
+        self.data = [mujoco.MjData(m) for m in self.models]
+        self.dptr = np.array([d._address for d in self.data], dtype=np.uint64)
+        # mjWarningStat warning[mjNWARNING] = {int lastinfo; int number}, contiguous
+        self.wptr = np.array([d.warning.lastinfo.ctypes.data for d in self.data], np.uint64)
+        for d, w in zip(self.data, self.wptr, strict=True):
+            if d.warning.number.ctypes.data != int(w) + 4 or d.warning.number.strides != (8,):
+                raise ImportError("mjData.warning is not the {lastinfo, number} array expected")
+        self.names: list[str] = []
+        self.refresh()
+
+    def refresh(self, slots: np.ndarray | None = None) -> None:
+        """Copy the expanded fields of simulations ``slots`` (default all) into ``per_sim``."""
+        b = self.batch
+        names = [n for n in mujoco.batch.MODEL_FIELDS if b.expanded(n) is not None]
+        if names != self.names:  # a new layout: every simulation again
+            self.names, slots = names, None
+            fields = [b.expanded(n) for n in names]
+            for n, f in zip(names, fields, strict=True):
+                if f.dtype != np.float64:
+                    raise NotImplementedError(f"expanded model field {n} is {f.dtype}")
+            self.flen = np.array([f[0].size for f in fields], dtype=np.int64)
+            self.foff = np.concatenate([[0], np.cumsum(self.flen)]).astype(np.int64)
+            self.faddr = np.array([[self._target(m, n).ctypes.data for n in names]
+                                   for m in self.models], dtype=np.uint64).reshape(
+                                       len(self.models), len(names))  # fmt: skip
+            self.per_sim = np.empty((b.nsim, int(self.foff[-1])))
+        rows = np.arange(b.nsim) if slots is None else np.asarray(slots, dtype=np.intp)
+        for k, n in enumerate(names):
+            vals = b.expanded(n)[rows]
+            self.per_sim[rows, self.foff[k] : self.foff[k + 1]] = vals.reshape(len(rows), -1)
+
+    @staticmethod
+    def _target(model: mujoco.MjModel, name: str) -> np.ndarray:
+        """The model's own array of a field (a view into the model, C order)."""
+        arr = getattr(model.opt, name[4:]) if name.startswith("opt.") else getattr(model, name)
+        if not (isinstance(arr, np.ndarray) and arr.flags.c_contiguous and arr.base is not None):
+            raise NotImplementedError(f"model field {name} is not an array view of the model")
+        return arr
+
+
+class Checks(NamedTuple):
+    """A sweep's success test, run inside the loop (see :func:`biped_mj.experiments.sweep`).
+
+    ``step`` is the global step at the call's start, ``check_every`` the steps between checks,
+    ``first_end`` the earliest step at which an active simulation reaches its ``nsteps``;
+    ``slot_start`` (n,) the global step at which each slot started and ``slot_cfg`` (n,) the
+    configuration (monitor index) each slot runs; ``monitor`` =
+    :meth:`~biped_mj.experiments.success.SuccessMonitor.kernel_state`.
+    """
+
+    step: int
+    check_every: int
+    first_end: int
+    nsteps: int
+    slot_start: np.ndarray
+    slot_cfg: np.ndarray
+    monitor: tuple
+
+
+# ---------------------------------------------------------------------- the loop's pieces
+@njit(cache=True, inline="always")
+def _check_row(j, step, at_check, ids, status, clock, geo, qpos, qvel, anchor, table,
+               slot_start, nsteps, slot_cfg, mon, qi, qdi, f, below, fgi):  # fmt: skip
+    """The sweep's check of row j at global step ``step``: the success test of its
+    configuration (at every check, or where it reaches its end), status OVER if it failed or
+    ended. The inputs are those of the sweep's former NumPy check, value for value: the
+    step-start observation (which also refreshes the anchors), the terrain under the hip and
+    the feet, the largest |generalized velocity| (NaN if any is NaN)."""
+    flat, linear, at_anchor, l1, l2, kg, bg = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
+    i = ids[j]
+    ending = step - slot_start[i] >= nsteps
+    if not (at_check or ending):
+        return
+    crit, alive = mon[0], mon[1]
+    b = slot_cfg[i]
+    failed = False
+    if alive[b]:
+        _observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, qi,
+                     qdi, f, below, fgi)  # fmt: skip
+        vmax = 0.0
+        for c in range(6):
+            a = abs(qdi[c])
+            if np.isnan(a):
+                vmax = a
+                break
+            if a > vmax:
+                vmax = a
+        hg = _height(table, i, flat, linear, qi[0])
+        gr = _height(table, i, flat, linear, f[0])
+        gl = _height(table, i, flat, linear, f[2])
+        code = judge(clock[i], qi[0], qi[1], f[0], f[1], f[2], f[3], hg, gr, gl, below[0],
+                     below[1], vmax, crit, b, alive, mon[2], mon[3], mon[4], mon[5], mon[6],
+                     mon[7])  # fmt: skip
+        failed = code != 0
+    if failed or ending:
+        status[j] = OVER
+
+
+@njit(cache=True)
+def check_rows(rows, step, at_check, ids, status, clock, geo, qpos, qvel, anchor, table,
+               slot_start, nsteps, slot_cfg, mon):  # fmt: skip
+    """:func:`_check_row` for the local rows ``rows``, from Python (a sweep's first check and
+    the check of refilled slots at their start)."""
+    qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
+    below, fgi = np.empty(2, dtype=np.bool_), np.empty(4)
+    for r in range(rows.shape[0]):
+        _check_row(rows[r], step, at_check, ids, status, clock, geo, qpos, qvel, anchor, table,
+                   slot_start, nsteps, slot_cfg, mon, qi, qdi, f, below, fgi)  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fns, sims, rows,
+            arrays, cpg, sweep, counts):  # fmt: skip
+    """Worker w's blocks (b = w, w + nworker, ...) over ``nstep`` steps, then, with
+    ``check_now``, their check at global step ``step_end``. Adds its simulated steps
+    (steps x simulations) to counts[w]. The tuples are :func:`_loop`'s. (Calls of more than
+    30 arguments cannot be inlined: CPython passes them as a tuple.)"""
+    mj_step, set_state, get_state = fns
+    state, per_sim, mptr, faddr, foff, dptr, wptr, warning = sims
+    ids, status, clock, tq, applied, theta_mid, omega, fg_mid = rows
+    qpos, qvel, ctrl, mocap, anchor, table, limit = arrays
+    use_cpg, u, v, u0, prm = cpg
+    _, _, _, slot_start, nsteps, slot_cfg, mon = sweep
+    flat, linear, at_anchor, l1, l2, kg, bg = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
+    kk, bk, printed, h = geo[7], geo[8], geo[9], geo[10]
+    clip, gate_ankles = plant
+    qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
+    below, fgi = np.empty(2, dtype=np.bool_), np.empty(4)
+    z, drive, scratch = cpg_scratch()
+    d, m = dptr[w], mptr[w]
+    counters = carray(_voidptr(wptr[w]), (NWARNING, 2), np.int32)
+    nfield = foff.shape[0] - 1
+    nrow = ids.shape[0]
+    stride = state.shape[1] * 8
+    base = state.ctypes.data
+    done = 0
+    for b in range(w, (nrow + BLOCK - 1) // BLOCK, nworker):
+        j0 = b * BLOCK
+        j1 = min(nrow, j0 + BLOCK)
+        for _ in range(nstep):
+            live = 0
+            for j in range(j0, j1):
+                if status[j] == 0:
+                    live += 1
+                    _prepare_row(qpos, qvel, ids[j], j, anchor, table, flat, linear, at_anchor,
+                                 l1, l2, kg, bg, kk, bk, printed, h, ctrl, mocap, theta_mid,
+                                 omega, fg_mid, qi, qdi, f)  # fmt: skip
+            if live == 0:
+                break
+            if use_cpg:  # the neurons, in place; their torques into tq
+                step_block(j0, j1 - j0, status, u, v, u0, theta_mid, omega, fg_mid, dt, prm,
+                           z, drive, scratch, u, v, tq)  # fmt: skip
+            for j in range(j0, j1):
+                if status[j] == 0:
+                    _apply_row(ids[j], j, tq, limit, clip, gate_ankles, fg_mid, ctrl, applied)
+            for j in range(j0, j1):
+                if status[j] != 0:
+                    continue
+                i = ids[j]
+                for k in range(nfield):  # this simulation's model: its expanded fields
+                    n0, n1 = foff[k], foff[k + 1]
+                    dst = carray(_voidptr(faddr[w, k]), (n1 - n0,), np.float64)
+                    for c in range(n1 - n0):
+                        dst[c] = per_sim[i, n0 + c]
+                row = base + i * stride
+                for c in range(NWARNING):  # the simulation's counters, as a Batch loads them
+                    counters[c, 0], counters[c, 1] = warning[i, c, 0], warning[i, c, 1]
+                set_state(m, d, row, SPEC)
+                mj_step(m, d)
+                get_state(m, d, row, SPEC)
+                bad = False
+                for c in range(NWARNING):
+                    warning[i, c, 0], warning[i, c, 1] = counters[c, 0], counters[c, 1]
+                    if counters[c, 1] != 0:
+                        bad = True
+                clock[i] += dt
+                if bad:
+                    status[j] = DIVERGED
+            done += live
+        if check_now:
+            for j in range(j0, j1):
+                if status[j] == 0:
+                    _check_row(j, step_end, at_check, ids, status, clock, geo, qpos, qvel,
+                               anchor, table, slot_start, nsteps, slot_cfg, mon, qi, qdi, f,
+                               below, fgi)  # fmt: skip
+    counts[w] += done
+
+
+
+@njit(cache=True, inline="always")
+def _boundary(step, until, judging, check_every, first_end):
+    """The end of the stretch that starts at global step ``step``: the next check step, the
+    first end of a simulation, or ``until``; and whether to check there (and all rows)."""
+    nxt = until
+    if judging:
+        nxt = min(until, (step // check_every + 1) * check_every)
+        if first_end <= step:  # as the former loop: past a first end, every step is checked
+            nxt = step + 1
+        elif first_end < nxt:
+            nxt = first_end
+    at_check = nxt % check_every == 0
+    return nxt, judging and (at_check or nxt >= first_end), at_check
+
+
+@njit(cache=True, inline="always")
+def _stop(status, judging):
+    """Whether a sweep's call ends here: a row failed, ended or diverged."""
+    if judging:
+        for j in range(status.shape[0]):
+            if status[j] != 0:
+                return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg, sweep,
+          counts):  # fmt: skip
+    """Advance the rows ``ids`` from global step ``step`` to ``until`` (fewer if a check stops
+    it); returns the step reached. ``t`` (1,) is the engine's clock, advanced by dt per step;
+    ``clock`` (n,) each simulation's own, per step it is stepped (s). The tuples:
+    fns = (mj_step, mj_setState, mj_getState); sims = (state, the per-simulation model fields,
+    the workers' model addresses, the addresses of their expanded fields, the fields' offsets
+    in ``per_sim``, the workers' mjData addresses, their warning counters' addresses,
+    Batch.warning); rows = (ids, status, clock,
+    torque, applied, theta_mid, omega_shank, fg_mid); arrays = (qpos, qvel, ctrl, mocap,
+    anchor, table, torque limit); cpg = (use_cpg, u, v, u0, prm); sweep = (judging,
+    check_every, first_end, slot_start, nsteps, slot_cfg, monitor state)."""
+    # numba's threads take arrays and scalars, not tuples of them: unpacked here, the tuples
+    # are rebuilt in the loop body
+    g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10 = geo
+    clip, gate_ankles = plant
+    mj_step, set_state, get_state = fns
+    state, per_sim, mptr, faddr, foff, dptr, wptr, warning = sims
+    ids, status, clock, tq, applied, theta_mid, omega, fg_mid = rows
+    qpos, qvel, ctrl, mocap, anchor, table, limit = arrays
+    use_cpg, u, v, u0, prm = cpg
+    p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13 = prm
+    judging, check_every, first_end, slot_start, nsteps, slot_cfg, mon = sweep
+    crit, alive, code, t_fail, min_h, max_j, x_last, t_x = mon
+    c0, c1, c2 = crit
+    while step < until:
+        nxt, check_now, at_check = _boundary(step, until, judging, check_every, first_end)
+        for w in prange(nworker):
+            _worker(w, nworker, nxt - step, nxt, check_now, at_check, dt,
+                    (g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10), (clip, gate_ankles),
+                    (mj_step, set_state, get_state),
+                    (state, per_sim, mptr, faddr, foff, dptr, wptr, warning),
+                    (ids, status, clock, tq, applied, theta_mid, omega, fg_mid),
+                    (qpos, qvel, ctrl, mocap, anchor, table, limit),
+                    (use_cpg, u, v, u0,
+                     (p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13)),
+                    (judging, check_every, first_end, slot_start, nsteps, slot_cfg,
+                     ((c0, c1, c2), alive, code, t_fail, min_h, max_j, x_last, t_x)),
+                    counts)  # fmt: skip
+        for _ in range(nxt - step):
+            t[0] += dt
+        step = nxt
+        if _stop(status, judging):
+            break
+    return step
+
+
+# The same loop compiled twice: inlined before numba turns prange into threads, it runs
+# serially in the first and on numba's threads in the second (each needs its own cache entry).
+@njit(cache=True, nogil=True)
+def run_serial(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg, sweep,
+               counts):  # fmt: skip
+    """:func:`_loop` on the calling thread (nworker = 1)."""
+    return _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg, sweep,
+                 counts)  # fmt: skip
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def run_parallel(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg, sweep,
+                 counts):  # fmt: skip
+    """:func:`_loop` with the workers on numba's threads (one scratch mjData each)."""
+    return _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg, sweep,
+                 counts)  # fmt: skip
