@@ -9,12 +9,17 @@ its slot, and the slot restarts at the paper's initial state with the next confi
 (:meth:`~biped_mj.physics.mujoco_engine.MujocoEngine.restart`). Each simulation keeps its
 own clock (``t`` since its start); slots are refilled only at a success-check step, and for a
 discrete controller only at a control step, so every simulation is checked and controlled at
-the same local times as in a batch of its own.
+the same local times as in a batch of its own. Between two refills the engine runs one
+compiled call (:meth:`~biped_mj.physics.mujoco_engine.MujocoEngine.run_checked`) with the
+success test inside (:func:`biped_mj.experiments.success.judge`, every 1 ms of each
+simulation's clock): it returns at the first check where a simulation failed, ended or
+diverged, or at a discrete controller's next control step, and Python refills the freed slots
+at that step, as the former one-step loop did (records and step counts identical).
 
 **Batch independence.** Every configuration's run is that of a batch of its own to the limit
 the engine already has: MuJoCo's simulations in a ``Batch`` are independent and the per-row
-NumPy arithmetic is row-wise (a CPG sweep's records equal :func:`simulate`'s to ~1e-15;
-``tests/test_sweep.py``), but torch's float32 network arithmetic rounds differently with the
+compiled arithmetic is row-wise (a CPG sweep's records equal :func:`simulate`'s bit for bit;
+``tests/test_fused_step.py``), but torch's float32 network arithmetic rounds differently with the
 number of rows, in a sweep as between two chunkings of :func:`simulate` (measured: mean speeds
 move by up to 5e-4 m/s over 2 s for NN + PID, 1e-6 for the torque network; a marginal
 configuration's verdict can flip), and ``mj_setConst`` on per-simulation masses may round

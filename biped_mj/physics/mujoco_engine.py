@@ -1,4 +1,5 @@
-"""Batched MuJoCo engine: many configurations stepped in lockstep by ``mujoco.batch.Batch``.
+"""Batched MuJoCo engine: many configurations in one ``mujoco.batch.Batch``, stepped by one
+compiled loop.
 
 MuJoCo integrates qpos = [x1, x2, theta1, theta3 - theta1, theta2, theta4 - theta2] (slides and
 hinges; the maps to and from the paper's q are :mod:`biped_mj.physics.geometry`'s). Everything
@@ -26,9 +27,17 @@ instants are resolved per step, as in the reference. Integrator: RK4 (the refere
 Per-simulation model fields: gravity (ramps, ``opt.gravity`` tilted in the robot frame) and the
 masses and inertias (mass scale). Torque limits (per simulation or per joint) clip the motor
 torques; the plant removes the ankle torque of a foot in the air (Decision D4,
-``Options.ankle_flight``), for every controller. The per-step work on the active rows (state,
-gates, anchors, torques) is compiled (:mod:`biped_mj.physics.step_kernel`). A simulation that
-MuJoCo reports as diverged (error or warning) is marked and stops being stepped.
+``Options.ankle_flight``), for every controller.
+
+The step loop: the Batch holds each simulation's state row and per-simulation model fields;
+:meth:`MujocoEngine.run_cpg`, :meth:`~MujocoEngine.run_torque` and (for a sweep, with its
+success test) :meth:`~MujocoEngine.run_checked` advance the active rows by a stretch of steps
+in one numba call (:mod:`biped_mj.physics.fused_step`): the per-step rules of
+:mod:`biped_mj.physics.step_kernel`, the CPG's RK4 and MuJoCo's ``mj_step`` on each row, with
+no Python round trip per step; :meth:`~MujocoEngine.step` and :meth:`~MujocoEngine.step_cpg`
+are one step of it. Results are the same bits for any ``nthread`` and any packing of
+configurations into batches. A simulation that MuJoCo reports as diverged (a warning) is
+marked and stops being stepped.
 """
 
 from __future__ import annotations

@@ -1,11 +1,13 @@
-"""The batched engine's per-physics-step work, compiled (numba): state, gates, anchors, torques.
+"""The batched engine's per-physics-step rules, compiled (numba): state, gates, anchors, torques.
 
 :class:`~biped_mj.physics.mujoco_engine.MujocoEngine` refreshes the gates, held factors and
 touchdown anchors of every simulation before each physics step (``mjcb_control`` is
-process-global and a ``Batch`` refuses Python callbacks). In NumPy that is some eighty small
-array operations per step, which cost as much as MuJoCo's own step of a few hundred bipeds;
-here each is one loop over the active rows, so the Python cost of a step no longer grows with
-the work (the measured share is in ``docs/results/grid_speed_*.md``).
+process-global and a ``Batch`` refuses Python callbacks). Each rule is a row function here
+(``_observe_row``, ``_prepare_row``, ``_apply_row``): the step loop
+(:mod:`biped_mj.physics.fused_step`) calls them per simulation and step, and the functions
+:func:`observe`, :func:`prepare` and :func:`apply_torques` loop them over the active rows for
+Python callers (the observation, the tests, a physics-rate controller that is not the compiled
+CPG).
 
 The rules are those of their homes, written once more in loop form: the kinematics of
 :func:`biped_mj.physics.geometry.feet_from_q`, the terrain height of

@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # The former NumPy step (commit 7be9ac5) against the compiled step (this tree) on the same grid,
 # one MuJoCo thread, CPU time (time.process_time), back to back: writes the log beside this file.
-# Usage: bash docs/results/kernel_speed/run.sh [grid] [mode]   (default: val fast)
+# Usage: [PY=python] bash docs/results/kernel_speed/run.sh [grid] [mode]   (default: val fast)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 g=${1:-val}; mode=${2:-fast}
 here=docs/results/kernel_speed
 [ -d /tmp/biped_old ] || git worktree add /tmp/biped_old 7be9ac5
-PYTHONPATH=/tmp/biped_old .venv/bin/python $here/t3.py /tmp/old_$g.npy "$g" "$mode" 1
-.venv/bin/python $here/t3.py /tmp/new_$g.npy "$g" "$mode" 1
-.venv/bin/python -c "
+PYTHONPATH=/tmp/biped_old ${PY:-.venv/bin/python} $here/t3.py /tmp/old_$g.npy "$g" "$mode" 1
+PYTHONPATH=. ${PY:-.venv/bin/python} $here/t3.py /tmp/new_$g.npy "$g" "$mode" 1
+${PY:-.venv/bin/python} -c "
 import numpy as np; a=np.load('/tmp/old_$g.npy'); b=np.load('/tmp/new_$g.npy')
 print('verdicts agree', (a==b).mean(), a.sum(), b.sum())"
