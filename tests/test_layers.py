@@ -26,6 +26,9 @@ imports resolved. The rules:
   networks) and suite -> experiments (the dm_control suite reuses the success test and the
   simulation runner). So learning must not import control, viz imports physics and the base
   modules only (not experiments, control or learning), and experiments does not import suite.
+  One module imports upwards: the compiled step loop ``physics.fused_step`` takes the CPG's
+  and the success test's kernels from ``control.cpg`` and ``experiments.success``
+  (``UPWARD_ALLOWED``; why: there).
 
 Every module must belong to a group: a new top-level module has to be placed in a layer here.
 The checker runs on a synthetic package too, to show that it reports each kind of violation.
@@ -47,6 +50,12 @@ LAYERS = {"cli": 4, "experiments": 3, "suite": 3, "learning": 2, "control": 2, "
           "physics": 1, "base": 0}  # fmt: skip
 #: the only imports between different groups of the same layer (importer, imported)
 SAME_LAYER_ALLOWED = {("control", "learning"), ("suite", "experiments")}
+#: the only imports of a higher layer (importer module, imported module): the compiled step
+#: loop runs the CPG's and the success test's kernels inside one numba call, and numba binds
+#: the kernels a function calls at its compilation (as an argument, a kernel would be compiled
+#: anew in every process), so it imports them by name (biped_mj/physics/fused_step.py)
+UPWARD_ALLOWED = {("biped_mj.physics.fused_step", "biped_mj.control.cpg"),
+                  ("biped_mj.physics.fused_step", "biped_mj.experiments.success")}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -213,7 +222,7 @@ def check(root: Path, package: str = PACKAGE) -> list[str]:
             out.append(f"(c) private name of another module: {e.where()}")
         if gi == gt or gi not in LAYERS or gt not in LAYERS:
             continue
-        if LAYERS[gt] > LAYERS[gi]:
+        if LAYERS[gt] > LAYERS[gi] and (e.importer, e.target) not in UPWARD_ALLOWED:
             out.append(f"(d) layer {LAYERS[gi]} ({gi}) imports layer {LAYERS[gt]} ({gt}): "
                        f"{e.where()}")  # fmt: skip
         elif LAYERS[gt] == LAYERS[gi] and (gi, gt) not in SAME_LAYER_ALLOWED:

@@ -107,7 +107,7 @@ def test_terrain_height_of_the_kernel_equals_terrain_height():
     for row in range(2):
         for reading in ("step", "linear"):
             want = height(table[row : row + 1], xs[None], reading)[0]
-            got = np.array([step_kernel._height(table, row, False, reading == "linear", x)
+            got = np.array([step_kernel.height_at(table, row, False, reading == "linear", x)
                             for x in xs])  # fmt: skip
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-17)
     assert np.any(want != 0.0)

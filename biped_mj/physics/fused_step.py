@@ -18,7 +18,11 @@ the CPG's neuron-major scratch stay in cache, every step is, per simulation and 
    stepped again (status :data:`DIVERGED`), as the one-step engine drops it.
 
 Each rule has one home (the row functions of ``step_kernel``, ``cpg.step_block`` and
-:func:`biped_mj.experiments.success.judge`); this module only orders them. A sweep also hands
+:func:`biped_mj.experiments.success.judge`); this module only orders them. It is the one
+module of the physics layer that imports from above it (``tests/test_layers.py``): numba
+binds the kernels a compiled function calls when it compiles it, and a kernel handed in as
+an argument instead is compiled anew in every process (its type is the function object), so
+the loop imports the CPG's and the success test's kernels by name. A sweep also hands
 in its success test (:class:`Checks`): every ``check_every`` steps of the global count (and
 where a simulation reaches its end) the rows are judged in the loop, and the call returns at
 the first such boundary where a simulation failed, ended or diverged, so that Python refills
@@ -57,9 +61,9 @@ from numba import carray, njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from biped_mj.control.cpg import BLOCK, cpg_scratch, step_block
-from biped_mj.experiments.success import judge
-from biped_mj.physics.step_kernel import _apply_row, _height, _observe_row, _prepare_row
+from biped_mj.control.cpg import BLOCK, CPG, cpg_scratch, step_block
+from biped_mj.experiments.success import SuccessMonitor, judge
+from biped_mj.physics.step_kernel import apply_row, height_at, observe_row, prepare_row
 
 #: Row status after a call: still running; failed or ended at a check; diverged (MuJoCo).
 RUNNING, OVER, DIVERGED = 0, 1, 2
@@ -170,6 +174,19 @@ class Workers:
         return arr
 
 
+def runs_compiled(cpg) -> bool:
+    """Whether a physics-rate controller is a :class:`~biped_mj.control.cpg.CPG` whose step is
+    the compiled one (this loop runs it itself); anything else (a bank of CPGs, a wrapped
+    ``step``) is stepped through its own ``step``, one physics step per call."""
+    return isinstance(cpg, CPG) and getattr(cpg.step, "__func__", None) is CPG.step
+
+
+#: What the loop reads in place of a CPG (u, v, u0, prm) and of a sweep's monitor when it has
+#: none: values of the types it always gets, so that it is compiled once.
+NO_CPG = (np.zeros((0, 12)), np.zeros((0, 12)), np.zeros(0), CPG(n=0).kernel_params())
+NO_MONITOR = SuccessMonitor(1).kernel_state()
+
+
 class Checks(NamedTuple):
     """A sweep's success test, run inside the loop (see :func:`biped_mj.experiments.sweep`).
 
@@ -207,7 +224,7 @@ def _check_row(j, step, at_check, ids, status, clock, geo, qpos, qvel, anchor, t
     b = slot_cfg[i]
     failed = False
     if alive[b]:
-        _observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, qi,
+        observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, qi,
                      qdi, f, below, fgi)  # fmt: skip
         vmax = 0.0
         for c in range(6):
@@ -217,9 +234,9 @@ def _check_row(j, step, at_check, ids, status, clock, geo, qpos, qvel, anchor, t
                 break
             if a > vmax:
                 vmax = a
-        hg = _height(table, i, flat, linear, qi[0])
-        gr = _height(table, i, flat, linear, f[0])
-        gl = _height(table, i, flat, linear, f[2])
+        hg = height_at(table, i, flat, linear, qi[0])
+        gr = height_at(table, i, flat, linear, f[0])
+        gl = height_at(table, i, flat, linear, f[2])
         code = judge(clock[i], qi[0], qi[1], f[0], f[1], f[2], f[3], hg, gr, gl, below[0],
                      below[1], vmax, crit, b, alive, mon[2], mon[3], mon[4], mon[5], mon[6],
                      mon[7])  # fmt: skip
@@ -274,7 +291,7 @@ def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fn
             for j in range(j0, j1):
                 if status[j] == 0:
                     live += 1
-                    _prepare_row(qpos, qvel, ids[j], j, anchor, table, flat, linear, at_anchor,
+                    prepare_row(qpos, qvel, ids[j], j, anchor, table, flat, linear, at_anchor,
                                  l1, l2, kg, bg, kk, bk, printed, h, ctrl, mocap, theta_mid,
                                  omega, fg_mid, qi, qdi, f)  # fmt: skip
             if live == 0:
@@ -284,7 +301,7 @@ def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fn
                            z, drive, scratch, u, v, tq)  # fmt: skip
             for j in range(j0, j1):
                 if status[j] == 0:
-                    _apply_row(ids[j], j, tq, limit, clip, gate_ankles, fg_mid, ctrl, applied)
+                    apply_row(ids[j], j, tq, limit, clip, gate_ankles, fg_mid, ctrl, applied)
             for j in range(j0, j1):
                 if status[j] != 0:
                     continue

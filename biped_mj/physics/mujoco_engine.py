@@ -50,8 +50,6 @@ import mujoco.batch
 import numba
 import numpy as np
 
-from biped_mj.control.cpg import CPG
-from biped_mj.experiments.success import SuccessMonitor
 from biped_mj.physics import fused_step, step_kernel
 from biped_mj.physics.fused_step import DIVERGED, Checks
 from biped_mj.physics.geometry import feet_from_q, q_to_qpos, qpos_to_q
@@ -447,11 +445,11 @@ class MujocoEngine:
             u, v, u0, prm = cpg.u, cpg.v, cpg.u0, cpg.kernel_params()
         else:
             tq = torque
-            u, v, u0, prm = _NO_CPG.u, _NO_CPG.v, _NO_CPG.u0, _NO_CPG.kernel_params()
+            u, v, u0, prm = fused_step.NO_CPG
         if checks is None:
             step, judging, check_every, first_end = self.step_count, False, 1, 0
             slot_start, nsteps, slot_cfg = _NO_SLOTS, 0, _NO_SLOTS
-            mon = _NO_MONITOR.kernel_state()
+            mon = fused_step.NO_MONITOR
         else:
             step, judging, check_every = int(checks.step), True, int(checks.check_every)
             first_end, nsteps = int(checks.first_end), int(checks.nsteps)
@@ -507,14 +505,6 @@ class MujocoEngine:
         return out
 
 
-# what the compiled loop reads in place of a CPG, a sweep's slots and its monitor when it has
-# none (arrays of the types it always gets, so that it is compiled once)
-_NO_CPG = CPG(n=0)
+# a sweep's slot arrays where there is no sweep (of the type the compiled loop always gets)
 _NO_SLOTS = np.zeros(1, dtype=np.intp)
-_NO_MONITOR = SuccessMonitor(1)
-
-
-def _compiled(cpg) -> bool:
-    """Whether a physics-rate controller is a :class:`CPG` whose step is the compiled one
-    (the fused loop runs it itself); anything else is stepped through its own ``step``."""
-    return isinstance(cpg, CPG) and getattr(cpg.step, "__func__", None) is CPG.step
+_compiled = fused_step.runs_compiled

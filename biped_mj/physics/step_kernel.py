@@ -3,7 +3,7 @@
 :class:`~biped_mj.physics.mujoco_engine.MujocoEngine` refreshes the gates, held factors and
 touchdown anchors of every simulation before each physics step (``mjcb_control`` is
 process-global and a ``Batch`` refuses Python callbacks). Each rule is a row function here
-(``_observe_row``, ``_prepare_row``, ``_apply_row``): the step loop
+(``observe_row``, ``prepare_row``, ``apply_row``): the step loop
 (:mod:`biped_mj.physics.fused_step`) calls them per simulation and step, and the functions
 :func:`observe`, :func:`prepare` and :func:`apply_torques` loop them over the active rows for
 Python callers (the observation, the tests, a physics-rate controller that is not the compiled
@@ -45,7 +45,7 @@ if (ACT["torque"].stop - _TORQUE, ACT["hip_damping"].stop - _HIP,
 
 
 @njit(cache=True, inline="always")
-def _height(table, i, flat, linear, x):
+def height_at(table, i, flat, linear, x):
     """yg(x) (m) of simulation i: :func:`biped_mj.physics.terrain.height` for one position,
     with the ``"linear"`` reading when ``linear`` (else ``"step"``)."""
     if flat:
@@ -100,14 +100,14 @@ def _state(qpos, qvel, i, l1, l2, q, qd, f):
 def _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py):
     """Whether foot s of simulation i at (px, py) is below the terrain at the step start (read
     under its anchor's x with ``at_anchor``, D8); a foot above it carries its anchor along."""
-    below = py < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else px)
+    below = py < height_at(table, i, flat, linear, anchor[i, s, 0] if at_anchor else px)
     if not below:
         anchor[i, s, 0], anchor[i, s, 1] = px, py
     return below
 
 
 @njit(cache=True, inline="always")
-def _observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, q, qd,
+def observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, q, qd,
                  f, contact, fg):  # fmt: skip
     """The step-start observation of simulation i into q, qd (6,), feet f (8,) (as
     :func:`_state`), contact (2,) and fg (4,) = Fg1..Fg4 (N); refreshes the anchors of its feet
@@ -129,13 +129,13 @@ def _observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, 
 def observe(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, q, qd, feet,
             feet_vel, contact, fg):  # fmt: skip
     """The step-start observation of the active rows, written into q, qd (k, 6), feet,
-    feet_vel (k, 2, 2), contact (k, 2) and fg (k, 4) (:func:`_observe_row` per row).
+    feet_vel (k, 2, 2), contact (k, 2) and fg (k, 4) (:func:`observe_row` per row).
     ``linear``: the terrain reading; ``at_anchor``: the contact test reads the terrain under
     the anchor's x (Decision D8)."""
     qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
     below, fgi = np.empty(2, dtype=np.bool_), np.empty(4)
     for j in range(ids.shape[0]):
-        _observe_row(qpos, qvel, ids[j], anchor, table, flat, linear, at_anchor, l1, l2, kg, bg,
+        observe_row(qpos, qvel, ids[j], anchor, table, flat, linear, at_anchor, l1, l2, kg, bg,
                      qi, qdi, f, below, fgi)  # fmt: skip
         for c in range(6):
             q[j, c], qd[j, c] = qi[c], qdi[c]
@@ -148,7 +148,7 @@ def observe(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg,
 
 
 @njit(cache=True, inline="always")
-def _prepare_row(qpos, qvel, i, j, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, kk,
+def prepare_row(qpos, qvel, i, j, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, kk,
                  bk, printed, h, ctrl, mocap, theta_mid, omega_shank, fg_mid, qi, qdi,
                  f):  # fmt: skip
     """:func:`prepare` for simulation i, whose outputs are row j; qi, qdi (6,), f (8,) are
@@ -161,7 +161,7 @@ def _prepare_row(qpos, qvel, i, j, anchor, table, flat, linear, at_anchor, l1, l
         px, py, vx, vy = f[2 * s], f[2 * s + 1], f[4 + 2 * s], f[5 + 2 * s]
         _refresh_anchor(anchor, table, i, s, flat, linear, at_anchor, px, py)
         mx, my = px + h * vx, py + h * vy
-        gate = my < _height(table, i, flat, linear, anchor[i, s, 0] if at_anchor else mx)
+        gate = my < height_at(table, i, flat, linear, anchor[i, s, 0] if at_anchor else mx)
         g = 1.0 if gate else 0.0
         ctrl[i, _GX_R if s == 0 else _GX_L] = g
         ctrl[i, _GY_R if s == 0 else _GY_L] = g
@@ -195,13 +195,13 @@ def prepare(qpos, qvel, ids, anchor, table, flat, linear, at_anchor, l1, l2, kg,
     """
     qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
     for j in range(ids.shape[0]):
-        _prepare_row(qpos, qvel, ids[j], j, anchor, table, flat, linear, at_anchor, l1, l2, kg,
+        prepare_row(qpos, qvel, ids[j], j, anchor, table, flat, linear, at_anchor, l1, l2, kg,
                      bg, kk, bk, printed, h, ctrl, mocap, theta_mid, omega_shank, fg_mid, qi,
                      qdi, f)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _apply_row(i, j, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied):
+def apply_row(i, j, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied):
     """:func:`apply_torques` for simulation i, row j."""
     for c in range(6):
         t = torque[j, c]
@@ -221,4 +221,4 @@ def apply_torques(ids, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied):
     positive removed when ``gate_ankles`` (the plant's ankle gate); ``applied`` (k, 6) gets
     what was applied."""
     for j in range(ids.shape[0]):
-        _apply_row(ids[j], j, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied)
+        apply_row(ids[j], j, torque, limit, clip, gate_ankles, fg_mid, ctrl, applied)
