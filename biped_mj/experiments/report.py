@@ -389,9 +389,11 @@ def selections(src: Sources) -> list[Selection]:
             raise BipedError(f"{path}: a selection record needs a 'scores' object")
         scen, rest = m["scen"], m["rest"]
         cond: dict[str, Any] = {}
-        lm = re.fullmatch(r"l2-(?P<l2>[0-9.eE+-]+)_m(?P<m>[0-9]+)", rest)
+        lm = re.fullmatch(r"l2-(?P<l2>[0-9.eE+-]+)_m(?P<m>[0-9]+)(?:_(?P<init>learned))?", rest)
         if lm:
             cond = {"l2": float(lm["l2"]), "M": int(lm["m"])}
+            if lm["init"]:  # trained with a learned initial LSTM state (`--initial-state`)
+                cond["initial_state"] = lm["init"]
         else:
             cond = {"architecture": rest}
         controller = {"torque": "torque", "position": "nn+pid", "pid": "nn+nn"}[scen]
@@ -806,6 +808,18 @@ def _protocol_csv(src: Sources, name: str) -> list[str]:
     return out
 
 
+def _sel_physics(r: dict[str, Any]) -> str:
+    """The physics of a selection record's scores: the selection scan's mode (recorded since
+    the fast mode exists; exact before), and the mode of each score that says its own."""
+    mode = (r.get("physics") or {}).get("mode")
+    text = f"{mode} (selection scan)" if mode else "exact (not recorded; the default)"
+    own = {k: v["physics"] for k, v in (r.get("scores") or {}).items()
+           if isinstance(v, dict) and v.get("physics") and v["physics"] != mode}  # fmt: skip
+    if own:
+        text += "; " + ", ".join(f"{k} {m}" for k, m in sorted(own.items()))
+    return text
+
+
 def _protocol_sel(s: Selection) -> list[str]:
     r = s.record
     eps = s.epochs()
@@ -814,7 +828,7 @@ def _protocol_sel(s: Selection) -> list[str]:
             f" ({r.get('criterion', '?')}; selection sets "
             f"{', '.join(r.get('selection_sets') or [])})"
             f"; {r.get('seconds', '?')} s per run, engine {r.get('engine', '?')}, physics "
-            f"exact (not recorded; the default); checkpoint `{r.get('checkpoint')}` "
+            f"{_sel_physics(r)}; checkpoint `{r.get('checkpoint')}` "
             f"(sha256 {str(r.get('sha256', ''))[:12]})",
             "  command: `biped-mj eval --select` of the run (the command is not in the "
             "record; see docs/results/README.md)"]  # fmt: skip
@@ -1169,10 +1183,12 @@ def _walk_ramps(src: Sources) -> dict[str, str]:
 
 def _ankle_gate_torque(src: Sources, split: str) -> Measured | None:
     """The selected torque network on the quarter grid of ``split`` under the plant's ankle
-    gate (Decision D4; ``ankle_gate/sub2_<split>_removed[_exact].csv`` of
-    ``eval/ankle_gate.sh``, the exact mode's where it exists)."""
-    for name in (f"ankle_gate/sub2_{split}_removed_exact.csv",
-                 f"ankle_gate/sub2_{split}_removed.csv"):  # the exact mode first  # fmt: skip
+    gate (Decision D4): the current selection's exact-mode confirmation
+    (``torque_d4/sub2_<split>_exact.csv``) where it exists, else ``eval/ankle_gate.sh``'s
+    ``ankle_gate/sub2_<split>_removed[_exact].csv`` (the exact mode's first)."""
+    for name in (f"torque_d4/sub2_{split}_exact.csv",
+                 f"ankle_gate/sub2_{split}_removed_exact.csv",
+                 f"ankle_gate/sub2_{split}_removed.csv"):  # fmt: skip
         got = src.csv(name)
         if got is not None:
             break
