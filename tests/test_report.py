@@ -283,7 +283,7 @@ def test_hand_written_readme_numbers_match_the_result_files():
     recs = [json.loads((RESULTS / f"selected_{r}.json").read_text()) for r in
             ("torque_l2-0.5_m199", "position_l2-0.05_m40", "pid_c1")]  # fmt: skip
     rows = re.findall(r"^\| (sub2_\w+) \| (\d+)/(\d+) \([\d.]+ %\) \|(.*)$", text, re.M)
-    assert len(rows) == 12
+    assert len(rows) == 15
     # rows 3-5: the torque network under the plant's ankle gate (D4) and ungated, read from
     # the evaluation files of docs/results/ankle_gate/
     from biped_mj.experiments.grid import read_results as _read
@@ -297,7 +297,15 @@ def test_hand_written_readme_numbers_match_the_result_files():
         assert f"{cpg[0]}/{cpg[1]} (" in rest
         exact = _read(RESULTS / "ankle_gate" / f"{s}_removed_exact.csv")
         assert f"| {sum(r['success'] for r in exact)}/{len(exact)} (" in rest
-    rows = rows[:3] + rows[6:]
+    # rows 6-8: the current selection (learned initial state, D4), exact mode, torque_d4/
+    for s, w, n, rest in rows[6:9]:
+        exact = _read(RESULTS / "torque_d4" / f"{s}_exact.csv")
+        walks = sum(r["success"] for r in exact)
+        assert (int(w), int(n)) == (walks, len(exact))
+        cpg = src.cpg_on(s, [(r["u0"], r["ramp_deg"]) for r in exact])
+        assert rest.startswith(f" {cpg[0]}/{cpg[1]} (")
+        assert f"| **{walks / cpg[0]:.2f}** |" in rest
+    rows = rows[:3] + rows[9:]
     for i, (s, w, n, rest) in enumerate(rows):
         assert (int(w), int(n)) == (recs[i // 3]["scores"][s]["walks"],
                                     recs[i // 3]["scores"][s]["n"])  # fmt: skip
