@@ -7,5 +7,20 @@ process abort the renderer.
 
 import os
 
+import pytest
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Tiny tensors: one intra-op torch thread is faster, and immune to a busy second core.
+    Modules that train use it with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

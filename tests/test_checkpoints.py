@@ -30,12 +30,7 @@ SHIPPED = {"torque": ("torque", "torque"), "position": ("nn+pid", "position"),
            "pid_replacement": ("nn+nn", "pid")}  # fmt: skip
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))

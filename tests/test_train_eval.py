@@ -40,12 +40,7 @@ SPLIT_ROWS = {"train": [0, 1], "val": [2], "test": [3]}
 T = 30  # 0.3 s at 100 Hz
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _record() -> np.ndarray:

@@ -27,13 +27,7 @@ from biped_mj.learning.training import (
 N_IN, N_OUT = 3, 2
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Tiny tensors: one intra-op thread is faster, and immune to a busy second core."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _data(p: int = 8, t: int = 50, seed: int = 0) -> dict:
