@@ -5,7 +5,8 @@
 # first samples (`eval --mse`: MSE of samples 0..4 and sample 0's share of the loss).
 #
 # Outputs:  docs/results/startup/<label>_<set>_<seconds>s.csv (provenance in the headers),
-#           docs/results/startup/<label>_sub2_val_2s.mse.json and docs/results/startup/table.md.
+#           docs/results/startup/<label>_sub2_val_2s.mse.json and docs/results/startup/table.md
+#           (the 10 s runs beside the CPG; a 2 s count is in its CSV).
 # Needs:    the checkpoints; docs/results/startup/cpg_walks_sub2_{val,test}.csv (committed) and,
 #           for --mse, the data set each checkpoint names (data/torque.h5).
 # Usage:    CHECKPOINTS="zero=runs/a/selected.pt learned=runs/b/selected.pt" \
@@ -32,8 +33,9 @@ for item in $checkpoints; do
         args+=(--mse)  # also writes <out>.mse.json
       fi
       run biped-mj eval "${PHYSICS_ARGS[@]}" "${args[@]}"
-      files+=("$label, ${s} s=$f")
+      # the table sets each beside the CPG's committed 10 s verdicts: only 10 s runs compare
+      [ "$s" = 10 ] && files+=("$label, ${s} s=$f")
     done
   done
 done
-run biped-mj results --cpg docs/results --files "${files[@]}" --out "$out/table.md"
+[ ${#files[@]} -gt 0 ] && run biped-mj results --cpg docs/results --files "${files[@]}" --out "$out/table.md"
