@@ -299,6 +299,9 @@ def _grid_csv(src: Sources, name: str, controller: str, note: str = "") -> Measu
         return None
     header, rows = got
     walks = sum(bool(r["success"]) for r in rows)
+    mode = ((header.get("job") or {}).get("physics") or {}).get("mode")
+    if mode and mode != "exact":  # every number says which physics made it
+        note = ", ".join(x for x in (note, f"{mode} mode") if x)
     m = Measured(controller, _grid_name(header, split_of(name.replace("_full", "")) or name),
                  100.0 * walks / len(rows) if rows else
                  math.nan, walks, len(rows), source=src.rel(name), note=note)  # fmt: skip
@@ -904,7 +907,8 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
             for m in full[c].values():
                 if m is not None:
                     m.condition.update(chosen[scen].condition)
-                    m.note = f"selected run {chosen[scen].run}"
+                    m.note = ", ".join(x for x in (f"selected run {chosen[scen].run}", m.note)
+                                       if x)  # fmt: skip
     rough = src.table_rows("table6_8_rough.json")
 
     # ---------------------------------------------------------------- Table 2
