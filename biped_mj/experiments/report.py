@@ -1185,7 +1185,7 @@ def _walk_ramps(src: Sources) -> dict[str, str]:
 # --------------------------------------------------------------------------- headline
 
 
-def _ankle_gate_torque(src: Sources, split: str) -> Measured | None:
+def _d4_torque(src: Sources, split: str) -> Measured | None:
     """The selected torque network on the quarter grid of ``split`` under the plant's ankle
     gate (Decision D4): the current selection's exact-mode confirmation
     (``torque_d4/sub2_<split>_exact.csv``) where it exists, else ``eval/ankle_gate.sh``'s
@@ -1219,7 +1219,7 @@ def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[
                 cands += [m for m in chosen[scen].measured(src) if m.split == s]
             if full[c][s] is not None:
                 cands.append(full[c][s])
-            d4 = _ankle_gate_torque(src, s) if c == "torque" else None
+            d4 = _d4_torque(src, s) if c == "torque" else None
             if d4 is not None:  # the current plant (D4) before an ungated result of its size
                 cands = [d4] + [m for m in cands if (m.configs or 0) > (d4.configs or 0)]
             best[(c, s)] = _best(cands)

@@ -335,8 +335,8 @@ class SequenceNet(nn.Module):
         zeros, or the learned one (``NetConfig.initial``)."""
         if self.config.initial == "learned":
             return tuple(
-                (h.detach().to(device, dtype).clone(), c.detach().to(device, dtype).clone())
-                for h, c in self._learned_state(batch_size)
+                tuple(p.detach().to(device, dtype).expand(1, batch_size, -1).clone() for p in hc)
+                for hc in zip(self.initial_h, self.initial_c, strict=True)
             )
         return tuple(
             (
