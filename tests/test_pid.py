@@ -129,6 +129,20 @@ def test_torque_limit_clips_each_joint() -> None:
         make(torque_limit=-1.0)
 
 
+def test_torque_limit_per_joint() -> None:
+    """Six limits (Tr1..Tr6, Table 10's): each joint clipped to its own; inf = none."""
+    free = make(2, sign_convention="paper")
+    limits = [5.0, 1.0, 0.5, 2.0, 3.0, math.inf]
+    lim = make(2, sign_convention="paper", torque_limit=limits)
+    args = (np.array([[0.1, -0.3, 0.002, -0.05], [-0.2, 0.3, -0.01, 0.05]]),
+            np.zeros((2, 4)), np.zeros((2, 4)), np.zeros((2, 4)))  # fmt: skip
+    raw = free(*args)
+    np.testing.assert_allclose(lim(*args), np.clip(raw, -np.array(limits), np.array(limits)))
+    for bad in ([1.0] * 5, [1.0, 2.0, 3.0, 4.0, 5.0, 0.0], [1.0] * 5 + [math.nan]):
+        with pytest.raises(ValueError, match="torque_limit"):
+            make(torque_limit=bad)
+
+
 @pytest.mark.parametrize("field", ["kp", "ki", "kd"])
 @pytest.mark.parametrize("bad", [-1.0, math.nan, math.inf, "3", None, True])
 def test_gains_validation(field: str, bad: object) -> None:

@@ -47,6 +47,18 @@ def test_resolve_defaults_and_overrides() -> None:
     assert set(s) == set(DEFAULT_PID)
 
 
+def test_resolve_torque_limits() -> None:
+    """One limit or six (Tr1..Tr6, JSON lists); inf, or six infs, is no limit."""
+    six = [150.0, 166.3, 24.6, 25.3, 148.2, 150.9]
+    assert resolve_pid_settings({"torque_limit": six})["torque_limit"] == six
+    assert resolve_pid_settings({"torque_limit": tuple(six)})["torque_limit"] == six
+    assert resolve_pid_settings({"torque_limit": 30})["torque_limit"] == 30.0
+    assert resolve_pid_settings({"torque_limit": math.inf})["torque_limit"] is None
+    assert resolve_pid_settings({"torque_limit": [math.inf] * 6})["torque_limit"] is None
+    report = {"tuned": {"kp": 4500.0, "ki": 0.0, "kd": 600.0}, "chosen": {}, "torque_limit": six}
+    assert pid_settings_from_doc(report)["torque_limit"] == six
+
+
 @pytest.mark.parametrize(
     "bad, match",
     [
@@ -62,6 +74,9 @@ def test_resolve_defaults_and_overrides() -> None:
         ({"torque_limit": 0}, "torque limit"),
         ({"torque_limit": -5.0}, "torque limit"),
         ({"torque_limit": "10"}, "torque limit"),
+        ({"torque_limit": [1.0, 2.0]}, "torque limit"),
+        ({"torque_limit": [1.0, 2.0, 3.0, 4.0, 5.0, 0.0]}, "torque limits must be > 0"),
+        ({"torque_limit": [1.0, 2.0, 3.0, 4.0, 5.0, "6"]}, "torque limit"),
     ],
 )
 def test_resolve_refuses_bad_settings(bad, match) -> None:

@@ -126,6 +126,33 @@ def test_torque_limit_option_takes_one_or_six():
             parse_torque_limits(bad)
 
 
+def test_nn_pid_column_takes_a_tune_pid_report(tmp_path):
+    """NAME=nn+pid:CKPT:PID.json reads a tune-pid report (Table 10's nn+pid_limit: the gains
+    searched under the limit, which the report records) as its PID settings."""
+    import argparse
+
+    from biped_mj.cli.robustness import _controllers
+    from biped_mj.control.pid import pid_settings_from_doc
+    from biped_mj.errors import UsageError
+
+    six = [150.0, 166.3, 24.6, 25.3, 148.2, 150.9]
+    report = {"tuned": {"kp": 4500.0, "ki": 0.0, "kd": 600.0, "walks": 3}, "patterns": 4,
+              "chosen": {"rate_hz": 100.0, "reference": "hold"}, "torque_limit": six}
+    path = tmp_path / "pid.json"
+    path.write_text(json.dumps(report))
+    ck = tmp_path / "position.pt"
+    ck.write_bytes(b"")  # only its existence is checked here
+    args = argparse.Namespace(checkpoints=str(tmp_path), controllers="lim",
+                              controller=[f"lim=nn+pid:{ck}:{path}"])  # fmt: skip
+    _, specs = _controllers(args)
+    assert specs["lim"].pid == pid_settings_from_doc(report)
+    assert specs["lim"].pid["torque_limit"] == six and specs["lim"].pid["kd"] == 600.0
+    report["tuned"]["kp"] = -1.0
+    path.write_text(json.dumps(report))
+    with pytest.raises(UsageError, match="pid.json"):
+        _controllers(args)
+
+
 # ----------------------------------------------------------------------------- cells
 
 

@@ -140,3 +140,69 @@ def test_tune_pid_bad_inputs(data, tmp_path, capsys) -> None:
     assert "a_dir" in capsys.readouterr().err
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["a_dir"]
     assert list((tmp_path / "a_dir").iterdir()) == []
+
+
+#: a per-joint limit (Tr1..Tr6, N m) that the PID's torques reach on these patterns
+LIMITS = [60.0, 50.0, 40.0, 30.0, 20.0, 20.0]
+
+
+def test_tune_pid_under_a_per_joint_limit(data, tmp_path, capsys) -> None:
+    """Six limits (or a limits JSON): the search runs under them, and the report records
+    them, so --pid-json consumers (pid_settings_from_doc) apply the same clip."""
+    from biped_mj.experiments.pid_data import run_pid
+
+    out = tmp_path / "pid_limit.json"
+    assert main(_args(data["position"], out, "--torque-limit", ",".join(map(str, LIMITS)))) == 0
+    report = json.loads(out.read_text())
+    assert report["torque_limit"] == LIMITS
+    settings = pid_settings_from_doc(report)
+    assert settings["torque_limit"] == LIMITS
+    # the walks reported are those of the tuned gains UNDER the limit (none of the search's
+    # simulations ran without it)
+    _, refs, cols = read_dataset(data["position"]).physical("train")
+    pick = [0, len(refs) - 1]
+    cfgs = [RunConfig(u0=float(cols["u0"][i]), ramp_deg=float(cols["ramp_deg"][i])) for i in pick]
+    res, buf = run_pid(refs[pick], cfgs, BodyParams(), Options(), settings, SECONDS, record=True)
+    assert int(res.success.success.sum()) == report["tuned"]["walks"]
+    tr = np.abs(buf[..., 8:14]).reshape(-1, 6)
+    assert np.all(tr <= np.array(LIMITS) + 1e-4)  # never over the limit, joint by joint
+    assert np.isclose(tr[:, 0].max(), LIMITS[0])  # and the limit binds (Tr1 saturates)
+
+    # the same limit from a limits JSON (`biped-mj torque-limits`), recorded with its source
+    limits = tmp_path / "limits.json"
+    limits.write_text(json.dumps({"limits": LIMITS, "fraction": 0.25}))
+    out2 = tmp_path / "pid_limit2.json"
+    assert main(_args(data["position"], out2, "--limits", str(limits))) == 0
+    report2 = json.loads(out2.read_text())
+    assert report2["torque_limit"] == LIMITS and report2["torque_limit_source"] == str(limits)
+    assert report2["tuned"] == report["tuned"]  # the same search
+    # one value for every joint is recorded as a number
+    out3 = tmp_path / "pid_limit3.json"
+    assert main(_args(data["position"], out3, "--torque-limit", "50", "--evaluations", "1")) == 0
+    assert json.loads(out3.read_text())["torque_limit"] == 50.0
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize(("extra", "fragments"), [
+    (["--torque-limit", "1,2"], ("--torque-limit", "six")),
+    (["--torque-limit", "1,2,3,4,5,-6"], ("--torque-limit", "-6")),
+    (["--torque-limit", "x"], ("--torque-limit", "'x'")),
+    (["--torque-limit", "5", "--limits", "LIMITS"], ("--torque-limit", "--limits", "not both")),
+    (["--limits", "BAD"], ("--limits", "no six positive 'limits'")),
+    (["--limits", "MISSING"], ("--limits", "missing.json", "no such file")),
+])  # fmt: skip
+def test_tune_pid_bad_limits(data, tmp_path, capsys, extra, fragments) -> None:
+    (tmp_path / "limits.json").write_text(json.dumps({"limits": LIMITS}))
+    (tmp_path / "bad.json").write_text(json.dumps({"limits": [1, 2, 3]}))
+    files = {"LIMITS": "limits.json", "BAD": "bad.json", "MISSING": "missing.json"}
+    extra = [str(tmp_path / files[a]) if a in files else a for a in extra]
+    out = tmp_path / "report.json"
+    try:
+        rc = main(_args(data["position"], out, *extra))
+    except SystemExit as e:  # argparse's refusal of a bad --torque-limit
+        rc = e.code
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    for f in fragments:
+        assert f in err, (f, err)
+    assert not out.exists()

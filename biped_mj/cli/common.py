@@ -74,6 +74,32 @@ def torque_limit_arg(text: str) -> float | tuple[float, ...]:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
+def read_limits_file(path: str, flag: str = "--limits") -> tuple[float, ...]:
+    """The six limits (Tr1..Tr6, N m) of a limits JSON from ``biped-mj torque-limits`` (its
+    ``"limits"``); a file without six positive ones is a UsageError naming it."""
+    from biped_mj.files import read_json
+
+    doc = read_json(path, flag)  # names the file itself
+    lim = doc.get("limits") if isinstance(doc, dict) else None
+    if not (isinstance(lim, list) and len(lim) == 6
+            and all(isinstance(v, int | float) and not isinstance(v, bool) and v > 0
+                    for v in lim)):  # fmt: skip
+        raise UsageError(f"{flag} {path}: no six positive 'limits'")
+    return tuple(float(v) for v in lim)
+
+
+def limit_option(value, limits_file: str | None, value_flag: str,
+                 file_flag: str = "--limits") -> float | list[float] | None:  # fmt: skip
+    """One torque limit from ``value_flag`` (one number or six, :func:`torque_limit_arg`) or
+    ``file_flag`` (a limits JSON), not both: None (no limit), a number, or six (N m)."""
+    from biped_mj.control.pid import pid_torque_limit
+
+    if value is not None and limits_file:
+        raise UsageError(f"give {value_flag} or {file_flag}, not both")
+    lim = read_limits_file(limits_file, file_flag) if limits_file else value
+    return pid_torque_limit(list(lim) if isinstance(lim, tuple) else lim)
+
+
 def parse_assignments(items: list[str], what: str) -> dict[str, str]:
     out = {}
     for item in items or []:
@@ -323,7 +349,7 @@ def pid_from_args(args, pipeline: str | None = None,
     if args.pid_sign is not None:
         pid["sign_convention"] = args.pid_sign
     if args.pid_torque_limit is not None:
-        pid["torque_limit"] = None if math.isinf(args.pid_torque_limit) else args.pid_torque_limit
+        pid["torque_limit"] = limit_option(args.pid_torque_limit, None, "--pid-torque-limit")
     if not (args.pid_gains or args.pid_json):
         print(f"PID gains from {source}", file=sys.stderr)
     return resolve_pid_settings(pid)

@@ -24,10 +24,11 @@ from biped_mj.cli.common import (
     grid_name,
     parse_torque_limits,
     positive_float,
+    read_limits_file,
     sweep_settings,
 )
 from biped_mj.cli.registry import register
-from biped_mj.errors import UsageError
+from biped_mj.errors import BipedError, UsageError
 
 SUMMARY_NAMES = {"6_8": "table6_8_rough", "9": "table9_mass", "10": "table10_torque_limit"}
 
@@ -99,6 +100,7 @@ def _levels(table: str, text: str | None) -> list | None:
 
 
 def _controllers(args):
+    from biped_mj.control.pid import pid_settings_from_doc
     from biped_mj.experiments.robustness import ControllerSpec, default_controllers
     from biped_mj.files import read_json
 
@@ -114,8 +116,14 @@ def _controllers(args):
                 raise UsageError(f"--controller {name}: {f}: no such file")
         if parts[0] == "torque":
             have[name] = ControllerSpec(name, "torque", parts[1])
-        elif parts[0] == "nn+pid":
-            pid = read_json(parts[2], "PID settings") if len(parts) > 2 else None
+        elif parts[0] == "nn+pid":  # DEFAULT_PID keys, a tune-pid report or a selection record
+            pid = None
+            if len(parts) > 2:
+                doc = read_json(parts[2], "PID settings")  # names the file itself
+                try:
+                    pid = pid_settings_from_doc(doc)
+                except BipedError as e:  # the settings are bad: name the file
+                    raise UsageError(f"--controller {name}: {parts[2]}: {e}") from None
             have[name] = ControllerSpec(name, "nn+pid", parts[1], pid=pid)
         else:
             if len(parts) < 3:
@@ -151,14 +159,7 @@ def cmd_robustness(args) -> int:
     if args.limits:
         if args.table != "10":
             raise UsageError("--limits only applies to --table 10")
-        from biped_mj.files import read_json
-
-        doc = read_json(args.limits, "--limits")
-        lim = doc.get("limits") if isinstance(doc, dict) else None
-        if not (isinstance(lim, list) and len(lim) == 6
-                and all(isinstance(v, int | float) and v > 0 for v in lim)):  # fmt: skip
-            raise UsageError(f"--limits {args.limits}: no six positive 'limits'")
-        levels = (levels or []) + [tuple(float(v) for v in lim)]
+        levels = (levels or []) + [read_limits_file(args.limits)]
     if args.table == "10" and levels is None and not args.report_only:
         raise UsageError("--table 10 needs --levels (the torque limit(s), N m)")
     seeds = None

@@ -1,4 +1,9 @@
-"""``biped-mj tune-pid``: eq. 26, PID gains that walk the most training patterns."""
+"""``biped-mj tune-pid``: eq. 26, PID gains that walk the most training patterns.
+
+With ``--torque-limit`` (one value or six, Tr1..Tr6) or ``--limits FILE`` the PID's output is
+clipped per joint during the whole search (Table 10's search under the limit); the report's
+``torque_limit`` records it, so ``--pid-json REPORT`` (eval, rollout, datasets build,
+robustness) applies the same clip."""
 
 from __future__ import annotations
 
@@ -14,7 +19,9 @@ from biped_mj.cli.common import (
     add_model_args,
     add_physics_args,
     build_model_params,
+    limit_option,
     physics_from_args,
+    torque_limit_arg,
 )
 from biped_mj.cli.registry import register
 from biped_mj.control.pid import DEFAULT_PID
@@ -32,7 +39,12 @@ def _tune_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rates", default="100,1000,10000", help="PID rates to compare (Hz)")
     p.add_argument("--references", default="hold,linear")
     p.add_argument("--evaluations", type=int, default=40, help="CMA-ES evaluations of the gains")
-    p.add_argument("--torque-limit", type=float, default=None)
+    p.add_argument("--torque-limit", type=torque_limit_arg, default=None,
+                   help="search under this PID output clip (N m): one number for every joint "
+                        "or six, Tr1..Tr6 (Table 10); recorded in the report")  # fmt: skip
+    p.add_argument("--limits", default=None,
+                   help="the torque limit from a limits JSON of `biped-mj torque-limits` (its "
+                        "six 'limits'), instead of --torque-limit")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     add_physics_args(p)
     add_model_args(p)
@@ -45,6 +57,7 @@ def cmd_tune_pid(args) -> int:
     from biped_mj.physics.config import RunConfig
 
     check_writable(args.out, "--out")  # before any simulation
+    limit = limit_option(args.torque_limit, args.limits, "--torque-limit")
     ds = read_dataset(args.data)
     if ds.scenario != "position":
         raise UsageError(f"--data must be the position data set, got scenario {ds.scenario!r}")
@@ -60,13 +73,15 @@ def cmd_tune_pid(args) -> int:
     modes = args.references.split(",")
     report: dict[str, Any] = {"provenance": provenance(), "physics": physics.to_dict(),
                               "patterns": len(cfgs),
-                              "torque_limit": args.torque_limit, "seconds": args.seconds,
+                              "torque_limit": limit, "seconds": args.seconds,
                               "paper_gains": {}}  # fmt: skip
+    if args.limits:
+        report["torque_limit_source"] = str(args.limits)
     best_cfg, best = None, -1
     for rate in rates:
         for mode in modes:
             s = {**DEFAULT_PID, "rate_hz": rate, "reference": mode,
-                 "torque_limit": args.torque_limit}  # fmt: skip
+                 "torque_limit": limit}  # fmt: skip
             t0 = time.time()
             n_ok = int(pid_success(refs, cfgs, body, opts, s, args.seconds, physics).sum())
             report["paper_gains"][f"{rate:g}Hz_{mode}"] = n_ok

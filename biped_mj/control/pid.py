@@ -69,6 +69,7 @@ The integral includes the current sample: se[k] = sum_{j <= k} e[j] control_dt.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any, Literal
 
@@ -176,6 +177,19 @@ def _positive_finite(name: str, v: float) -> float:
     return float(v)
 
 
+def _torque_limit(v) -> float | np.ndarray | None:
+    """None, one positive finite limit, or six positive limits (Tr1..Tr6, inf = none) as an
+    array (N m)."""
+    if v is None:
+        return None
+    if np.ndim(v) == 0:
+        return _positive_finite("torque_limit", v)
+    arr = np.asarray(v, dtype=float)
+    if arr.shape != (6,) or not np.all(arr > 0):  # NaN fails too
+        raise ValueError(f"torque_limit must be one number or six (Tr1..Tr6), each > 0, got {v!r}")
+    return arr
+
+
 def _count(name: str, n: int) -> int:
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
         raise ValueError(f"{name} must be an integer >= 0, got {n!r}")
@@ -196,8 +210,9 @@ class PID:
         body: body parameters; only ``I1`` (thigh) and ``I2`` (shank) are used (kg m^2).
         control_dt: the period between calls (s), used for the integral and, when no
             reference derivative is given, for its backward difference.
-        torque_limit: per-joint clip |Tr_j| <= torque_limit (N m), applied to the output;
-            ``None`` for no limit. (No anti-windup: the integral keeps the unclipped error.)
+        torque_limit: per-joint clip |Tr_j| <= torque_limit (N m), applied to the output:
+            one number for every joint or six (Tr1..Tr6; inf = none for that joint); ``None``
+            for no limit. (No anti-windup: the integral keeps the unclipped error.)
         sign_convention: ``"stable"`` (default), ``"paper"`` or ``"stable_ankle"``; see the
             module docstring for the derivation and why the printed law is unstable.
         delay_steps: extra transport delay in control steps (default 0; see module docstring).
@@ -210,7 +225,7 @@ class PID:
         gains: PIDGains,
         body: BodyParams,
         control_dt: float,
-        torque_limit: float | None = None,
+        torque_limit: float | Sequence[float] | None = None,
         sign_convention: SignConvention = "stable",
         delay_steps: int = 0,
     ) -> None:
@@ -219,9 +234,7 @@ class PID:
         self.gains = gains
         self.body = body
         self.control_dt = _positive_finite("control_dt", control_dt)
-        self.torque_limit = (
-            None if torque_limit is None else _positive_finite("torque_limit", torque_limit)
-        )
+        self.torque_limit = _torque_limit(torque_limit)
         _check_convention(sign_convention)
         self.sign_convention: SignConvention = sign_convention
         self.delay_steps = _count("delay_steps", delay_steps)
@@ -514,10 +527,31 @@ def resolve_pid_settings(settings: dict[str, Any] | None) -> dict[str, Any]:
     if s["sign_convention"] not in SIGN_CONVENTIONS:
         raise BipedError(f"PID sign convention must be one of {SIGN_CONVENTIONS}, got "
                          f"{s['sign_convention']!r}")  # fmt: skip
-    lim = s["torque_limit"]
-    if lim is not None and not (isinstance(lim, int | float) and lim > 0):
-        raise BipedError(f"PID torque limit must be > 0 N m or None, got {lim!r}")
+    s["torque_limit"] = pid_torque_limit(s["torque_limit"])
     return s
+
+
+def pid_torque_limit(lim: Any) -> float | list[float] | None:
+    """A PID settings' ``torque_limit`` checked and normalised: None (no limit; also inf or
+    six infs), one number > 0, or a list of six (Tr1..Tr6, N m, each > 0; inf = none for that
+    joint). A bad value is a BipedError."""
+    if lim is None:
+        return None
+
+    def num(v: Any) -> bool:
+        return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+
+    if num(lim):
+        if not float(lim) > 0:
+            raise BipedError(f"PID torque limit must be > 0 N m or None, got {lim!r}")
+        return None if math.isinf(float(lim)) else float(lim)
+    if isinstance(lim, list | tuple | np.ndarray) and len(lim) == 6 and all(map(num, lim)):
+        vals = [float(v) for v in lim]
+        if not all(v > 0 for v in vals):
+            raise BipedError(f"PID torque limits must be > 0 N m, got {list(lim)!r}")
+        return None if all(map(math.isinf, vals)) else vals
+    raise BipedError(f"PID torque limit must be one number or six (Tr1..Tr6, N m) or None, got "
+                     f"{lim!r}")  # fmt: skip
 
 
 def pid_settings_from_doc(doc: dict[str, Any]) -> dict[str, Any]:
