@@ -12,13 +12,16 @@ from biped_mj.cli.common import (
     add_model_args,
     add_physics_args,
     build_model_params,
+    limit_option,
     physics_from_args,
+    read_limits_file,
+    torque_limit_arg,
 )
 from biped_mj.cli.registry import register
 from biped_mj.control.pid import DEFAULT_PID, parse_gains
 from biped_mj.errors import UsageError
 from biped_mj.experiments.datasets import build
-from biped_mj.files import check_writable_dir, command_line
+from biped_mj.files import check_writable, check_writable_dir, command_line
 
 
 def _args(p: argparse.ArgumentParser) -> None:
@@ -34,9 +37,26 @@ def _args(p: argparse.ArgumentParser) -> None:
     b.add_argument("--seconds", type=float, default=10.0)
     b.add_argument("--chunk", type=int, default=64, help="simulations per chunk (memory)")
     b.add_argument("--no-pid", action="store_true", help="skip pid.h5")
-    b.add_argument("--pid-rate", type=float, default=None, help="PID rate (Hz); default: tuned")
-    b.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
-    b.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: the paper's)")
+    b.add_argument("--only", default=None, metavar="SETS",
+                   help="write only these data sets, comma-separated torque, position, pid "
+                        "(e.g. pid: the PID data set under a torque limit, from the CPG "
+                        "patterns of the finished chunks in <out>/.build)")  # fmt: skip
+    b.add_argument("--out-pid", default=None, metavar="FILE",
+                   help="the PID data set's file (.h5; default <out>/pid.h5)")
+    g = b.add_argument_group("PID of pid.h5 (default: the paper's gains at 100 Hz, hold)")
+    g.add_argument("--pid-json", default=None, metavar="FILE",
+                   help="PID settings JSON (DEFAULT_PID keys, a tune-pid report or a selection "
+                        "record: gains, rate, reference, sign, torque limit); the --pid-* "
+                        "options below override it")  # fmt: skip
+    g.add_argument("--pid-rate", type=float, default=None, help="PID rate (Hz); default: tuned")
+    g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
+    g.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: the paper's)")
+    g.add_argument("--pid-torque-limit", type=torque_limit_arg, default=None,
+                   help="clip the PID's torques (N m): one number for every joint or six, "
+                        "Tr1..Tr6 (Table 10); the recorded targets are clipped too")  # fmt: skip
+    g.add_argument("--limits", default=None, metavar="FILE",
+                   help="the PID torque limit from a limits JSON of `biped-mj torque-limits` "
+                        "(its six 'limits'), instead of --pid-torque-limit")  # fmt: skip
     b.add_argument("--grid-results", default=None,
                    help="also write the sweep's verdicts as grid CSVs and maps into this dir")
     b.add_argument("--force", action="store_true",
@@ -65,6 +85,15 @@ def cmd_datasets(args) -> int:
     from biped_mj.physics.config import read_configs_csv
 
     out = check_writable_dir(args.out, "--out")  # the data sets go into a directory
+    sets = _only(args)
+    pid = _pid_settings(args) if "pid" in sets else None
+    pid_path = None
+    if pid is not None:
+        pid_path = out / "pid.h5"
+        if args.out_pid:
+            pid_path = check_writable(args.out_pid, "--out-pid")
+            if pid_path.suffix != ".h5":
+                raise UsageError(f"--out-pid must end in .h5, got {args.out_pid!r}")
     if args.grid_results:
         check_writable_dir(args.grid_results, "--grid-results")
     if args.chunk < 1:
@@ -85,33 +114,84 @@ def cmd_datasets(args) -> int:
     for split in ("train", "val", "test"):
         path = getattr(args, f"configs_{split}")
         grids[split] = read_configs_csv(path) if path else grid_configs(split)
-    pid = None
-    if not args.no_pid:
-        pid = dict(DEFAULT_PID)
-        if args.pid_rate:
-            pid["rate_hz"] = args.pid_rate
-        if args.pid_reference:
-            pid["reference"] = args.pid_reference
-        if args.pid_gains:
-            pid.update(parse_gains(args.pid_gains))
     summary = build(out, grids, cpg, body, opts, seconds=args.seconds,
                     chunk=args.chunk, force=args.force, pid=pid, splits=splits,
                     command=command_line(), progress=sys.stderr.isatty(),
                     grid_results=Path(args.grid_results) if args.grid_results else None,
-                    )  # fmt: skip
+                    write=tuple(s for s in ("torque", "position") if s in sets),
+                    pid_path=pid_path, pid_source=_pid_source(args))  # fmt: skip
     print(json.dumps(summary))
     return 0
 
 
+DATA_SETS = ("torque", "position", "pid")
+
+
+def _only(args) -> tuple[str, ...]:
+    """The data sets to write (``--only``, less pid with ``--no-pid``); checks the PID options
+    apply."""
+    sets = DATA_SETS
+    if args.only is not None:
+        sets = tuple(s.strip() for s in args.only.split(",") if s.strip())
+        bad = [s for s in sets if s not in DATA_SETS]
+        if bad or not sets or len(set(sets)) != len(sets):
+            raise UsageError(f"--only names torque, position, pid, each once, got {args.only!r}")
+    if args.no_pid:
+        if args.only is not None and "pid" in sets:
+            raise UsageError("--no-pid contradicts --only pid")
+        sets = tuple(s for s in sets if s != "pid")
+    if "pid" not in sets:  # (--pid-rate, --pid-reference and --pid-gains are ignored there)
+        given = [f for f, v in (("--out-pid", args.out_pid), ("--pid-json", args.pid_json),
+                                ("--pid-torque-limit", args.pid_torque_limit),
+                                ("--limits", args.limits)) if v is not None]  # fmt: skip
+        if given:
+            raise UsageError(f"{', '.join(given)}: pid.h5 is not built (--no-pid or --only)")
+    return sets
+
+
+def _pid_settings(args) -> dict:
+    """The PID recording pid.h5: --pid-json (or the paper's gains at the tuned rate), then the
+    --pid-* options and the torque limit."""
+    from biped_mj.control.pid import pid_settings_from_doc, resolve_pid_settings
+    from biped_mj.errors import BipedError
+    from biped_mj.files import read_json
+
+    pid = dict(DEFAULT_PID)
+    if args.pid_json:
+        doc = read_json(args.pid_json, "--pid-json")  # names the file itself
+        try:
+            pid.update(pid_settings_from_doc(doc))
+        except BipedError as e:  # the settings are bad: name the file
+            raise UsageError(f"--pid-json {args.pid_json}: {e}") from None
+    if args.pid_rate:
+        pid["rate_hz"] = args.pid_rate
+    if args.pid_reference:
+        pid["reference"] = args.pid_reference
+    if args.pid_gains:
+        pid.update(parse_gains(args.pid_gains))
+    if args.pid_torque_limit is not None or args.limits:
+        pid["torque_limit"] = limit_option(args.pid_torque_limit, args.limits,
+                                           "--pid-torque-limit")  # fmt: skip
+    return resolve_pid_settings(pid)
+
+
+def _pid_source(args) -> dict[str, str]:
+    """Where the PID settings and its torque limit came from (recorded in pid.h5)."""
+    src = {}
+    if args.pid_json:
+        src["settings"] = str(args.pid_json)
+    if args.limits:
+        src["torque_limit"] = str(args.limits)
+    elif args.pid_torque_limit is not None:
+        src["torque_limit"] = "--pid-torque-limit"
+    return src
+
+
 def _clip(args) -> int:
-    from biped_mj.files import check_writable, read_json
     from biped_mj.learning.dataset_files import clip_outputs
     from biped_mj.learning.names import TORQUES
 
-    doc = read_json(args.limits, "--limits")
-    lim = doc.get("limits") if isinstance(doc, dict) else None
-    if not (isinstance(lim, list) and len(lim) == 6):
-        raise UsageError(f"--limits {args.limits}: no six 'limits'")
+    lim = list(read_limits_file(args.limits))
     if not Path(args.path).is_file():
         raise UsageError(f"{args.path}: no such data set file")
     out = check_writable(args.out, "--out")

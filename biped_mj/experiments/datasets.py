@@ -176,12 +176,23 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
           chunk: int = 64, force: bool = False, pid: dict | None = None,
           command: str = "", progress: bool = True, log=print,
           grid_results: Path | None = None,
-          splits: tuple[str, ...] | None = None) -> dict[str, Any]:  # fmt: skip
-    """Build torque.h5, position.h5 (and pid.h5 unless pid is None) in ``out``.
+          splits: tuple[str, ...] | None = None,
+          write: tuple[str, ...] = ("torque", "position"),
+          pid_path: Path | None = None,
+          pid_source: dict[str, str] | None = None) -> dict[str, Any]:  # fmt: skip
+    """Build torque.h5, position.h5 (those of ``write``) and pid.h5 (unless pid is None, at
+    ``pid_path``, default ``out/pid.h5``) in ``out``.
 
     ``splits`` (default: all of ``grids``) are the splits recorded and written; the resume
     manifest still describes every grid, so a build of ``("train",)`` and a later full build
     share their finished chunks (the training split, which fixes the scaling, is the same).
+    The manifest holds only the CPG's settings: a build of pid.h5 alone with another PID
+    (``write=()``, e.g. under a torque limit) reuses a full build's finished chunks.
+
+    With a PID ``torque_limit`` (one number or six, N m) the PID's torques are clipped, and
+    so are the decimated targets of pid.h5 (the decimation filter's ripple would otherwise
+    overshoot the limit where the PID saturates): ``|Tr_j| <= limit_j`` in the file, whose
+    ``pid`` attribute records the limit (``pid_source``: where the settings came from).
     """
     from tqdm import tqdm
 
@@ -226,6 +237,8 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
         ("torque", torque_split, TORQUE_INPUTS, TORQUE_INPUT_UNITS, TORQUES, ["N m"] * 6),
         ("position", position_split, POSITION_INPUTS, ["1", "deg", "1"], ANGLES, ["rad"] * 4),
     ):
+        if scenario not in write:
+            continue
         splits = {s: SplitData(*fn(d), patterns=_pattern_columns(d["walked"]))
                   for s, d in data.items()}  # fmt: skip
         s_in = MinMaxScaling.fit(splits["train"].inputs, in_names)
@@ -255,10 +268,16 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
             return summary
         s_in = MinMaxScaling.fit(splits["train"].inputs, PID_INPUTS)
         s_out = MinMaxScaling.fit(splits["train"].outputs, TORQUES)
-        meta = {**common, "pid": pid, "pid_counts": pid_counts}
-        path = write_dataset(out / "pid.h5", "pid", splits, PID_INPUTS, TORQUES, ["rad"] * 8,
-                             ["N m"] * 6, s_in, s_out, meta=meta, command=command,
-                             overwrite=True)  # fmt: skip
+        meta = {**common, "pid": pid, "pid_counts": pid_counts,
+                "pid_torque_limit": pid.get("torque_limit")}  # fmt: skip
+        if pid.get("torque_limit") is not None:
+            meta["pid_targets"] = ("the PID's torques, clipped to its torque_limit (N m, one "
+                                   "for every joint or Tr1..Tr6) before and after decimation")
+        if pid_source:
+            meta["pid_source"] = pid_source
+        path = write_dataset(pid_path or out / "pid.h5", "pid", splits, PID_INPUTS, TORQUES,
+                             ["rad"] * 8, ["N m"] * 6, s_in, s_out, meta=meta,
+                             command=command, overwrite=True)  # fmt: skip
         log(f"wrote {path}")
     summary["wall_seconds"] = round(time.time() - t0, 1)
     return summary

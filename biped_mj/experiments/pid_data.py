@@ -53,7 +53,10 @@ def run_pid(refs, configs, body, options, settings, seconds=10.0, record=False, 
 
 def build_pid_split(refs, walked, body, options, settings, seconds, progress=True, desc="PID",
                     chunk: int = 64):  # fmt: skip
-    """(inputs (P', 1000, 8), outputs (P', 1000, 6), columns, P') from the PID runs that walk."""
+    """(inputs (P', 1000, 8), outputs (P', 1000, 6), columns, P') from the PID runs that walk.
+
+    Under the settings' ``torque_limit`` the decimated outputs are clipped to it as the PID's
+    are (the filter's ripple overshoots a saturated torque)."""
     from tqdm import tqdm
 
     from biped_mj.learning.decimate import decimate, design
@@ -72,7 +75,12 @@ def build_pid_split(refs, walked, body, options, settings, seconds, progress=Tru
         if len(ok):
             dec = decimate(buf[ok], design(), axis=1).astype(np.float32)
             xs.append(dec[:, :, :8])
-            ys.append(dec[:, :, 8:])
+            y = dec[:, :, 8:]
+            lim = settings.get("torque_limit")
+            if lim is not None:
+                lim = np.asarray(lim, dtype=np.float32)
+                y = np.clip(y, -lim, lim)
+            ys.append(y)
         keep.extend(i + ok)
     bar.close()
     x = np.concatenate(xs) if xs else np.zeros((0, 1000, 8), np.float32)
