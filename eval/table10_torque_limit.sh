@@ -11,8 +11,10 @@
 # Needs:    the project's environment (biped-mj on PATH, or .venv from `make test`),
 #           checkpoints/*.pt and docs/results/cpg_mujoco_train.csv (the committed training-grid
 #           CPG run, whose walks define the data set's successful patterns); optionally
-#           runs/torque_limit_l2-*_m199/selected.pt, runs/pid_limit/pid.json and
-#           runs/pid_replacement_limit/selected.pt from train/table10_torque_limit.sh.
+#           runs/torque_limit_l2-*_m199/selected.pt, runs/pid_limit/pid.json (a tune-pid report:
+#           the gains searched under the limit, and the limit) and
+#           runs/pid_replacement_limit/selected.pt from train/table10_torque_limit.sh (its
+#           COLUMNS torque, nn+pid and nn+nn), each an extra column when there.
 # Usage:    PHYSICS=fast eval/table10_torque_limit.sh   (resumable: the limits and complete cells are kept)
 # Reduced:  GRIDS=sub8_val eval/table10_torque_limit.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
@@ -41,13 +43,16 @@ done
 # NN + PID with the gains the paper's search under the limit found (4500, 0, 600), not searched
 extra+=(--controller "nn+pid_paper_gains=nn+pid:checkpoints/position.pt:docs/results/robustness/10/pid_paper_gains.json")
 controllers+=",nn+pid_paper_gains"
+notes=()
 if [ -f runs/pid_limit/pid.json ]; then  # NN + PID with the PID gains searched under the limit
   extra+=(--controller "nn+pid_limit=nn+pid:checkpoints/position.pt:runs/pid_limit/pid.json")
   controllers+=",nn+pid_limit"
+  notes+=(--note "nn+pid_limit: position.pt with the PID gains eq. 26 searched under the limit (runs/pid_limit/pid.json, \`biped-mj tune-pid --limits\`: train/table10_torque_limit.sh).")
 fi
 if [ -f runs/pid_replacement_limit/selected.pt ]; then  # the replacement retrained under it
   extra+=(--controller "nn+nn_limit=nn+nn:checkpoints/position.pt:runs/pid_replacement_limit/selected.pt")
   controllers+=",nn+nn_limit"
+  notes+=(--note "nn+nn_limit: position.pt with the PID replacement retrained on PID data recorded under the limit (data/pid_limit.h5) and selected by validation success under it (train/table10_torque_limit.sh).")
 fi
 if [ "${CONFIRM:-0}" = 1 ]; then
   # exact-mode confirmation on sub8_train (a subset of sub4_train): the CPG, the torque network
@@ -61,4 +66,4 @@ run biped-mj robustness --table 10 --limits "$limits" --controllers "$controller
   --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table10_torque_limit.sh" \
   --note "torque, nn+pid and nn+nn are the UNCHANGED selected networks and PID (not retrained or re-tuned for the limit); the paper's retrained columns are torque_l2-*, nn+pid_limit and nn+nn_limit." \
   --note "nn+pid_paper_gains: position.pt with the PID gains the paper's eq. 26 search found under the limit (Kp, Ki, Kd = 4500, 0, 600; rate, reference and sign of checkpoints/pid.json), taken from the paper, not searched here." \
-  --confirm docs/results/robustness_exact
+  ${notes[@]+"${notes[@]}"} --confirm docs/results/robustness_exact
