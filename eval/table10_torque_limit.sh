@@ -47,7 +47,7 @@ notes=()
 if [ -f runs/pid_limit/pid.json ]; then  # NN + PID with the PID gains searched under the limit
   extra+=(--controller "nn+pid_limit=nn+pid:checkpoints/position.pt:runs/pid_limit/pid.json")
   controllers+=",nn+pid_limit"
-  notes+=(--note "nn+pid_limit: position.pt with the PID gains eq. 26 searched under the limit (runs/pid_limit/pid.json, \`biped-mj tune-pid --limits\`: train/table10_torque_limit.sh).")
+  notes+=(--note "nn+pid_limit: position.pt with the PID gains eq. 26 searched under the limit (runs/pid_limit/pid.json, the tune-pid --limits report of train/table10_torque_limit.sh).")
 fi
 if [ -f runs/pid_replacement_limit/selected.pt ]; then  # the replacement retrained under it
   extra+=(--controller "nn+nn_limit=nn+nn:checkpoints/position.pt:runs/pid_replacement_limit/selected.pt")

@@ -9,6 +9,7 @@ against the PID law written out by hand on a real MuJoCo observation.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -198,3 +199,27 @@ def test_pid_tracker_is_tracking_pid_on_100_hz_samples_and_selects() -> None:
                               contact=o.contact[[0, 2]])  # fmt: skip
     np.testing.assert_allclose(a(sub), full(o)[[0, 2]], rtol=1e-12, atol=1e-12)
     assert a.n == 2 and a.last_ref.shape == (2, 4)
+
+
+def test_pid_options_take_six_torque_limits(tmp_path) -> None:
+    """--pid-torque-limit (eval, rollout, ...) takes one value or six; --pid-json a tune-pid
+    report whose limit it applies; inf is no limit."""
+    import argparse
+
+    from biped_mj.cli.common import add_pid_args, pid_from_args
+
+    p = argparse.ArgumentParser()
+    add_pid_args(p)
+    p.add_argument("--pipeline", default="nn+pid")
+    s = pid_from_args(p.parse_args(["--pid-torque-limit", "1,2,3,4,5,6", "--pid-gains", "1,0,1"]))
+    assert s["torque_limit"] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert pid_from_args(p.parse_args(["--pid-torque-limit", "inf", "--pid-gains", "1,0,1"]))[
+        "torque_limit"] is None  # fmt: skip
+    report = tmp_path / "tuned.json"
+    report.write_text(json.dumps({"tuned": {"kp": 4500.0, "ki": 0.0, "kd": 600.0},
+                                  "chosen": {"rate_hz": 100.0, "reference": "hold"},
+                                  "torque_limit": [9.0] * 6}))  # fmt: skip
+    s = pid_from_args(p.parse_args(["--pid-json", str(report)]))
+    assert s["torque_limit"] == [9.0] * 6 and s["kd"] == 600.0
+    s = pid_from_args(p.parse_args(["--pid-json", str(report), "--pid-torque-limit", "7"]))
+    assert s["torque_limit"] == 7.0  # the option overrides the report
