@@ -26,9 +26,13 @@ imports resolved. The rules:
   networks) and suite -> experiments (the dm_control suite reuses the success test and the
   simulation runner). So learning must not import control, viz imports physics and the base
   modules only (not experiments, control or learning), and experiments does not import suite.
-  One module imports upwards: the compiled step loop ``physics.fused_step`` takes the CPG's
-  and the success test's kernels from ``control.cpg`` and ``experiments.success``
-  (``UPWARD_ALLOWED``; why: there).
+  Nothing imports upwards. The compiled step loop ``physics.fused_step`` runs the CPG's and
+  the success test's kernels, which numba must bind by name: they live in
+  ``physics.kernels``, at the bottom of the physics layer, and ``control.cpg`` and
+  ``experiments.success`` import them from there;
+* (e) ``physics.kernels`` stays at that bottom: its modules import one another,
+  ``physics.params`` and the base modules only (``KERNEL_IMPORTS``), so any layer may use
+  them.
 
 Every module must belong to a group: a new top-level module has to be placed in a layer here.
 The checker runs on a synthetic package too, to show that it reports each kind of violation.
@@ -50,13 +54,9 @@ LAYERS = {"cli": 4, "experiments": 3, "suite": 3, "learning": 2, "control": 2, "
           "physics": 1, "base": 0}  # fmt: skip
 #: the only imports between different groups of the same layer (importer, imported)
 SAME_LAYER_ALLOWED = {("control", "learning"), ("suite", "experiments")}
-#: the only imports of a higher layer (importer module, imported module): the compiled step
-#: loop runs the CPG's and the success test's kernels inside one numba call, and numba binds
-#: the kernels a function calls at its compilation (as an argument, a kernel would be compiled
-#: anew in every process), so it imports them by name (biped_mj/physics/fused_step.py)
-UPWARD_ALLOWED = {("biped_mj.physics.fused_step", "biped_mj.control.cpg"),
-                  ("biped_mj.physics.fused_step", "biped_mj.experiments.success")}  # fmt: skip
-
+#: the bottom of the physics layer (rule e) and what it may import besides itself and base
+KERNELS = "biped_mj.physics.kernels"
+KERNEL_IMPORTS = {"biped_mj.physics.params"}
 
 @dataclass(frozen=True)
 class Edge:
@@ -220,9 +220,12 @@ def check(root: Path, package: str = PACKAGE) -> list[str]:
             out.append(f"(a) cli imported from outside cli: {e.where()}")
         if e.name is not None and _is_private(e.name.lstrip(".")) and e.target != e.importer:
             out.append(f"(c) private name of another module: {e.where()}")
+        if (_within(e.importer, KERNELS) and gt != "base" and not _within(e.target, KERNELS)
+                and e.target not in KERNEL_IMPORTS):  # fmt: skip
+            out.append(f"(e) the kernels import above the bottom of physics: {e.where()}")
         if gi == gt or gi not in LAYERS or gt not in LAYERS:
             continue
-        if LAYERS[gt] > LAYERS[gi] and (e.importer, e.target) not in UPWARD_ALLOWED:
+        if LAYERS[gt] > LAYERS[gi]:
             out.append(f"(d) layer {LAYERS[gi]} ({gi}) imports layer {LAYERS[gt]} ({gt}): "
                        f"{e.where()}")  # fmt: skip
         elif LAYERS[gt] == LAYERS[gi] and (gi, gt) not in SAME_LAYER_ALLOWED:
@@ -284,6 +287,10 @@ def _write_pkg(root: Path, files: dict[str, str]) -> Path:
         "biped_mj/physics/__init__.py": "",
         "biped_mj/physics/params.py": "from biped_mj.errors import BipedError\nDT = 1\n_X = 2\n",
         "biped_mj/physics/geo.py": "from . import params\n",
+        "biped_mj/physics/kernels/__init__.py": "",
+        "biped_mj/physics/kernels/k.py": "from biped_mj.physics.params import DT\n"
+                                         "from biped_mj.errors import BipedError\n",
+        "biped_mj/physics/kernels/j.py": "from . import k\n",
     }  # fmt: skip
     base.update(files)
     for rel, text in base.items():
@@ -304,6 +311,7 @@ def test_checker_passes_a_clean_synthetic_package(tmp_path) -> None:
     assert ("biped_mj.files", "biped_mj.errors") in pairs
     assert ("biped_mj.physics.geo", "biped_mj.physics.params") in pairs
     assert ("biped_mj.cli", "biped_mj.cli.common") in pairs
+    assert ("biped_mj.physics.kernels.j", "biped_mj.physics.kernels.k") in pairs
 
 
 @pytest.mark.parametrize(
@@ -337,6 +345,11 @@ def test_checker_passes_a_clean_synthetic_package(tmp_path) -> None:
          "(d) viz must not import learning", "biped_mj.viz.plot"),
         ({"biped_mj/experiments/run.py": "from biped_mj.suite.env import x\n"},
          "(d) experiments must not import suite", "biped_mj.experiments.run"),
+        # (e) the kernels importing physics above params, or a higher layer
+        ({"biped_mj/physics/kernels/k.py": "from ..geo import x\n"},
+         "(e) the kernels import above", "biped_mj.physics.kernels.k -> biped_mj.physics.geo"),
+        ({"biped_mj/physics/kernels/k.py": "def f():\n    import biped_mj.control.ctl\n"},
+         "(e) the kernels import above", "biped_mj.physics.kernels.k -> biped_mj.control.ctl"),
         # a module in no layer, an import of a module that does not exist
         ({"biped_mj/extra.py": ""}, "in no layer", "biped_mj.extra"),
         ({"biped_mj/viz/plot.py": "from biped_mj.physics.nope import DT\n"},

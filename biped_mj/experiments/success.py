@@ -64,18 +64,12 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-#: Failure reasons; ``'ok'`` is success. Index = the integer code used internally.
-REASONS = ("ok", "slow", "low_hip", "jump", "foot_above_hip", "nonfinite", "unstable", "diverged")
-#: Checks applied at every update, in the order in which they are tested (first failing wins).
-CHECK_ORDER = ("nonfinite", "unstable", "low_hip", "foot_above_hip", "jump")
+# the reasons and the check order are defined with the compiled judge (their codes are its)
+from biped_mj.physics.kernels.success import CHECK_ORDER as CHECK_ORDER
+from biped_mj.physics.kernels.success import REASONS, judge, monitor_arrays
 
 _OK = REASONS.index("ok")
 _SLOW = REASONS.index("slow")
-_LOW = REASONS.index("low_hip")
-_JUMP = REASONS.index("jump")
-_ABOVE = REASONS.index("foot_above_hip")
-_NONFINITE = REASONS.index("nonfinite")
-_UNSTABLE = REASONS.index("unstable")
 _REASON_ARRAY = np.array(REASONS)
 
 
@@ -169,53 +163,6 @@ class SuccessResult:
         ]
 
 
-@njit(cache=True, inline="always")
-def judge(t, hx, hy, rx, ry, lx, ly, hg, gr, gl, c_r, c_l, vmax, crit, b, alive, code, t_fail,
-          min_h, max_j, x_last, t_x):  # fmt: skip
-    """One check of sim ``b`` (alive) at time t (s), the home of the per-check criteria.
-
-    Inputs: hip (hx, hy), feet (rx, ry), (lx, ly) (m), the terrain heights under the hip and
-    the feet hg, gr, gl (m), contact flags c_r, c_l, vmax the max |velocity| (m/s, rad/s; 0
-    when unknown); ``crit`` = :meth:`SuccessCriteria.kernel_params`. Updates the monitor's
-    per-sim arrays in place (metrics, and alive / code / t_fail on a failure) and returns the
-    code of the first failing check of :data:`CHECK_ORDER` (0 = passed).
-    """
-    min_hip, max_jump, max_abs = crit
-    # every value finite (hence no NaN below); the heights as one sum, as the vector form had
-    finite = (math.isfinite(hx) and math.isfinite(hy) and math.isfinite(rx)
-              and math.isfinite(ry) and math.isfinite(lx) and math.isfinite(ly)
-              and math.isfinite(vmax) and math.isfinite(hg + gr + gl))  # fmt: skip
-    if not finite:
-        c = _NONFINITE
-    else:
-        big = max(abs(hx), abs(hy), abs(rx), abs(ry), abs(lx), abs(ly), abs(vmax))
-        if big > max_abs:
-            c = _UNSTABLE
-        else:
-            height = hy - hg
-            clearance = min(ry - gr, ly - gl)
-            flight = not (c_r or c_l)
-            # the metrics of a trustworthy row, also of one that fails below
-            if height < min_h[b]:
-                min_h[b] = height
-            if flight and clearance > max_j[b]:
-                max_j[b] = clearance
-            x_last[b], t_x[b] = hx, t
-            if height < min_hip:
-                c = _LOW
-            elif ry > hy or ly > hy:
-                c = _ABOVE
-            elif flight and clearance > max_jump:
-                c = _JUMP
-            else:
-                c = _OK
-    if c != _OK:
-        alive[b] = False
-        code[b] = c
-        t_fail[b] = t
-    return c
-
-
 @njit(cache=True)
 def _update_rows(t, hip, feet, hip_ground, feet_ground, contact, vmax, sel, crit, alive, code,
                  t_fail, min_h, max_j, x_last, t_x, newly):  # fmt: skip
@@ -293,13 +240,10 @@ class SuccessMonitor:
         self.criteria = criteria
         self.t_start = float(t_start)
         self.x1_start = x0
-        self._alive = np.ones(n, dtype=bool)
-        self._code = np.zeros(n, dtype=np.int8)
-        self._t_fail = np.full(n, np.nan)
-        self._min_h = np.full(n, np.inf)
-        self._max_j = np.zeros(n)
-        self._x_last = x0.copy()  # last trustworthy hip x (m) ...
-        self._t_x = np.full(n, self.t_start)  # ... and its time (s)
+        # per sim: alive, failure code and time, min height, max jump, the last trustworthy
+        # hip x (m) and its time (s)
+        (self._alive, self._code, self._t_fail, self._min_h, self._max_j, self._x_last,
+         self._t_x) = monitor_arrays(x0, self.t_start)  # fmt: skip
 
     @property
     def alive(self) -> np.ndarray:

@@ -11,7 +11,7 @@ own clock (``t`` since its start); slots are refilled only at a success-check st
 discrete controller only at a control step, so every simulation is checked and controlled at
 the same local times as in a batch of its own. Between two refills the engine runs one
 compiled call (:meth:`~biped_mj.physics.mujoco_engine.MujocoEngine.run_checked`) with the
-success test inside (:func:`biped_mj.experiments.success.judge`, every 1 ms of each
+success test inside (:func:`biped_mj.physics.kernels.success.judge`, every 1 ms of each
 simulation's clock): it returns at the first check where a simulation failed, ended or
 diverged, or at a discrete controller's next control step, and Python refills the freed slots
 at that step, as the former one-step loop did (records and step counts identical).

@@ -2,12 +2,13 @@
 
 :class:`~biped_mj.physics.mujoco_engine.MujocoEngine` advances its active simulations by
 ``nstep`` physics steps in one numba call (:func:`run_serial`, or :func:`run_parallel` on
-several threads). Per block of :data:`~biped_mj.control.cpg.BLOCK` rows, so that the rows and
-the CPG's neuron-major scratch stay in cache, every step is, per simulation and in this order:
+several threads). Per block of :data:`~biped_mj.physics.kernels.cpg.BLOCK` rows, so that the
+rows and the CPG's neuron-major scratch stay in cache, every step is, per simulation and in
+this order:
 
 1. the step-start work of :func:`biped_mj.physics.step_kernel.prepare` (anchors, gates, held
    factors into ctrl and mocap; the CPG's feedback at the predicted midpoint);
-2. the CPG's step (:func:`biped_mj.control.cpg.step_block`) or the held torque;
+2. the CPG's step (:func:`biped_mj.physics.kernels.cpg.step_block`) or the held torque;
 3. :func:`~biped_mj.physics.step_kernel.apply_torques` (torque limit, the ankle gate D4);
 4. MuJoCo's own step on the simulation's state row: ``mj_setState`` into a scratch
    ``mjData``, ``mj_step`` with that simulation's model, ``mj_getState`` back into the row,
@@ -17,12 +18,13 @@ the CPG's neuron-major scratch stay in cache, every step is, per simulation and 
    use). A simulation whose counters are above zero after its step has *diverged*: it is not
    stepped again (status :data:`DIVERGED`), as the one-step engine drops it.
 
-Each rule has one home (the row functions of ``step_kernel``, ``cpg.step_block`` and
-:func:`biped_mj.experiments.success.judge`); this module only orders them. It is the one
-module of the physics layer that imports from above it (``tests/test_layers.py``): numba
-binds the kernels a compiled function calls when it compiles it, and a kernel handed in as
-an argument instead is compiled anew in every process (its type is the function object), so
-the loop imports the CPG's and the success test's kernels by name. A sweep also hands
+Each rule has one home (the row functions of ``step_kernel``, the CPG's
+:func:`~biped_mj.physics.kernels.cpg.step_block` and the success test's
+:func:`~biped_mj.physics.kernels.success.judge`); this module only orders them. numba
+binds the kernels a compiled function calls when it compiles it (a kernel handed in as an
+argument is compiled anew in every process, its type being the function object), so the loop
+imports them by name, from :mod:`biped_mj.physics.kernels`, below the CPG controller and the
+success monitor that call them too: the physics layer imports nothing above it. A sweep also hands
 in its success test (:class:`Checks`): every ``check_every`` steps of the global count (and
 where a simulation reaches its end) the rows are judged in the loop, and the call returns at
 the first such boundary where a simulation failed, ended or diverged, so that Python refills
@@ -61,8 +63,8 @@ from numba import carray, njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from biped_mj.control.cpg import BLOCK, CPG, cpg_scratch, step_block
-from biped_mj.experiments.success import SuccessMonitor, judge
+from biped_mj.physics.kernels.cpg import BLOCK, cpg_scratch, idle_params, step_block
+from biped_mj.physics.kernels.success import judge, monitor_arrays
 from biped_mj.physics.step_kernel import apply_row, height_at, observe_row, prepare_row
 
 #: Row status after a call: still running; failed or ended at a check; diverged (MuJoCo).
@@ -175,16 +177,19 @@ class Workers:
 
 
 def runs_compiled(cpg) -> bool:
-    """Whether a physics-rate controller is a :class:`~biped_mj.control.cpg.CPG` whose step is
-    the compiled one (this loop runs it itself); anything else (a bank of CPGs, a wrapped
-    ``step``) is stepped through its own ``step``, one physics step per call."""
-    return isinstance(cpg, CPG) and getattr(cpg.step, "__func__", None) is CPG.step
+    """Whether a physics-rate controller is a CPG whose step is the compiled one (this loop
+    runs it itself): its class names that step as ``compiled_step``
+    (:class:`biped_mj.control.cpg.CPG` does) and the object's ``step`` is that method, not
+    overridden or wrapped; anything else (a bank of CPGs, a wrapped ``step``) is stepped
+    through its own ``step``, one physics step per call."""
+    own = getattr(type(cpg), "compiled_step", None)
+    return own is not None and getattr(getattr(cpg, "step", None), "__func__", None) is own
 
 
 #: What the loop reads in place of a CPG (u, v, u0, prm) and of a sweep's monitor when it has
 #: none: values of the types it always gets, so that it is compiled once.
-NO_CPG = (np.zeros((0, 12)), np.zeros((0, 12)), np.zeros(0), CPG(n=0).kernel_params())
-NO_MONITOR = SuccessMonitor(1).kernel_state()
+NO_CPG = (np.zeros((0, 12)), np.zeros((0, 12)), np.zeros(0), idle_params())
+NO_MONITOR = ((1.0, 1.0, 1.0), *monitor_arrays(np.zeros(1), 0.0))
 
 
 class Checks(NamedTuple):
