@@ -100,6 +100,28 @@ def test_fused_held_torques_equal_the_one_step_loop():
     assert np.abs(b.last_applied[1::2]).max() <= 25.0 < np.abs(b.last_applied[::2]).max()
 
 
+def test_rows_that_differ_beyond_what_a_step_changes_take_the_whole_state():
+    """The loop copies into its scratch mjData only what a step changes (and the controls)
+    while every row has the same applied forces and mocap orientations; a row with its own
+    (an applied force here, in both halves of the block loop's rows) makes its worker load
+    whole rows again, as Batch.step: same bits either way, and after it the copy again."""
+    (a, ca), (b, cb) = make(nthread=2), make(nthread=2)
+    for e in (a, b):
+        e.batch.bind("xfrc_applied")[[4, 66], 1, 0] = [3.0, -2.0]  # N on body 1
+        e.batch.bind("qfrc_applied")[10, 0] = -0.0  # the same value, another bit pattern
+    for _ in range(300):
+        legacy_step(a, ca)
+    b.run_cpg(cb, 300)
+    assert_same(a, b, ca, cb)
+    for e in (a, b):
+        e.batch.bind("xfrc_applied")[:] = 0.0
+        e.batch.bind("qfrc_applied")[:] = 0.0
+    for _ in range(100):
+        legacy_step(a, ca)
+    b.run_cpg(cb, 100)
+    assert_same(a, b, ca, cb)
+
+
 def test_restarted_slots_and_snapshots_follow():
     """New gravity, masses, limits and terrain for refilled slots (the per-worker model takes
     each simulation's fields) and a state written by restore / set_generalized."""

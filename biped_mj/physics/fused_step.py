@@ -10,12 +10,19 @@ this order:
    factors into ctrl and mocap; the CPG's feedback at the predicted midpoint);
 2. the CPG's step (:func:`biped_mj.physics.kernels.cpg.step_block`) or the held torque;
 3. :func:`~biped_mj.physics.step_kernel.apply_torques` (torque limit, the ankle gate D4);
-4. MuJoCo's own step on the simulation's state row: ``mj_setState`` into a scratch
-   ``mjData``, ``mj_step`` with that simulation's model, ``mj_getState`` back into the row,
-   with its warning counters loaded before and stored after, exactly as
-   ``mujoco.batch.Batch.step`` does (the rows are the Batch's own ``state``; the models are
-   ``Batch.get_model(i)``, so the fields a Batch expands per simulation are those it would
-   use). A simulation whose counters are above zero after its step has *diverged*: it is not
+4. MuJoCo's own step on the simulation's state row: the row into a scratch ``mjData``,
+   ``mj_step`` with that simulation's model, the row back, with its warning counters loaded
+   before and stored after, as ``mujoco.batch.Batch.step`` does (the rows are the Batch's
+   own ``state``; the models are ``Batch.get_model(i)``, so the fields a Batch expands per
+   simulation are those it would use). Where the rows a worker steps in a call all have the
+   same components that a step neither reads from the controls nor changes (applied forces,
+   mocap orientations; bit for bit) and no warnings, the scratch takes one row's whole
+   state (``mj_setState``) at the call's start and then, per step, only the time, qpos,
+   qvel, warm start, ctrl and mocap positions of the row (the first four back after the
+   step): the same mjData as a whole ``mj_setState`` / ``mj_getState`` per step (0.24 us of
+   a 2.9 us step in the fast mode), without the copies of what every row has alike; else
+   (and for a step that warns, after which MuJoCo has reset the mjData) the whole state.
+   A simulation whose counters are above zero after its step has *diverged*: it is not
    stepped again (status :data:`DIVERGED`), as the one-step engine drops it.
 
 Each rule has one home (the row functions of ``step_kernel``, the CPG's
@@ -95,6 +102,19 @@ SET_STATE.argtypes, SET_STATE.restype = [_u64, _u64, _u64, ctypes.c_int], None
 GET_STATE = _LIB.mj_getState
 GET_STATE.argtypes, GET_STATE.restype = [_u64, _u64, _u64, ctypes.c_int], None
 
+_S = mujoco.mjtState
+#: the state components in the order of the rows (mj_getState concatenates them so)
+_COMPONENTS = sorted((int(v) for k, v in _S.__members__.items()
+                      if int(v) & SPEC and bin(int(v)).count("1") == 1))  # fmt: skip
+#: what the copy path loads into the scratch mjData before a step (the first four: what a
+#: step changes, saved after it); the components a step changes besides these must be empty
+#: for it, the others (applied forces, mocap orientations, ...) are the same in every row
+COPY_IN = (int(_S.mjSTATE_TIME), int(_S.mjSTATE_QPOS), int(_S.mjSTATE_QVEL),
+           int(_S.mjSTATE_WARMSTART), int(_S.mjSTATE_CTRL), int(_S.mjSTATE_MOCAP_POS))
+COPY_OUT = 4
+_STEPPED = (int(_S.mjSTATE_ACT), int(_S.mjSTATE_HISTORY), int(_S.mjSTATE_PLUGIN),
+            int(getattr(_S, "mjSTATE_PLASTIC", 0)))
+
 
 @intrinsic
 def _voidptr(typingctx, addr):
@@ -120,6 +140,56 @@ def check_model(model: mujoco.MjModel, nstate: int) -> None:
         raise ValueError("the fused step loop needs a model without constraints")
 
 
+def _time_offset(d: mujoco.MjData) -> int | None:
+    """The byte offset of ``time`` in the mjData struct (the one state field that is not an
+    array, so has no address of its own in the bindings), found by reading the struct for a
+    value written there and checked with a second; None if it is not found so."""
+    keep = d.time
+    try:
+        d.time = 0.12345678901234567
+        want = np.float64(d.time).view(np.uint64)
+        for k in range(0, 1 << 22, 512):  # time precedes the struct's hundreds of pointers
+            words = np.frombuffer(ctypes.string_at(d._address + k, 512), dtype=np.uint64)
+            hit = np.flatnonzero(words == want)
+            if hit.size:
+                off = k + 8 * int(hit[0])
+                d.time = -9876.54321
+                ok = ctypes.c_double.from_address(d._address + off).value == d.time
+                return off if ok else None
+        return None
+    finally:
+        d.time = keep
+
+
+def copy_layout(model: mujoco.MjModel, data: list[mujoco.MjData]) -> tuple:
+    """The copy path of the loop (see :func:`_prime`): (ok, the rows' segments of
+    :data:`COPY_IN` (k, 2) = [offset, length], the rows' segments of the components that are
+    the same in every row, the addresses of the COPY_IN fields in each scratch mjData
+    (nworker, k)); ``ok`` is False where the model's state is not of that form (a component
+    that a step changes besides those copied back)."""
+    off, seg = 0, {}
+    for c in _COMPONENTS:
+        n = mujoco.mj_stateSize(model, c)
+        seg[c] = (off, n)
+        off += n
+    fields = {int(_S.mjSTATE_QPOS): "qpos", int(_S.mjSTATE_QVEL): "qvel",
+              int(_S.mjSTATE_WARMSTART): "qacc_warmstart", int(_S.mjSTATE_CTRL): "ctrl",
+              int(_S.mjSTATE_MOCAP_POS): "mocap_pos"}  # fmt: skip
+    times = [_time_offset(d) for d in data]
+    ok = (all(seg[c][1] == 0 for c in _STEPPED if c) and None not in times
+          and all(getattr(data[0], f).size == seg[c][1] for c, f in fields.items()))  # fmt: skip
+    copy_in = np.array([seg[c] for c in COPY_IN], dtype=np.int64)
+    static = np.array([seg[c] for c in _COMPONENTS if c not in COPY_IN and seg[c][1]],
+                      dtype=np.int64).reshape(-1, 2)  # fmt: skip
+    addr = np.zeros((len(data), len(COPY_IN)), dtype=np.uint64)
+    if ok:
+        for w, d in enumerate(data):
+            addr[w, 0] = d._address + times[w]
+            for k, c in enumerate(COPY_IN[1:], start=1):
+                addr[w, k] = getattr(d, fields[c]).ctypes.data
+    return ok, copy_in, static, addr
+
+
 class Workers:
     """What each worker thread steps with: a copy of the Batch's model and a scratch mjData.
 
@@ -143,6 +213,8 @@ class Workers:
         for d, w in zip(self.data, self.wptr, strict=True):
             if d.warning.number.ctypes.data != int(w) + 4 or d.warning.number.strides != (8,):
                 raise ImportError("mjData.warning is not the {lastinfo, number} array expected")
+        self.copy_ok, self.copy_in, self.static, self.caddr = copy_layout(self.models[0],
+                                                                          self.data)
         self.names: list[str] = []
         self.refresh()
 
@@ -263,6 +335,48 @@ def check_rows(rows, step, at_check, ids, status, clock, geo, qpos, qvel, anchor
 
 
 @njit(cache=True, nogil=True)
+def _prime(w, nworker, set_state, state, bits, mptr, dptr, wptr, warning, ids, status, static,
+           copy_ok, fast, primed):  # fmt: skip
+    """Whether worker w steps this call's rows by the copy path (fast[w]): where every running
+    row of its blocks has the same components that a step leaves alone (:data:`COPY_IN`'s
+    complement, compared bit for bit) and no warning counted, its scratch mjData takes one
+    row's whole state now, and before each step only the components COPY_IN (time, qpos, qvel,
+    warm start, ctrl, mocap positions) of the row, after it the first :data:`COPY_OUT` back:
+    the scratch then holds what ``mj_setState`` would have written, without the copies of
+    what every row has alike. Otherwise the row's whole state, as ``Batch.step``. A step that
+    warns (MuJoCo then resets the mjData) saves the whole state and takes the row copied here,
+    ``primed[w]``, again."""
+    fast[w] = False
+    if not copy_ok:
+        return
+    nrow = ids.shape[0]
+    first = -1
+    for b in range(w, (nrow + BLOCK - 1) // BLOCK, nworker):
+        for j in range(b * BLOCK, min(nrow, (b + 1) * BLOCK)):
+            if status[j] != 0:
+                continue
+            i = ids[j]
+            if first < 0:
+                first = i
+            for k in range(static.shape[0]):
+                for c in range(static[k, 0], static[k, 0] + static[k, 1]):
+                    if bits[i, c] != bits[first, c]:
+                        return
+            for c in range(NWARNING):
+                if warning[i, c, 0] != 0 or warning[i, c, 1] != 0:
+                    return
+    if first < 0:
+        return
+    for c in range(state.shape[1]):
+        primed[w, c] = state[first, c]
+    set_state(mptr[w], dptr[w], primed[w].ctypes.data, SPEC)
+    counters = carray(_voidptr(wptr[w]), (NWARNING, 2), np.int32)
+    for c in range(NWARNING):
+        counters[c, 0], counters[c, 1] = 0, 0
+    fast[w] = True
+
+
+@njit(cache=True, nogil=True)
 def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fns, sims, rows,
             arrays, cpg, sweep, counts):  # fmt: skip
     """Worker w's blocks (b = w, w + nworker, ...) over ``nstep`` steps, then, with
@@ -270,11 +384,13 @@ def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fn
     (steps x simulations) to counts[w]. The tuples are :func:`_loop`'s. (Calls of more than
     30 arguments cannot be inlined: CPython passes them as a tuple.)"""
     mj_step, set_state, get_state = fns
-    state, per_sim, mptr, faddr, foff, dptr, wptr, warning = sims
+    state, _, per_sim, mptr, faddr, foff, dptr, wptr, warning, copy_in, _, caddr, _, fast, \
+        primed = sims
     ids, status, clock, tq, applied, theta_mid, omega, fg_mid = rows
     qpos, qvel, ctrl, mocap, anchor, table, limit = arrays
     use_cpg, u, v, u0, prm = cpg
     _, _, _, slot_start, nsteps, slot_cfg, mon = sweep
+    by_copy = fast[w]
     flat, linear, at_anchor, l1, l2, kg, bg = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
     kk, bk, printed, h = geo[7], geo[8], geo[9], geo[10]
     clip, gate_ankles = plant
@@ -316,17 +432,39 @@ def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fn
                     dst = carray(_voidptr(faddr[w, k]), (n1 - n0,), np.float64)
                     for c in range(n1 - n0):
                         dst[c] = per_sim[i, n0 + c]
-                row = base + i * stride
-                for c in range(NWARNING):  # the simulation's counters, as a Batch loads them
-                    counters[c, 0], counters[c, 1] = warning[i, c, 0], warning[i, c, 1]
-                set_state(m, d, row, SPEC)
-                mj_step(m, d)
-                get_state(m, d, row, SPEC)
                 bad = False
-                for c in range(NWARNING):
-                    warning[i, c, 0], warning[i, c, 1] = counters[c, 0], counters[c, 1]
-                    if counters[c, 1] != 0:
-                        bad = True
+                if by_copy:  # see _prime
+                    for k in range(copy_in.shape[0]):
+                        o, n = copy_in[k, 0], copy_in[k, 1]
+                        dst = carray(_voidptr(caddr[w, k]), (n,), np.float64)
+                        for c in range(n):
+                            dst[c] = state[i, o + c]
+                    mj_step(m, d)
+                    for k in range(COPY_OUT):
+                        o, n = copy_in[k, 0], copy_in[k, 1]
+                        src = carray(_voidptr(caddr[w, k]), (n,), np.float64)
+                        for c in range(n):
+                            state[i, o + c] = src[c]
+                    for c in range(NWARNING):
+                        if counters[c, 1] != 0:
+                            bad = True
+                    if bad:  # MuJoCo reset the mjData: all of it to the row, then as primed
+                        get_state(m, d, base + i * stride, SPEC)
+                        for c in range(NWARNING):
+                            warning[i, c, 0], warning[i, c, 1] = counters[c, 0], counters[c, 1]
+                            counters[c, 0], counters[c, 1] = 0, 0
+                        set_state(m, d, primed[w].ctypes.data, SPEC)
+                else:
+                    row = base + i * stride
+                    for c in range(NWARNING):  # the simulation's counters, as a Batch loads them
+                        counters[c, 0], counters[c, 1] = warning[i, c, 0], warning[i, c, 1]
+                    set_state(m, d, row, SPEC)
+                    mj_step(m, d)
+                    get_state(m, d, row, SPEC)
+                    for c in range(NWARNING):
+                        warning[i, c, 0], warning[i, c, 1] = counters[c, 0], counters[c, 1]
+                        if counters[c, 1] != 0:
+                            bad = True
                 clock[i] += dt
                 if bad:
                     status[j] = DIVERGED
@@ -372,19 +510,21 @@ def _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg,
     """Advance the rows ``ids`` from global step ``step`` to ``until`` (fewer if a check stops
     it); returns the step reached. ``t`` (1,) is the engine's clock, advanced by dt per step;
     ``clock`` (n,) each simulation's own, per step it is stepped (s). The tuples:
-    fns = (mj_step, mj_setState, mj_getState); sims = (state, the per-simulation model fields,
-    the workers' model addresses, the addresses of their expanded fields, the fields' offsets
-    in ``per_sim``, the workers' mjData addresses, their warning counters' addresses,
-    Batch.warning); rows = (ids, status, clock,
-    torque, applied, theta_mid, omega_shank, fg_mid); arrays = (qpos, qvel, ctrl, mocap,
-    anchor, table, torque limit); cpg = (use_cpg, u, v, u0, prm); sweep = (judging,
-    check_every, first_end, slot_start, nsteps, slot_cfg, monitor state)."""
+    fns = (mj_step, mj_setState, mj_getState); sims = (state, the same rows as uint64, the
+    per-simulation model fields, the workers' model addresses, the addresses of their
+    expanded fields, the fields' offsets in ``per_sim``, the workers' mjData addresses, their
+    warning counters' addresses, Batch.warning, and the copy path's layout:
+    :func:`copy_layout`'s segments and addresses, and whether it applies); rows = (ids,
+    status, clock, torque, applied, theta_mid, omega_shank, fg_mid); arrays = (qpos, qvel,
+    ctrl, mocap, anchor, table, torque limit); cpg = (use_cpg, u, v, u0, prm); sweep =
+    (judging, check_every, first_end, slot_start, nsteps, slot_cfg, monitor state)."""
     # numba's threads take arrays and scalars, not tuples of them: unpacked here, the tuples
     # are rebuilt in the loop body
     g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10 = geo
     clip, gate_ankles = plant
     mj_step, set_state, get_state = fns
-    state, per_sim, mptr, faddr, foff, dptr, wptr, warning = sims
+    state, bits, per_sim, mptr, faddr, foff, dptr, wptr, warning, copy_in, static, caddr, \
+        copy_ok = sims
     ids, status, clock, tq, applied, theta_mid, omega, fg_mid = rows
     qpos, qvel, ctrl, mocap, anchor, table, limit = arrays
     use_cpg, u, v, u0, prm = cpg
@@ -392,13 +532,19 @@ def _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg,
     judging, check_every, first_end, slot_start, nsteps, slot_cfg, mon = sweep
     crit, alive, code, t_fail, min_h, max_j, x_last, t_x = mon
     c0, c1, c2 = crit
+    fast = np.zeros(nworker, dtype=np.bool_)
+    primed = np.empty((nworker, state.shape[1]))
+    for w in prange(nworker):
+        _prime(w, nworker, set_state, state, bits, mptr, dptr, wptr, warning, ids, status,
+               static, copy_ok, fast, primed)  # fmt: skip
     while step < until:
         nxt, check_now, at_check = _boundary(step, until, judging, check_every, first_end)
         for w in prange(nworker):
             _worker(w, nworker, nxt - step, nxt, check_now, at_check, dt,
                     (g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10), (clip, gate_ankles),
                     (mj_step, set_state, get_state),
-                    (state, per_sim, mptr, faddr, foff, dptr, wptr, warning),
+                    (state, bits, per_sim, mptr, faddr, foff, dptr, wptr, warning, copy_in,
+                     static, caddr, copy_ok, fast, primed),
                     (ids, status, clock, tq, applied, theta_mid, omega, fg_mid),
                     (qpos, qvel, ctrl, mocap, anchor, table, limit),
                     (use_cpg, u, v, u0,

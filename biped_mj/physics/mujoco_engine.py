@@ -459,8 +459,10 @@ class MujocoEngine:
         t = np.array([self.t])
         fns = (fused_step.MJ_STEP, fused_step.SET_STATE, fused_step.GET_STATE)
         w = self._workers
-        sims = (self.batch.state, w.per_sim, w.mptr, w.faddr, w.foff, w.dptr, w.wptr,
-                self.batch.warning)  # fmt: skip
+        state = self.batch.state
+        sims = (state, state.view(np.uint64), w.per_sim, w.mptr, w.faddr, w.foff, w.dptr,
+                w.wptr, self.batch.warning, w.copy_in, w.static, w.caddr,
+                w.copy_ok)  # fmt: skip
         rows = (self.ids, self.status, self.clock, tq, self.last_applied, self._theta_mid,
                 self._omega_shank, self._fg_mid)  # fmt: skip
         arrays = (qpos, qvel, self.ctrl, self.mocap, anchor, table, self.torque_limit)
