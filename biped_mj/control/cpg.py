@@ -22,6 +22,7 @@ advances it over one physics step. The pure functions ``feedback``, ``torques`` 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import tomllib
@@ -254,6 +255,29 @@ def _step_kernel(u, v, u0, theta, omega_shank, fg_vertical, dt, prm, un, vn, tr)
                    scratch, un, vn, tr)  # fmt: skip
 
 
+@functools.lru_cache(maxsize=64)
+def _constants(params: CPGParams, options: Options, hold: str) -> tuple:
+    """The derived matrices of a :class:`CPG` (shared by every CPG of the same parameters,
+    options and hold; not to be written): W, K, P, W^T, 1/tau, 1/tau' and the compiled
+    step's ``prm``. A sweep makes a CPG for every refill of its slots (about 1 ms each, the
+    feedback matrix most of it, when made anew)."""
+    w = params.weights()
+    k = feedback_matrix(params, options)
+    p = params
+    pm = np.zeros((12, 6))  # Tr = y @ P (before the ankle gate)
+    for col, (e, f, pe, pf) in enumerate(((1, 0, p.p_he, p.p_hf), (3, 2, p.p_he, p.p_hf),
+                                          (5, 4, p.p_ke, p.p_kf), (7, 6, p.p_ke, p.p_kf),
+                                          (9, 8, p.p_ae, p.p_af), (11, 10, p.p_ae, p.p_af))):
+        pm[e, col], pm[f, col] = pe, -pf  # fmt: skip
+    wt = np.ascontiguousarray(w.T)
+    tau, tau_a = params.time_constants()
+    inv_tau, inv_tau_a = 1.0 / tau, 1.0 / tau_a
+    # the constants of the compiled step (sparse W^T, K, P: most entries are zero)
+    prm = kernel_params(wt, k, pm, params.beta, inv_tau, inv_tau_a, hold == "midpoint",
+                        options.ankle_gate == "force")  # fmt: skip
+    return w, k, pm, wt, inv_tau, inv_tau_a, prm
+
+
 class CPG:
     """The CPG as a batched controller: state (u, v), ``reset`` and ``step``.
 
@@ -281,21 +305,8 @@ class CPG:
         if hold not in ("midpoint", "start"):
             raise BipedError(f"hold must be 'midpoint' or 'start', got {hold!r}")
         self.hold = hold
-        self.W = self.params.weights()
-        self.K = feedback_matrix(self.params, self.options)
-        p = self.params
-        self.P = np.zeros((12, 6))  # Tr = y @ P (before the ankle gate)
-        for col, (e, f, pe, pf) in enumerate(((1, 0, p.p_he, p.p_hf), (3, 2, p.p_he, p.p_hf),
-                                              (5, 4, p.p_ke, p.p_kf), (7, 6, p.p_ke, p.p_kf),
-                                              (9, 8, p.p_ae, p.p_af), (11, 10, p.p_ae, p.p_af))):
-            self.P[e, col], self.P[f, col] = pe, -pf  # fmt: skip
-        self.WT = np.ascontiguousarray(self.W.T)
-        tau, tau_a = self.params.time_constants()
-        self.inv_tau, self.inv_tau_a = 1.0 / tau, 1.0 / tau_a
-        # the constants of the compiled step (sparse W^T, K, P: most entries are zero)
-        self._prm = kernel_params(self.WT, self.K, self.P, self.params.beta, self.inv_tau,
-                                  self.inv_tau_a, hold == "midpoint",
-                                  self.options.ankle_gate == "force")  # fmt: skip
+        (self.W, self.K, self.P, self.WT, self.inv_tau, self.inv_tau_a,
+         self._prm) = _constants(self.params, self.options, hold)  # fmt: skip
         u0 = self.params.u0 if u0 is None else u0
         self.u0 = np.broadcast_to(np.asarray(u0, dtype=float), (n,)).copy()
         if not np.all(np.isfinite(self.u0)):
