@@ -578,12 +578,16 @@ def plot_selection(path: Path, rows, labels, final_labels, best_epoch, title: st
     ax.set_xlabel("epoch")
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(-2, 102)
-    losses = [r.get("val_loss") for r in rows]
-    if any(v is not None for v in losses):
+    # the loss beside the walks (Fig. 9): a smaller loss is not a better closed-loop controller;
+    # the val loss where the data set has a val split, the training loss always
+    curves = [(k, [r.get(k) for r in rows]) for k in ("val_loss", "train_loss")]
+    curves = [(k, v) for k, v in curves if any(x is not None for x in v)]
+    if curves:
         ax2 = ax.twinx()
-        ax2.plot(epochs, [math.nan if v is None else v for v in losses], color="0.6", lw=0.8,
-                 ls=":", label="val loss")  # fmt: skip
-        ax2.set_ylabel("val loss (eq. 15)", color="0.4")
+        for (k, vals), ls in zip(curves, (":", "-.")[: len(curves)], strict=True):
+            ax2.plot(epochs, [math.nan if v is None else v for v in vals], color="0.5", lw=0.9,
+                     ls=ls, label=k.replace("_", " "))  # fmt: skip
+        ax2.set_ylabel("loss (eq. 15)", color="0.4")
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = ax2.get_legend_handles_labels()
         ax2.legend(h1 + h2, l1 + l2, loc="best", fontsize=8, framealpha=0.9)
