@@ -305,6 +305,19 @@ def add_pid_args(p: argparse.ArgumentParser) -> None:
                    help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report)")
 
 
+def read_pid_json(path: str) -> dict[str, Any]:
+    """The PID settings of a ``--pid-json`` file (DEFAULT_PID keys, a selection record or a
+    tune-pid report); a bad file is a usage error naming it."""
+    from biped_mj.control.pid import pid_settings_from_doc
+    from biped_mj.files import read_json
+
+    doc = read_json(path, "--pid-json")  # names the file itself
+    try:
+        return pid_settings_from_doc(doc)
+    except BipedError as e:  # the settings are bad: name the file
+        raise UsageError(f"--pid-json {path}: {e}") from None
+
+
 def pid_from_args(args, pipeline: str | None = None,
                    flag: str = "--pipeline") -> dict[str, Any] | None:  # fmt: skip
     """PID settings from the options of :func:`add_pid_args` (None unless ``pipeline``, default
@@ -319,19 +332,13 @@ def pid_from_args(args, pipeline: str | None = None,
     from biped_mj.control.pid import (
         DEFAULT_PID,
         parse_gains,
-        pid_settings_from_doc,
         resolve_pid_settings,
     )
-    from biped_mj.files import read_json
 
     pid = dict(DEFAULT_PID)
     source = "the library default (the paper's gains)"
     if args.pid_json:
-        doc = read_json(args.pid_json, "--pid-json")  # names the file itself
-        try:
-            pid.update(pid_settings_from_doc(doc))
-        except BipedError as e:  # the settings are bad: name the file
-            raise UsageError(f"--pid-json {args.pid_json}: {e}") from None
+        pid.update(read_pid_json(args.pid_json))
         source = f"--pid-json {args.pid_json}"
     elif getattr(args, "checkpoint", None) and Path(args.checkpoint).exists():
         from biped_mj.control.pipelines import recorded_pid

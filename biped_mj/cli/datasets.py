@@ -15,6 +15,7 @@ from biped_mj.cli.common import (
     limit_option,
     physics_from_args,
     read_limits_file,
+    read_pid_json,
     torque_limit_arg,
 )
 from biped_mj.cli.registry import register
@@ -152,17 +153,11 @@ def _only(args) -> tuple[str, ...]:
 def _pid_settings(args) -> dict:
     """The PID recording pid.h5: --pid-json (or the paper's gains at the tuned rate), then the
     --pid-* options and the torque limit."""
-    from biped_mj.control.pid import pid_settings_from_doc, resolve_pid_settings
-    from biped_mj.errors import BipedError
-    from biped_mj.files import read_json
+    from biped_mj.control.pid import resolve_pid_settings
 
     pid = dict(DEFAULT_PID)
     if args.pid_json:
-        doc = read_json(args.pid_json, "--pid-json")  # names the file itself
-        try:
-            pid.update(pid_settings_from_doc(doc))
-        except BipedError as e:  # the settings are bad: name the file
-            raise UsageError(f"--pid-json {args.pid_json}: {e}") from None
+        pid.update(read_pid_json(args.pid_json))
     if args.pid_rate:
         pid["rate_hz"] = args.pid_rate
     if args.pid_reference:
