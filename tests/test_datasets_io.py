@@ -201,5 +201,14 @@ def test_clip_outputs_clips_targets_and_keeps_the_scaling(tmp_path):
         assert np.abs(ya[..., 0]).max() > 20.0 and np.abs(yc[..., 0]).max() <= 20.0 + 1e-4
         np.testing.assert_array_equal(pc["u0"], pa["u0"])
     assert c.meta["clipped_outputs"]["tr1"] == 20.0
+    # clipping again to the same limits keeps the file (a resumed training run stays valid);
+    # other limits rewrite it
+    stamp = c.provenance["created"], dst.stat().st_mtime_ns
+    dio.clip_outputs(src, dst, {"tr1": 20.0}, command="clip")
+    d = dio.read_dataset(dst)
+    assert (d.provenance["created"], dst.stat().st_mtime_ns) == stamp
+    dio.clip_outputs(src, dst, {"tr1": 10.0}, command="clip")
+    d = dio.read_dataset(dst)
+    assert d.meta["clipped_outputs"]["tr1"] == 10.0 and dst.stat().st_mtime_ns != stamp[1]
     with pytest.raises(ValueError, match="no output channel"):
         dio.clip_outputs(src, tmp_path / "e.h5", {"Tr9": 1.0})

@@ -135,6 +135,11 @@ def test_compare_files_beside_the_cpg(tmp_path):
     assert "| 194 (21.56 %) | 193 (21.44 %) | 1.01 | 1 / 0 | exact (not recorded) |" in b
     with pytest.raises(BipedError, match="no results file"):
         compare_files([("c", tmp_path / "none.csv")], cpg)
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    compare_files([("b", flipped)], cpg, maps=maps)
+    assert [p.name for p in maps.iterdir()] == ["b.png"]
+    assert (maps / "b.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_results_files_option_refuses_bad_pairs(tmp_path, capsys):
@@ -143,3 +148,35 @@ def test_results_files_option_refuses_bad_pairs(tmp_path, capsys):
     assert main(["results", "--files", "nolabel", "--cpg", str(tmp_path)]) == 2
     assert "LABEL=CSV" in capsys.readouterr().err
     assert main(["results", "--cpg", str(tmp_path)]) == 2
+
+
+def test_results_json_table_feeds_the_report(tmp_path) -> None:
+    """`biped-mj results RUN --json F --table T` writes rows the report reads as measurements:
+    the architecture and dropout from the checkpoint, the counts from the eval files."""
+    import json
+
+    import torch
+
+    from biped_mj.cli import main
+    from biped_mj.experiments.report import Sources
+
+    run, cpg = _run(tmp_path, "torque", 0.5, 40)
+    torch.save({"train_config": {"l2": 0.5, "batch_size": 40}, "metadata": {"arch": "c3"},
+                "net_config": {"dropout": 0.2, "initial": "learned"}},
+               run / "selected.pt")  # fmt: skip
+    out = tmp_path / "res" / "table3_architectures.json"
+    out.parent.mkdir()
+    assert main(["results", str(run), "--cpg", str(cpg), "--json", str(out),
+                 "--table", "Table 3"]) == 0  # fmt: skip
+    doc = json.loads(out.read_text())
+    assert doc["table"] == "Table 3" and doc["provenance"]["package"].startswith("biped-mj")
+    val = next(r for r in doc["rows"] if r["grid"] == "sub2_val")
+    assert (val["walks"], val["configs"], val["cpg_walks"]) == (3, 4, 2)
+    assert val["condition"] == {"architecture": "c3", "l2": 0.5, "M": 40, "dropout": 0.2,
+                                "initial_state": "learned"}  # fmt: skip
+    ms = Sources(out.parent).table_rows(out.name)
+    assert {(m.split, m.walks, m.cond()["architecture"]) for m in ms} == {
+        ("val", 3, "c3"),
+        ("test", 1, "c3"),
+    }
+    assert main(["results", str(run), "--cpg", str(cpg), "--json", str(out)]) == 2  # no --table

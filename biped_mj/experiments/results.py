@@ -184,6 +184,9 @@ def _run_info(run: Path, log=_note) -> tuple[dict[str, Any], dict[str, Any]]:
         raise BipedError(f"{ck_path} is not a biped-mj checkpoint (not a dict)")
     cfg = dict(ck.get("train_config") or {})
     cfg["arch"] = (ck.get("metadata") or {}).get("arch")
+    net = ck.get("net_config") or {}
+    cfg["dropout"] = float(net.get("dropout", 0.0)) if isinstance(net, dict) else 0.0
+    cfg["initial_state"] = net.get("initial", "zero") if isinstance(net, dict) else None
     return sel, cfg
 
 
@@ -218,7 +221,7 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
                   cache: dict | None = None, log=_note) -> list[dict[str, Any]]:  # fmt: skip
     """One row per evaluated split of a run's selected checkpoint, compared with the CPG
     (``log``: notes such as a missing optional file, on stderr by default)."""
-    from biped_mj.experiments.grid import read_results
+    from biped_mj.experiments.grid import read_header, read_results
 
     run, cpg_dir = Path(run), Path(cpg_dir)
     cache = {} if cache is None else cache
@@ -252,8 +255,39 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
             "mse": (sel.get("mse") or {}).get(split),
             "curriculum": (f"{cfg['horizon_start']}:{cfg['horizon_epochs']}"
                            if cfg.get("horizon_epochs") else None),
+            "dropout": cfg.get("dropout"), "initial_state": cfg.get("initial_state"),
+            "physics": ((read_header(path).get("job") or {}).get("physics") or {}).get("mode",
+                                                                                      "exact"),
         })  # fmt: skip
     return out
+
+
+def selection_table(rows: list[dict[str, Any]], table: str, command: str) -> dict[str, Any]:
+    """The rows of :func:`summarise_run` as a self-describing JSON table (the report's
+    ``rows`` shape: controller, grid, walks, configs, condition, CPG ratio, MSE), e.g. Table 3
+    (architectures) or Remark 1 (dropout)."""
+    from biped_mj.files import provenance
+
+    out = []
+    for r in rows:
+        cond = {
+            "architecture": r.get("arch"),
+            "l2": r.get("l2"),
+            "M": r.get("batch_size"),
+            "dropout": r.get("dropout") or 0.0,
+            "initial_state": r.get("initial_state"),
+        }
+        out.append({
+            "controller": r["pipeline"], "grid": r["set"], "walks": r["walks"], "configs": r["n"],
+            "cpg_walks": r["cpg_walks"], "cpg_ratio": r["ratio"], "condition": cond,
+            "mse": r.get("mse"), "epoch": r["epoch"], "run": r["run"], "physics": r["physics"],
+        })  # fmt: skip
+    return {"table": table, "rows": out, "command": command,
+            "protocol": {"selection": "most walks on the selection sets (selected.json)",
+                         "cpg": "the CPG's verdicts on the same configurations",
+                         "mse": "approximation MSE (scaled) of the selected network on the "
+                                "data sets it was measured on"},
+            "provenance": provenance()}  # fmt: skip
 
 
 def table_markdown(rows: list[dict[str, Any]]) -> str:
@@ -279,7 +313,7 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,
-                  cache: dict | None = None) -> str:  # fmt: skip
+                  cache: dict | None = None, maps: str | Path | None = None) -> str:  # fmt: skip
     """A Markdown table of evaluation result files, each beside the CPG on the same
     configurations (its grid's ``cpg_mujoco_<split>.csv`` in ``cpg_dir``), with the physics
     mode and the plant's ankle gate read from each file's header.
@@ -287,6 +321,7 @@ def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,
     Args:
         files: (label, results CSV written by ``biped-mj eval``/``grid``) pairs.
         cpg_dir: folder of the CPG's full-grid results.
+        maps: folder for one comparison map per file, ``<label>.png`` (None: no maps).
     """
     from biped_mj.experiments.grid import read_header, read_results
 
@@ -307,7 +342,10 @@ def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,
             raise BipedError(f"{path}: its set {grid!r} is not a paper grid or a sub-grid of one")
         rows = read_results(path)
         seconds = float(header.get("seconds") or job.get("seconds") or 10.0)
-        c = compare(rows, _cpg_rows(Path(cpg_dir), split, cache, seconds), label)
+        cpg_rows = _cpg_rows(Path(cpg_dir), split, cache, seconds)
+        c = compare(rows, cpg_rows, label)
+        if maps is not None:
+            comparison_map(rows, cpg_rows, Path(maps) / f"{label}.png", f"{label} ({grid})")
         phys = job.get("physics") or {}
         mode = phys.get("mode", "exact (not recorded)") if isinstance(phys, dict) else phys
         flight = (job.get("options") or {}).get("ankle_flight", "applied (before D4)")

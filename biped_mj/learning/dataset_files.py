@@ -503,7 +503,11 @@ def clip_outputs(src: str | os.PathLike[str], dst: str | os.PathLike[str],
     """Copy a data set with its output channels clipped to +-``limits`` (channel name -> limit
     in the channel's physical unit, e.g. Tr1..Tr6 in N m: Table 10's torque targets clipped to
     the torque limit). The scaling is kept (a network trained on the copy is read with the
-    original's scaling), so the clipped targets fill less of [-0.5, 0.5]."""
+    original's scaling), so the clipped targets fill less of [-0.5, 0.5].
+
+    An existing ``dst`` clipped from the same source file (its ``created`` stamp) to the
+    same limits is kept as it is, so that training runs resuming on it stay valid.
+    """
     d = read_dataset(src)
     unknown = [k for k in limits if k not in d.output_names]
     if unknown:
@@ -511,13 +515,21 @@ def clip_outputs(src: str | os.PathLike[str], dst: str | os.PathLike[str],
     lim = np.array([limits.get(c, np.inf) for c in d.output_names], dtype=float)
     if np.any(~(lim > 0)):
         raise ValueError(f"limits must be > 0, got {dict(limits)}")
+    clipped = {c: float(v) for c, v in zip(d.output_names, lim, strict=True)}
+    source = {"path": str(d.path), "created": d.provenance.get("created")}
+    if Path(dst).is_file():
+        try:
+            old = read_dataset(dst).meta
+        except BipedError:
+            old = {}
+        if old.get("clipped_outputs") == clipped and old.get("clipped_source") == source:
+            return Path(dst)
     splits = {}
     for name in d.splits:
         x, y, cols = d.physical(name)
         splits[name] = SplitData(x, np.clip(y, -lim, lim), cols)
-    meta = {**d.meta, "clipped_outputs": {c: float(v) for c, v in zip(d.output_names, lim,
-                                                                     strict=True)},
-            "clipped_from": str(d.path)}  # fmt: skip
+    meta = {**d.meta, "clipped_outputs": clipped, "clipped_from": str(d.path),
+            "clipped_source": source}  # fmt: skip
     return write_dataset(dst, d.scenario, splits, d.input_names, d.output_names, d.input_units,
                          d.output_units, d.scaling_in, d.scaling_out, meta=meta,
                          command=command, overwrite=True, require_train_fit=False)  # fmt: skip
