@@ -234,6 +234,7 @@ class Sources:
                     None if configs is None else int(configs), cond,
                     spread=None if row.get("spread_pct") is None else float(row["spread_pct"]),
                     cpg_ratio=None if row.get("cpg_ratio") is None else float(row["cpg_ratio"]),
+                    cpg_walks=None if row.get("cpg_walks") is None else int(row["cpg_walks"]),
                     source=self.rel(name)))  # fmt: skip
             except (TypeError, ValueError) as e:
                 raise BipedError(f"{path}: row {i}: {e}") from None
