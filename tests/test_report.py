@@ -54,7 +54,8 @@ def test_builds_deterministically(tmp_path):
         assert re.search(rf"\| \[{re.escape(item)}\]\(#[^)]*\) \|.*\| \*\*[a-z ]+\*\* \|", text)
     # today's statuses of the committed results
     assert status["Table 2"] == "differs" and status["Table 4"] == "reproduced"
-    assert status["Table 3"] == "not run" and status["Fig. 14"] == "differs"
+    assert status["Table 3"] == "differs" and status["Fig. 14"] == "differs"
+    assert status["Remark 1"] == "differs" and status["Table 13"] == "not run"
 
 
 def test_missing_results_show_as_not_run(tmp_path):
@@ -263,12 +264,14 @@ def test_hand_written_readme_numbers_match_the_result_files():
     for s, tw, tn, ww, wn in rows:
         assert (int(tw), int(tn)) == _counts(f"cpg_mujoco_{s}.csv")
         assert (int(ww), int(wn)) == _counts(f"cpg_wide_{s}.csv")
-    # NN + PID on the full grids against the CPG
+    # NN + PID on the full grids against the CPG: the position network of Table 7 (M = 40),
+    # whose full-grid files were kept when the M = 199 network replaced it
+    full = "position_d4/position_l2-0.05_m40_{}_full_exact.csv"
     rows = re.findall(r"^\| (train|val|test) \| (\d+)/(\d+) \([\d.]+ %\) \| (\d+)/(\d+) "
                       r"\([\d.]+ %\) \| ([\d.]+) \| (\d+) / (\d+) \|", text, re.M)  # fmt: skip
     assert len(rows) == 3
     for s, w, n, cw, cn, ratio, only_net, only_cpg in rows:
-        assert (int(w), int(n)) == _counts(f"nn_pid_{s}_full.csv")
+        assert (int(w), int(n)) == _counts(full.format(s))
         assert (int(cw), int(cn)) == _counts(f"cpg_mujoco_{s}.csv")
         assert float(ratio) == pytest.approx(int(w) / int(cw), abs=0.006)
         from biped_mj.experiments.grid import read_results
@@ -276,12 +279,14 @@ def test_hand_written_readme_numbers_match_the_result_files():
         cpg = {(r["u0"], r["ramp_deg"]): r["success"] for r in
                read_results(RESULTS / f"cpg_mujoco_{s}.csv")}  # fmt: skip
         net = [(r["success"], cpg[(r["u0"], r["ramp_deg"])]) for r in
-               read_results(RESULTS / f"nn_pid_{s}_full.csv")]  # fmt: skip
+               read_results(RESULTS / full.format(s))]  # fmt: skip
         assert int(only_net) == sum(a and not b for a, b in net)
         assert int(only_cpg) == sum(b and not a for a, b in net)
     # the selected controllers on the quarter grids: torque, NN + PID, NN + NN, in this order
-    recs = [json.loads((RESULTS / f"selected_{r}.json").read_text()) for r in
-            ("torque_l2-0.5_m199", "position_l2-0.05_m40", "pid_c1")]  # fmt: skip
+    # (NN + NN as judged with that position network: its record before the re-selection)
+    recs = [json.loads((RESULTS / f"{r}.json").read_text()) for r in
+            ("selected_torque_l2-0.5_m199", "selected_position_l2-0.05_m40",
+             "position_d4/selected_pid_c1_with_position_m40")]  # fmt: skip
     rows = re.findall(r"^\| (sub2_\w+) \| (\d+)/(\d+) \([\d.]+ %\) \|(.*)$", text, re.M)
     assert len(rows) == 15
     # rows 3-5: the torque network under the plant's ankle gate (D4) and ungated, read from
@@ -321,7 +326,7 @@ def test_checkpoint_readme_matches_the_selection_records():
     text = (ROOT / "checkpoints" / "README.md").read_text()
     rows = re.findall(r"^\| `(\w+)\.pt` \|.*\| (\d+) \| ([\d.]+) / ([\d.]+) / ([\d.]+) % \| "
                       r"([\d.]+) / ([\d.]+) / ([\d.]+) % \|$", text, re.M)  # fmt: skip
-    assert len(rows) == 3
+    assert len(rows) == 2  # torque.pt and position.pt (pid_replacement.pt: "see below")
     src = report.Sources(RESULTS)
     for name, epoch, *rates in rows:
         rec = json.loads((ROOT / "checkpoints" / f"{name}.json").read_text())
