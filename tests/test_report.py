@@ -336,3 +336,29 @@ def test_checkpoint_readme_matches_the_selection_records():
         for s, v in zip(("sub2_train", "sub2_val", "sub2_test"), rates[3:], strict=True):
             w, n = src.cpg_on(s)
             assert float(v) == pytest.approx(100 * w / n, abs=0.006)
+
+
+def test_table13_same_configurations_and_fig10(tmp_path):
+    """Table 13 is judged on the wide CPG's walks on each network's own configurations; Fig.
+    10 on the boundary / interior MSE ratio of its per-pattern file."""
+    res = _copy_results(tmp_path, "cpg_mujoco_*.csv")
+    row = {"condition": {"cpg_preset": "wide"}, "configs": 225, "cpg_walks": 100}
+    _table(res, "table13_wide.json", [
+        dict(row, controller="torque", grid="sub2_val", walks=130),
+        dict(row, controller="nn+pid", grid="sub2_val", walks=180)])
+    fig10 = {"figure": "Fig. 10", "checkpoint": {"path": "checkpoints/torque.pt", "epoch": 50},
+             "command": "biped-mj mse checkpoints/torque.pt", "provenance": {"git": "abc"},
+             "splits": {"train": {"patterns": 3, "mean": 0.002, "mse": [0.001, 0.002, 0.003],
+                                  "u0": [4, 5, 6], "ramp_deg": [0, 0, 0],
+                                  "boundary": [True, False, True], "outer_share": 1.5}}}
+    (res / "fig10_torque_mse.json").write_text(json.dumps(fig10))
+    text, figs, status = _build(res, tmp_path / "a")
+    assert status["Table 13"] == "reproduced" and "holds in all 2 comparisons" in text
+    assert status["Fig. 10"] == "reproduced" and "fig10_torque_mse.png" in figs
+    assert "train x1.50" in text
+    _table(res, "table13_wide.json", [dict(row, controller="nn+nn", grid="sub2_val", walks=90)])
+    fig10["splits"]["train"]["outer_share"] = 0.8
+    (res / "fig10_torque_mse.json").write_text(json.dumps(fig10))
+    text, _, status = _build(res, tmp_path / "b")
+    assert status["Table 13"] == "differs" and status["Fig. 10"] == "differs"
+    assert "NN + NN 90 vs wide CPG 100 of 225 (sub2_val)" in text

@@ -180,3 +180,34 @@ def test_results_json_table_feeds_the_report(tmp_path) -> None:
         ("test", 1, "c3"),
     }
     assert main(["results", str(run), "--cpg", str(cpg), "--json", str(out)]) == 2  # no --table
+
+
+def test_results_against_another_cpg_preset(tmp_path, capsys) -> None:
+    """Table 13: `--cpg-preset wide` compares with cpg_wide_<split>.csv, drops the paper's
+    Table 5/7 cell (trained on Taga's CPG) and records the preset in the JSON condition."""
+    import json
+
+    from biped_mj.cli import main
+    from biped_mj.experiments.results import cpg_file, summarise_run
+
+    run, cpg = _run(tmp_path, "torque", 0.5, 199)
+    assert cpg_file(cpg, "val").name == "cpg_mujoco_val.csv"
+    assert cpg_file(cpg, "val", "wide").name == "cpg_wide_val.csv"
+    with pytest.raises(BipedError, match="cpg_wide_val.csv.*--cpg-preset wide"):
+        summarise_run(run, cpg, cpg_preset="wide")
+    _csv(cpg / "cpg_wide_val.csv", [(7, 2, 1), (6, -1, 1), (5, 1, 1), (4.5, 0, 1)])
+    _csv(cpg / "cpg_wide_test.csv", [(5, 1, 0), (4.5, 0, 0)])
+    taga = {r["split"]: r for r in summarise_run(run, cpg)}
+    wide = {r["split"]: r for r in summarise_run(run, cpg, cpg_preset="wide")}
+    assert (taga["val"]["cpg_walks"], wide["val"]["cpg_walks"]) == (2, 4)
+    assert (taga["test"]["cpg_walks"], wide["test"]["cpg_walks"]) == (2, 0)
+    assert taga["val"]["paper"] is not None and wide["val"]["paper"] is None
+    out = tmp_path / "t13.json"
+    assert main(["results", str(run), "--cpg", str(cpg), "--cpg-preset", "wide",
+                 "--json", str(out), "--table", "Table 13"]) == 0  # fmt: skip
+    rows = json.loads(out.read_text())["rows"]
+    assert {r["condition"]["cpg_preset"] for r in rows} == {"wide"}
+    assert [r["cpg_walks"] for r in rows] == [4, 0]
+    capsys.readouterr()
+    assert main(["results", str(run), "--cpg", str(cpg), "--cpg-preset", "../x"]) == 2
+    assert "--cpg-preset" in capsys.readouterr().err

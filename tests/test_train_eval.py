@@ -453,6 +453,34 @@ def test_approximation_mse_matches_training_loss(runs, data) -> None:
     assert 0 < share["sample0_share"] == pytest.approx(by_step[0] / by_step.sum())
 
 
+def test_mse_per_pattern_record(runs, tmp_path, capsys) -> None:
+    """Fig. 10: `biped-mj mse` writes each pattern's MSE, whose mean over the patterns is the
+    split's MSE, with the boundary flags the claim is judged on, and the maps."""
+    import json
+
+    from biped_mj.experiments.evaluation import approximation_mse, boundary_patterns
+
+    ckpt = runs["torque"] / "ckpt_epoch000003.pt"
+    out, png = tmp_path / "f10.json", tmp_path / "f10.png"
+    assert main(["mse", str(ckpt), "--splits", "train,val", "--out", str(out),
+                 "--plot", str(png)]) == 0  # fmt: skip
+    rec = json.loads(out.read_text())
+    mse = approximation_mse(ckpt)
+    assert set(rec["splits"]) == {"train", "val"} and rec["figure"] == "Fig. 10"
+    for split, e in rec["splits"].items():
+        assert len(e["mse"]) == e["patterns"] == len(e["u0"]) == len(e["boundary"]) > 0
+        assert e["mean"] == pytest.approx(mse[split], rel=1e-9)
+    assert rec["checkpoint"]["epoch"] == 3 and len(rec["checkpoint"]["sha256"]) == 64
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a 3 x 3 block: the 8 outer points are boundary, the centre is not
+    u, r = np.meshgrid([4.0, 5.0, 6.0], [-1.0, 0.0, 1.0])
+    edge = boundary_patterns(u.ravel(), r.ravel())
+    assert edge.sum() == 8 and not edge[4]
+    capsys.readouterr()
+    assert main(["mse", str(ckpt), "--splits", "dev", "--out", str(tmp_path / "x.json")]) == 2
+    assert "--splits" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
+
+
 def test_select_over_checkpoints(runs, data, tmp_path, capsys) -> None:
     from biped_mj.experiments.evaluation import read_selection_table
     from biped_mj.learning.training import load_checkpoint

@@ -20,7 +20,11 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="evaluation results files, each beside the CPG on the same "
                         "configurations (instead of runs)")
     p.add_argument("--cpg", default="out/grids",
-                   help="folder with the CPG's cpg_mujoco_{train,val,test}.csv")
+                   help="folder with the CPG's cpg_mujoco_{train,val,test}.csv (or "
+                        "cpg_<preset>_<split>.csv with --cpg-preset)")
+    p.add_argument("--cpg-preset", default="taga", metavar="NAME",
+                   help="compare with this CPG preset's results (e.g. wide: Table 13, "
+                        "networks trained on the wide CPG's data); default taga")
     p.add_argument("--out", "-o", default=None, help="Markdown table (default: print only)")
     p.add_argument("--maps", default=None, help="folder for the comparison maps (PNG)")
     p.add_argument("--json", default=None, metavar="FILE",
@@ -43,6 +47,9 @@ def cmd_results(args) -> int:
             raise UsageError("--json: needs run directories, not --files")
         if not args.table:
             raise UsageError("--json: give --table NAME too")
+    if not args.cpg_preset.replace("_", "").replace("-", "").isalnum():
+        raise UsageError(f"--cpg-preset: expected a preset name (taga, wide, ...), got "
+                         f"{args.cpg_preset!r}")
     if bool(args.runs) == bool(args.files):
         raise UsageError("give run directories or --files LABEL=CSV ..., one of the two")
     cache: dict = {}
@@ -53,11 +60,11 @@ def cmd_results(args) -> int:
             if not sep or not label or not path:
                 raise UsageError(f"--files: expected LABEL=CSV, got {item!r}")
             pairs.append((label, path))
-        text = compare_files(pairs, args.cpg, cache, args.maps)
+        text = compare_files(pairs, args.cpg, cache, args.maps, args.cpg_preset)
     else:
         rows = []
         for run in args.runs:
-            rows += summarise_run(run, args.cpg, args.maps, cache)
+            rows += summarise_run(run, args.cpg, args.maps, cache, cpg_preset=args.cpg_preset)
         text = table_markdown(rows)
         if args.json:
             import json
@@ -74,3 +81,50 @@ def cmd_results(args) -> int:
 
 
 register("results", _args)(cmd_results)
+
+
+def _mse_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("checkpoint", help="network checkpoint (.pt) or run directory")
+    p.add_argument("--data", default=None,
+                   help="data set file (.h5); default the one recorded in the checkpoint")
+    p.add_argument("--splits", default=None,
+                   help="splits to score, comma-separated (default: all of the file's)")
+    p.add_argument("--out", "-o", required=True,
+                   help="JSON record, e.g. docs/results/fig10_torque_mse.json")
+    p.add_argument("--plot", default=None, help="also draw the per-pattern maps (PNG)")
+
+
+def cmd_mse(args) -> int:
+    """The paper's Fig. 10: a network's approximation MSE per pattern of its data set."""
+    import json
+
+    from biped_mj.experiments.evaluation import pattern_error_record
+    from biped_mj.files import atomic_write_text, check_writable
+
+    check_writable(args.out, "--out")
+    if args.plot:
+        check_writable(args.plot, "--plot")
+    splits = None
+    if args.splits:
+        splits = [s.strip() for s in args.splits.split(",") if s.strip()]
+        bad = [s for s in splits if s not in ("train", "val", "test")]
+        if bad or not splits:
+            raise UsageError(f"--splits: expected train, val and/or test, got {args.splits!r}")
+    rec = pattern_error_record(args.checkpoint, args.data, splits)
+    atomic_write_text(args.out, json.dumps(rec, indent=1) + "\n")
+    for split, e in rec["splits"].items():
+        share = e.get("outer_share")
+        print(f"{split}: {e['patterns']} patterns, mean MSE {e['mean']:.4g} (scaled)"
+              + ("" if share is None else f", boundary / interior x{share:.2f}"))
+    if args.plot:
+        from biped_mj.viz.report_plots import error_maps
+
+        error_maps([{"title": f"{s}: {e['patterns']} patterns, mean {e['mean']:.3g}", **e}
+                    for s, e in rec["splits"].items() if e["patterns"]], args.plot,
+                   f"approximation MSE per pattern, {rec['checkpoint']['path']}")  # fmt: skip
+        print(f"wrote {args.plot}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+register("mse", _mse_args)(cmd_mse)

@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from biped_mj.errors import BipedError
+from biped_mj.files import sha256_file
 from biped_mj.learning.names import TORQUE_INPUT_UNITS, TORQUE_INPUTS, TORQUES
 from biped_mj.physics.params import CONTROL_DT, DT
 
@@ -337,10 +338,6 @@ def collect(network: Any, configs: Sequence[Any], spec: CollectSpec, cpg_params:
 # ----------------------------------------------------------------------------- round files
 
 
-def sha256(path: str | Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def write_round_data(path: Path, data: dict[str, Any], attrs: dict[str, Any]) -> Path:
     """One round's rollouts as HDF5 (atomically)::
 
@@ -479,7 +476,7 @@ class AggregationPlan:
             "round_epochs": self.round_epochs,
             "net_config": None if self.net_config is None else self.net_config.to_dict(),
             "round0": None if self.round0 is None else str(Path(self.round0).resolve()),
-            "round0_sha256": None if self.round0 is None else sha256(self.round0),
+            "round0_sha256": None if self.round0 is None else sha256_file(self.round0),
             "warm_start": self.warm_start,
             "select_sets": [lb for lb, _ in self.select_sets],
             "select_physics": None if self.select_physics is None
@@ -616,7 +613,8 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
     if 0 not in done:
         path0 = r0 / "selected.pt" if plan.round0 is not None else finish(0, r0)
         # paths in the manifest are relative to the run directory (it may move)
-        done[0] = {"round": 0, "checkpoint": str(path0.relative_to(out)), "sha256": sha256(path0),
+        done[0] = {"round": 0, "checkpoint": str(path0.relative_to(out)),
+                   "sha256": sha256_file(path0),
                    "source": str(plan.round0) if plan.round0 else "trained",
                    "patterns": int(x0.shape[0]), "added": 0}  # fmt: skip
         doc["rounds"] = [done[k] for k in sorted(done)]
@@ -633,7 +631,7 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         t0 = time.time()
         if data_file.exists():
             got = read_round_data(data_file)
-            if got["attrs"].get("checkpoint_sha256") != sha256(prev):
+            if got["attrs"].get("checkpoint_sha256") != sha256_file(prev):
                 raise BipedError(f"{data_file} was collected with another network than {prev}; "
                                  "delete it or use a new --out")  # fmt: skip
             log(f"round {r}: reusing {data_file} ({len(got['mask'])} patterns)")
@@ -645,7 +643,7 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
             got = collect(net, plan.configs, spec, cpg_params, body, options, samples,
                           round_index=r, progress=progress, desc=f"round {r} rollouts",
                           nthread=plan.nthread)  # fmt: skip
-            rattrs = {"round": r, "checkpoint": str(prev), "checkpoint_sha256": sha256(prev),
+            rattrs = {"round": r, "checkpoint": str(prev), "checkpoint_sha256": sha256_file(prev),
                       "collect": spec.to_dict(), "configs": plan.configs_label,
                       "cpg_params": cpg_params.to_dict(), "options": options.__dict__,
                       "body": body.__dict__, "data": str(Path(plan.data_path).resolve()),
@@ -685,8 +683,9 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         train(cfg, net_config, {"train": (x, y, m), "val": val}, md, rdir, progress=progress,
               init_from=prev if plan.warm_start else None)  # fmt: skip
         path = finish(r, rdir)
-        done[r] = {"round": r, "checkpoint": str(path.relative_to(out)), "sha256": sha256(path),
-                   "data": str(data_file.relative_to(out)), "data_sha256": sha256(data_file),
+        done[r] = {"round": r, "checkpoint": str(path.relative_to(out)),
+                   "sha256": sha256_file(path),
+                   "data": str(data_file.relative_to(out)), "data_sha256": sha256_file(data_file),
                    "rollouts": len(tab), "walked": walked, "added": n_pat,
                    "patterns": int(x.shape[0]), "beta": spec.beta, "noise": spec.noise}
         doc["rounds"] = [done[k] for k in sorted(done)]

@@ -97,9 +97,9 @@ def startup_share(error_by_step: np.ndarray, k: int = 5) -> dict[str, Any]:
             "mean": float(e.mean())}  # fmt: skip
 
 
-def approximation_error_by_step(checkpoint, dataset_path=None, splits=None,
-                                batch_size: int = 64) -> dict[str, np.ndarray]:  # fmt: skip
-    """Per-split squared error of a network's open-loop sequence outputs, by time step.
+def approximation_errors(checkpoint, dataset_path=None, splits=None, batch_size: int = 64,
+                         ) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]:  # fmt: skip
+    """Per-split squared error of a network's open-loop sequence outputs, by pattern and step.
 
     Args:
         checkpoint: checkpoint file, run directory or
@@ -109,10 +109,12 @@ def approximation_error_by_step(checkpoint, dataset_path=None, splits=None,
         batch_size: patterns per forward pass.
 
     Returns:
-        ``{split: (T,) array}``, sample ``k``'s mean of ``(o - d)^2`` over patterns and output
-        channels, with ``o`` the network's outputs (from its initial state at sample 0) and
+        ``{split: (E, patterns)}``: ``E[p, k]`` is the mean of ``(o - d)^2`` over the output
+        channels of pattern ``p`` at sample ``k`` (shape (P, T); (0, 0) for a split without
+        patterns), with ``o`` the network's outputs (from its initial state at sample 0) and
         ``d`` the targets, both in the scaling of the checkpoint (the file's arrays are
-        re-mapped if the checkpoint's scaling differs); empty for a split without patterns.
+        re-mapped if the checkpoint's scaling differs); ``patterns`` is the split's
+        per-pattern table (u0, ramp_deg, ...) in the same order.
     """
     import torch
 
@@ -145,23 +147,104 @@ def approximation_error_by_step(checkpoint, dataset_path=None, splits=None,
         phys = file_s.inverse(a)
         return phys if net_s is None else net_s.transform(phys)
 
-    out: dict[str, np.ndarray] = {}
+    out: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
     model = net.net.eval()
     for split in splits or ds.splits:
-        x, y, _ = ds.split(split)
+        x, y, patterns = ds.split(split)
         if x.shape[0] == 0:
-            out[split] = np.zeros(0)
+            out[split] = (np.zeros((0, 0)), patterns)
             continue
         x = remap(x[..., in_idx], file_in, net_in).astype(np.float32)
         y = remap(y[..., out_idx], file_out, net_out)
-        sse = np.zeros(y.shape[1])
+        err = np.zeros(y.shape[:2])
         with torch.no_grad():
             for i in range(0, x.shape[0], batch_size):
                 o, _ = model(torch.as_tensor(x[i : i + batch_size]))
                 d = o.double().numpy() - y[i : i + batch_size]
-                sse += np.sum(d * d, axis=(0, 2))
-        out[split] = sse / (y.shape[0] * y.shape[2])
+                err[i : i + batch_size] = np.mean(d * d, axis=2)
+        out[split] = (err, patterns)
     return out
+
+
+def approximation_error_by_step(checkpoint, dataset_path=None, splits=None,
+                                batch_size: int = 64) -> dict[str, np.ndarray]:  # fmt: skip
+    """Per-split squared error of a network's open-loop sequence outputs, by time step:
+    ``{split: (T,) array}``, sample ``k``'s mean over patterns and output channels of
+    :func:`approximation_errors` (see there for the arguments); empty for a split without
+    patterns."""
+    return {k: e.mean(axis=0) if e.size else np.zeros(0)
+            for k, (e, _) in approximation_errors(checkpoint, dataset_path, splits,
+                                                  batch_size).items()}  # fmt: skip
+
+
+def approximation_error_by_pattern(checkpoint, dataset_path=None, splits=None,
+                                   batch_size: int = 64) -> dict[str, dict[str, Any]]:  # fmt: skip
+    """The paper's Fig. 10: each pattern's MSE (scaled units, the mean over its samples and
+    output channels) of :func:`approximation_errors` (see there for the arguments).
+
+    Returns:
+        ``{split: {"mse": [P floats], "u0": [...], "ramp_deg": [...]}}`` in the data set's
+        pattern order (empty lists for a split without patterns).
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for k, (e, pat) in approximation_errors(checkpoint, dataset_path, splits,
+                                            batch_size).items():  # fmt: skip
+        row: dict[str, Any] = {"mse": [float(v) for v in (e.mean(axis=1) if e.size else [])]}
+        for c in ("u0", "ramp_deg"):
+            if c in pat:
+                row[c] = [float(v) for v in pat[c]]
+        out[k] = row
+    return out
+
+
+def pattern_error_record(checkpoint, dataset_path=None, splits=None) -> dict[str, Any]:
+    """The paper's Fig. 10 as a self-describing record: the per-pattern approximation MSE of
+    :func:`approximation_error_by_pattern` (scaled units) of one network on its data set,
+    with each split's mean, the checkpoint's identity and provenance.
+
+    The figure's claim (sec. 4.1) is about where the error grows: ``outer_share`` per split
+    is the mean MSE of the patterns on the outer boundary of that split's walking region
+    (the first and last u0 of each ramp, and the first and last ramp of each u0) over the
+    mean of the others (> 1: larger at the boundary)."""
+    from biped_mj.control.pipelines import as_loaded
+    from biped_mj.files import command_line, provenance, sha256_file
+
+    net = as_loaded(checkpoint)
+    dataset_path = dataset_path or (net.metadata.get("dataset") or {}).get("path")
+    by = approximation_error_by_pattern(net, dataset_path, splits)
+    out: dict[str, Any] = {}
+    for split, row in by.items():
+        e = np.asarray(row["mse"], float)
+        entry = dict(row, patterns=int(e.size), mean=float(e.mean()) if e.size else math.nan)
+        if e.size and "u0" in row and "ramp_deg" in row:
+            edge = boundary_patterns(np.asarray(row["u0"]), np.asarray(row["ramp_deg"]))
+            entry["boundary"] = [bool(b) for b in edge]
+            if edge.any() and (~edge).any():
+                entry["outer_share"] = float(e[edge].mean() / e[~edge].mean())
+        out[split] = entry
+    return {
+        "figure": "Fig. 10",
+        "what": "approximation MSE per pattern (mean over samples and output channels, scaled "
+                "to [-0.5, 0.5]) of the network's open-loop outputs against the CPG's",
+        "checkpoint": {"path": str(net.path), "sha256": sha256_file(net.path),
+                       "epoch": net.epoch, "scenario": net.metadata.get("scenario")},
+        "dataset": str(dataset_path), "splits": out, "command": command_line(),
+        "provenance": provenance(),
+    }  # fmt: skip
+
+
+def boundary_patterns(u0: np.ndarray, ramp_deg: np.ndarray) -> np.ndarray:
+    """Which patterns lie on the outer boundary of a set of grid points: the lowest and
+    highest u0 among those with the same ramp, and the lowest and highest ramp among those
+    with the same u0 (values compared to 1e-6)."""
+    u, r = np.round(np.asarray(u0, float), 6), np.round(np.asarray(ramp_deg, float), 6)
+    edge = np.zeros(u.shape, bool)
+    for a, b in ((u, r), (r, u)):
+        for v in np.unique(b):
+            idx = np.flatnonzero(b == v)
+            edge[idx[np.argmin(a[idx])]] = True
+            edge[idx[np.argmax(a[idx])]] = True
+    return edge
 
 
 # ----------------------------------------------------------------------------- helpers

@@ -223,7 +223,11 @@ ITEMS: dict[str, Item] = {
     "Fig. 9": Item("Fig. 9", "torque network: walking success during training", 15,
                    "sec. 4.1", TABLE5[-3:], facts={"selected_epoch": 4000, "l2": 0.5, "M": 199}),
     "Fig. 10": Item("Fig. 10", "torque MSE between CPG and selected network, per pattern", 16,
-                    "sec. 4.1"),
+                    "sec. 4.1", claims=(
+        Claim("f10_outer_boundary", "the torque difference between the CPG and the selected "
+              "controller increases for patterns at the outer boundaries of the data sets",
+              "sec. 4.1"),
+    )),  # fmt: skip
     "Fig. 11": Item("Fig. 11", "success map: selected torque network vs CPG", 18, "sec. 4.1",
                     TABLE5[-3:]),
     "Fig. 12": Item("Fig. 12", "success vs roughness multiplier, torque network and CPG", 19,

@@ -588,8 +588,10 @@ def _check(ctx: dict[str, Any], key: str) -> tuple[bool | None, str]:  # noqa: C
         if not mse:
             return None, "needs test-grid rows with an 'mse'"
         v, r = max(mse, key=lambda t: t[0])
-        ident = str((r.get("condition") or {}).get("configuration", r.get("configuration",
-                                                                            r.get("architecture"))))
+        cond = r.get("condition") or {}
+        ident = str(next((v for v in (cond.get("configuration"), cond.get("architecture"),
+                                      r.get("configuration"), r.get("architecture"))
+                          if v is not None), None))  # fmt: skip
         return _is_c1(ident), f"largest test MSE: {ident} ({v:.3g})"
     if key in ("t4_lstm_lowest_error", "t4_lstm_walks_most"):
         sels = [s for s in ctx.get("selections", []) if s.scenario == "pid"]
@@ -652,7 +654,20 @@ def _check(ctx: dict[str, Any], key: str) -> tuple[bool | None, str]:  # noqa: C
         if "torque" not in nns or len(nns) < 2:
             return None, "needs the torque network and another network"
         return top["torque"] >= max(nns.values()), f"largest moduli: {shown}"
+    if key == "f10_outer_boundary":
+        shares = {k: v.get("outer_share") for k, v in ctx.get("fig10", {}).items()}
+        shares = {k: v for k, v in shares.items() if v is not None}
+        if not shares:
+            return None, "needs per-pattern MSE with u0 and ramp"
+        return all(v > 1 for v in shares.values()), "boundary / interior mean MSE: " + ", ".join(
+            f"{k} x{v:.2f}" for k, v in shares.items())
     if key == "t13_nn_beat_wide_cpg":
+        same = [m for m in ms if m.controller != "cpg" and m.cpg_walks is not None
+                and m.walks is not None]  # fmt: skip
+        if same:  # the CPG's walks on the network's own configurations (Table 13's rows)
+            return _all([(m.walks > m.cpg_walks, f"{NAMES.get(m.controller, m.controller)} "
+                          f"{m.walks} vs wide CPG {m.cpg_walks} of {m.configs} ({m.grid})")
+                         for m in same], "needs network rows")  # fmt: skip
         return _nn_vs_cpg(ms, ())
     if key == "t13_wide_beats_taga":
         tests = []
@@ -1086,9 +1101,37 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         sections.append(sec)
 
     # ---------------------------------------------------------------- Fig. 10
-    sections.append(Section("Fig. 10", "not run", "no per-pattern torque MSE file", [
-        "The per-pattern MSE between the CPG's and the selected network's torques is not in "
-        "the results; only the mean MSE per set is (the selection records' `mse`)."]))
+    f10 = src.json("fig10_torque_mse.json", "per-pattern MSE record")
+    if f10 is not None and not isinstance(f10.get("splits") if isinstance(f10, dict) else None,
+                                          dict):  # fmt: skip
+        raise BipedError(f"{src.root / 'fig10_torque_mse.json'}: a per-pattern MSE record "
+                         "needs an object with a 'splits' object")  # fmt: skip
+    if f10 is None:
+        sections.append(Section("Fig. 10", "not run", "no `fig10_torque_mse.json`", [
+            "The per-pattern MSE between the CPG's and the selected network's torques is not "
+            "in the results (`biped-mj mse checkpoints/torque.pt --out "
+            "docs/results/fig10_torque_mse.json`)."]))  # fmt: skip
+    else:
+        splits = {k: v for k, v in (f10.get("splits") or {}).items() if v.get("patterns")}
+        ck = f10.get("checkpoint") or {}
+        tab = ["| data set | patterns | mean MSE (scaled) | boundary patterns | boundary / "
+               "interior mean MSE |", "|---|---|---|---|---|"] + [
+            f"| {k} | {v['patterns']} | {v['mean']:.4g} | {sum(v.get('boundary', []))} | "
+            + (f"{v['outer_share']:.2f}" if v.get("outer_share") is not None else "") + " |"
+            for k, v in splits.items()] + [
+            "", f"Network: `{ck.get('path')}` (epoch {ck.get('epoch')}, sha256 "
+            f"`{str(ck.get('sha256'))[:12]}`); boundary = the lowest and highest u0 of each "
+            "ramp and the lowest and highest ramp of each u0 among the set's patterns."]
+        if splits:
+            tab += [""] + fig("fig10_torque_mse.png", lambda p, sp=splits: _mse_fig(p, sp),
+                              "Fig. 10 per-pattern MSE")  # fmt: skip
+        sections.append(_section_claims(
+            "Fig. 10", {"fig10": splits}, [
+                f"- source: `{src.rel('fig10_torque_mse.json')}`",
+                f"- command: `{f10.get('command')}`",
+                f"- provenance: `{json.dumps(f10.get('provenance'), sort_keys=True)}`"],
+            bool(splits), "The selected torque network's approximation error on every pattern "
+            "of its data sets.", tab))  # fmt: skip
 
     # ---------------------------------------------------------------- Figs. 11 and 14
     for item, c, cpg_name in (("Fig. 11", "torque", "torque"), ("Fig. 14", "nn+pid", "nn_pid")):
@@ -1321,6 +1364,15 @@ def _rough_fig(path: Path, ms: list[Measured]) -> None:
     curves(series, path, "Fig. 12 (paper p. 19): walking success vs terrain roughness",
            "roughness multiplier (m per unit normal deviate)",
            "walking success (% of configurations)")  # fmt: skip
+
+
+def _mse_fig(path: Path, splits: dict[str, dict[str, Any]]) -> None:
+    from biped_mj.viz.report_plots import error_maps
+
+    error_maps([{"title": f"{k}: {v['patterns']} patterns, mean {v['mean']:.3g}", **v}
+                for k, v in splits.items()], path,
+               f"Fig. 10 (paper p. {paper.ITEMS['Fig. 10'].page}): torque network's MSE per "
+               "pattern against the CPG's torques")  # fmt: skip
 
 
 def _unit(path: Path, pts: list[dict[str, Any]]) -> None:

@@ -190,16 +190,27 @@ def _run_info(run: Path, log=_note) -> tuple[dict[str, Any], dict[str, Any]]:
     return sel, cfg
 
 
-def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float) -> list[dict[str, Any]]:
+def cpg_file(cpg_dir: str | Path, split: str, preset: str = "taga") -> Path:
+    """The CPG's full-grid results of ``split`` in ``cpg_dir``: ``cpg_mujoco_<split>.csv`` for
+    Taga's parameters (the default preset), ``cpg_<preset>_<split>.csv`` for another preset
+    (``cpg_wide_train.csv``: Table 13's CPG)."""
+    stem = "cpg_mujoco" if preset == "taga" else f"cpg_{preset}"
+    return Path(cpg_dir) / f"{stem}_{split}.csv"
+
+
+def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float,
+              preset: str = "taga") -> list[dict[str, Any]]:  # fmt: skip
     from biped_mj.experiments.grid import read_header, read_results
 
-    path = cpg_dir / f"cpg_mujoco_{split}.csv"
-    if split not in cache:
+    path = cpg_file(cpg_dir, split, preset)
+    key = (preset, split)
+    if key not in cache:
         if not path.exists():
-            raise BipedError(f"no CPG results {path} (run `biped-mj grid --grid {split} --out "
-                             f"{path}`)")  # fmt: skip
-        cache[split] = (read_results(path), read_header(path).get("seconds"))
-    rows, cpg_seconds = cache[split]
+            flag = "" if preset == "taga" else f" --cpg-preset {preset}"
+            raise BipedError(f"no CPG results {path} (run `biped-mj grid --grid {split}{flag} "
+                             f"--out {path}`)")  # fmt: skip
+        cache[key] = (read_results(path), read_header(path).get("seconds"))
+    rows, cpg_seconds = cache[key]
     if cpg_seconds is not None and abs(float(cpg_seconds) - float(seconds)) > 1e-9:
         raise BipedError(f"{path} was simulated for {cpg_seconds} s but the network for "
                          f"{seconds} s: the verdicts are not comparable")  # fmt: skip
@@ -218,9 +229,12 @@ def paper_cell(pipeline: str, l2: float | None, m: int | None) -> tuple | None:
 
 
 def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None = None,
-                  cache: dict | None = None, log=_note) -> list[dict[str, Any]]:  # fmt: skip
+                  cache: dict | None = None, log=_note,
+                  cpg_preset: str = "taga") -> list[dict[str, Any]]:  # fmt: skip
     """One row per evaluated split of a run's selected checkpoint, compared with the CPG
-    (``log``: notes such as a missing optional file, on stderr by default)."""
+    (``log``: notes such as a missing optional file, on stderr by default; ``cpg_preset``: the
+    CPG compared with, whose results :func:`cpg_file` names; the paper's cell is given only
+    for Taga's CPG, whose data the paper's Tables 5 and 7 were trained on)."""
     from biped_mj.experiments.grid import read_header, read_results
 
     run, cpg_dir = Path(run), Path(cpg_dir)
@@ -230,7 +244,7 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
     eval_dir = Path(sel.get("eval_dir") or run / "eval")
     pipeline = sel.get("pipeline", "?")
     l2, m = cfg.get("l2"), cfg.get("batch_size")
-    paper = paper_cell(pipeline, l2, m)
+    paper = paper_cell(pipeline, l2, m) if cpg_preset == "taga" else None
     out = []
     for label in sel.get("scores", {}):
         split = split_of(label)
@@ -240,7 +254,7 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
         if not path.exists():
             raise BipedError(f"{run}: missing {path}")
         rows = read_results(path)
-        cpg_rows = _cpg_rows(cpg_dir, split, cache, sel.get("seconds", 10.0))
+        cpg_rows = _cpg_rows(cpg_dir, split, cache, sel.get("seconds", 10.0), cpg_preset)
         c = compare(rows, cpg_rows, f"{run.name} {label}")
         if maps is not None:
             comparison_map(rows, cpg_rows, Path(maps) / f"{run.name}_{label}.png",
@@ -256,6 +270,7 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
             "curriculum": (f"{cfg['horizon_start']}:{cfg['horizon_epochs']}"
                            if cfg.get("horizon_epochs") else None),
             "dropout": cfg.get("dropout"), "initial_state": cfg.get("initial_state"),
+            "cpg_preset": cpg_preset,
             "physics": ((read_header(path).get("job") or {}).get("physics") or {}).get("mode",
                                                                                       "exact"),
         })  # fmt: skip
@@ -277,6 +292,8 @@ def selection_table(rows: list[dict[str, Any]], table: str, command: str) -> dic
             "dropout": r.get("dropout") or 0.0,
             "initial_state": r.get("initial_state"),
         }
+        if r.get("cpg_preset", "taga") != "taga":  # the CPG that made the data and is compared
+            cond["cpg_preset"] = r["cpg_preset"]
         out.append({
             "controller": r["pipeline"], "grid": r["set"], "walks": r["walks"], "configs": r["n"],
             "cpg_walks": r["cpg_walks"], "cpg_ratio": r["ratio"], "condition": cond,
@@ -313,15 +330,17 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,
-                  cache: dict | None = None, maps: str | Path | None = None) -> str:  # fmt: skip
+                  cache: dict | None = None, maps: str | Path | None = None,
+                  cpg_preset: str = "taga") -> str:  # fmt: skip
     """A Markdown table of evaluation result files, each beside the CPG on the same
-    configurations (its grid's ``cpg_mujoco_<split>.csv`` in ``cpg_dir``), with the physics
-    mode and the plant's ankle gate read from each file's header.
+    configurations (its grid's results in ``cpg_dir``, named by :func:`cpg_file`), with the
+    physics mode and the plant's ankle gate read from each file's header.
 
     Args:
         files: (label, results CSV written by ``biped-mj eval``/``grid``) pairs.
         cpg_dir: folder of the CPG's full-grid results.
         maps: folder for one comparison map per file, ``<label>.png`` (None: no maps).
+        cpg_preset: the CPG compared with (``taga``, ``wide``, ...).
     """
     from biped_mj.experiments.grid import read_header, read_results
 
@@ -342,7 +361,7 @@ def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,
             raise BipedError(f"{path}: its set {grid!r} is not a paper grid or a sub-grid of one")
         rows = read_results(path)
         seconds = float(header.get("seconds") or job.get("seconds") or 10.0)
-        cpg_rows = _cpg_rows(Path(cpg_dir), split, cache, seconds)
+        cpg_rows = _cpg_rows(Path(cpg_dir), split, cache, seconds, cpg_preset)
         c = compare(rows, cpg_rows, label)
         if maps is not None:
             comparison_map(rows, cpg_rows, Path(maps) / f"{label}.png", f"{label} ({grid})")

@@ -37,7 +37,7 @@ from biped_mj.experiments.grid import (
     run_grid,
     write_results,
 )
-from biped_mj.files import atomic_write_text, plain, provenance
+from biped_mj.files import atomic_write_text, plain, provenance, sha256_file
 from biped_mj.physics.terrain import PAPER_ROUGHNESS
 
 #: The controllers of every table, in the paper's column order.
@@ -116,14 +116,6 @@ def default_controllers(checkpoints: str | Path = "checkpoints") -> dict[str, Co
         "nn+nn": ControllerSpec("nn+nn", "nn+nn", str(d / "position.pt"),
                                 str(d / "pid_replacement.pt")),
     }  # fmt: skip
-
-
-def sha256_file(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def make_controller_factory(spec: ControllerSpec, body, options, cpg_params=None):

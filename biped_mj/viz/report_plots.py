@@ -103,6 +103,35 @@ def outcome_maps(panels: Sequence[dict[str, Any]], path: str | Path, title: str)
         _save(fig, plt, path)
 
 
+def error_maps(panels: Sequence[dict[str, Any]], path: str | Path, title: str) -> None:
+    """Per-pattern approximation error over the configuration plane, one panel per data set:
+    each panel a dict with ``title``, ``u0``, ``ramp_deg`` and ``mse`` (scaled units, drawn on
+    one logarithmic colour scale shared by the panels)."""
+    from matplotlib.colors import LogNorm
+
+    vals = np.concatenate([np.asarray(p["mse"], float) for p in panels]) if panels else []
+    pos = vals[vals > 0] if len(vals) else vals
+    norm = LogNorm(vmin=float(pos.min()), vmax=float(pos.max())) if len(pos) else None
+    with _style() as plt:
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels) + 0.8, 4.0),
+                                 squeeze=False, layout="constrained")  # fmt: skip
+        sc = None
+        for ax, p in zip(axes[0], panels, strict=True):
+            sc = ax.scatter(np.asarray(p["u0"], float), np.asarray(p["ramp_deg"], float),
+                            c=np.maximum(np.asarray(p["mse"], float), 1e-12), norm=norm,
+                            cmap="viridis", marker="s", s=14)  # fmt: skip
+            ax.set_xlabel("speed excitation u0 (1)")
+            ax.set_ylabel("ramp angle (deg, + uphill)")
+            ax.set_title(p["title"], fontsize=9)
+        if sc is not None:
+            fig.colorbar(sc, ax=list(axes[0]), label="MSE per pattern (scaled, log)",
+                         fraction=0.03, pad=0.01)  # fmt: skip
+        fig.suptitle(title, fontsize=10)
+        with atomic_path(path) as tmp:  # constrained layout: tight_layout cannot place the bar
+            fig.savefig(tmp, format="png", metadata={"Software": None})
+        plt.close(fig)
+
+
 def grouped_bars(groups: Sequence[str], series: Sequence[dict[str, Any]], path: str | Path,
                  title: str, ylabel: str, xlabel: str = "") -> None:  # fmt: skip
     """Bars per group (x) and series; each series a dict with ``label``, ``values`` (NaN: no

@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Table 13 (Remark 2): the torque, position and PID-replacement networks trained on the data of
+# the retuned (`wide`) CPG, each with its shipped network's settings, selected by validation
+# walking success as the others, and compared with that CPG on the same configurations.
+#
+# Outputs:  data_wide/{torque,position,pid}.h5 (the wide CPG's training patterns; the PID data
+#           set from checkpoints/pid.json's PID on them); runs/wide_torque_l2-0.5_m40_learned/,
+#           runs/wide_position_l2-0.05_m199_learned/, runs/wide_pid_c1/ (checkpoints, log.csv,
+#           eval/, selection.csv/.png, selected.pt/.json); docs/results/table13_wide.{json,md}.
+# Needs:    docs/results/cpg_wide_{train,val,test}.csv (eval/remark2_wide.sh) and
+#           checkpoints/pid.json.
+# Usage:    train/table13_wide.sh
+# Knobs:    TORQUE_EPOCHS (400), TORQUE_EVERY (50), TORQUE_RUN (its run directory), POSITION_EPOCHS (2600), POSITION_EVERY
+#           (100), PID_EPOCHS (400), PID_EVERY (50), SELECT (sub2_val), FINAL
+#           (sub2_train,sub2_test), THREADS (torch and MuJoCo threads of each training and
+#           evaluation; 0 = all cores, the default; 1 to run two steps side by side), STEPS (a
+#           subset of "data torque position pid nn+nn table", all by default: pid trains the
+#           replacement, nn+nn selects it with the selected position network). Every step
+#           resumes: the build from its chunks, a training from its checkpoints, an evaluation
+#           from its results.
+# Reduced:  what ran here (docs/results.md, Table 13), on the two cores side by side:
+#           THREADS=1 POSITION_EPOCHS=500 STEPS="position nn+nn" train/table13_wide.sh and
+#           THREADS=1 TORQUE_EPOCHS=100 TORQUE_EVERY=25 PID_EVERY=100 STEPS="torque pid"
+#           train/table13_wide.sh (the data step first, the table step last).
+# Time here (2 CPU cores, no GPU): the build about 35 min (exact physics, the training split:
+#   1240 configurations x 10 s); training 2-4 s per epoch (731 torque patterns against 332 of
+#   Taga's CPG); one checkpoint on sub2_val in the fast mode 1-3 min.
+# Physics:  data in PHYSICS (default exact, the paper's model); selection scans and their final
+#           sets in SELECT_PHYSICS (default fast).
+# Dry run:  DRY_RUN=1 train/table13_wide.sh   (or --dry-run first): prints the commands only.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"
+select=${SELECT:-sub2_val}; final=${FINAL:-sub2_train,sub2_test}
+steps=" ${STEPS:-data torque position pid nn+nn table} "
+for s in $steps; do
+  case "$s" in data | torque | position | pid | nn+nn | table) ;; *)
+    echo "$(basename "$0"): STEPS are data, torque, position, pid, nn+nn, table; got '$s'" >&2
+    exit 2 ;;
+  esac
+done
+torque=${TORQUE_RUN:-runs/wide_torque_l2-0.5_m40_learned}
+position="runs/wide_position_l2-0.05_m199_learned"
+replacement="runs/wide_pid_c1"
+has() { [[ "$steps" == *" $1 "* ]]; }
+threads=(--threads "${THREADS:-0}")
+
+if has data; then
+  run biped-mj datasets build --out data_wide --splits train --cpg-preset wide \
+    --pid-json checkpoints/pid.json "${PHYSICS_ARGS[@]}"
+fi
+if has torque; then
+  run biped-mj train --scenario torque --data data_wide/torque.h5 --arch c1 --l2 0.5 \
+    --batch-size 40 --epochs "${TORQUE_EPOCHS:-400}" --save-every "${TORQUE_EVERY:-50}" \
+    --initial-state learned --out "$torque" "${threads[@]}"
+  run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline torque --checkpoint "$torque" \
+    --select --grids "$select" --track none --final "$final" "${threads[@]}"
+fi
+if has position; then
+  run biped-mj train --scenario position --data data_wide/position.h5 --arch c1 --l2 0.05 \
+    --batch-size 199 --horizon 150:1000 --epochs "${POSITION_EPOCHS:-2600}" \
+    --save-every "${POSITION_EVERY:-100}" --initial-state learned --out "$position" \
+    "${threads[@]}"
+  run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline nn+pid --checkpoint "$position" \
+    --select --grids "$select" --final "$final" --pid-json checkpoints/pid.json "${threads[@]}"
+fi
+if has pid; then
+  run biped-mj train --scenario pid --data data_wide/pid.h5 --arch c1 --l2 0 \
+    --batch-size 199 --epochs "${PID_EPOCHS:-400}" --save-every "${PID_EVERY:-50}" \
+    --out "$replacement" "${threads[@]}"
+fi
+if has nn+nn; then  # the replacement selected with the selected position network
+  run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline nn+nn \
+    --checkpoint "$position/selected.pt" --replacement "$replacement" --select replacement \
+    --grids "$select" --final "$final" "${threads[@]}"
+fi
+if has table; then
+  run biped-mj results "$torque" "$position" "$replacement" --cpg docs/results \
+    --cpg-preset wide --json docs/results/table13_wide.json --table "Table 13" \
+    --out docs/results/table13_wide.md --maps docs/figures/nn
+fi
