@@ -55,7 +55,8 @@ def test_builds_deterministically(tmp_path):
     # today's statuses of the committed results
     assert status["Table 2"] == "differs" and status["Table 4"] == "reproduced"
     assert status["Table 3"] == "differs" and status["Fig. 14"] == "differs"
-    assert status["Remark 1"] == "differs" and status["Table 13"] == "not run"
+    assert status["Remark 1"] == "differs" and status["Table 13"] == "differs"
+    assert status["Fig. 10"] == "reproduced"
 
 
 def test_missing_results_show_as_not_run(tmp_path):

@@ -10,21 +10,27 @@
 # Needs:    docs/results/cpg_wide_{train,val,test}.csv (eval/remark2_wide.sh) and
 #           checkpoints/pid.json.
 # Usage:    train/table13_wide.sh
-# Knobs:    TORQUE_EPOCHS (400), TORQUE_EVERY (50), TORQUE_RUN (its run directory), POSITION_EPOCHS (2600), POSITION_EVERY
-#           (100), PID_EPOCHS (400), PID_EVERY (50), SELECT (sub2_val), FINAL
-#           (sub2_train,sub2_test), THREADS (torch and MuJoCo threads of each training and
-#           evaluation; 0 = all cores, the default; 1 to run two steps side by side), STEPS (a
-#           subset of "data torque position pid nn+nn table", all by default: pid trains the
-#           replacement, nn+nn selects it with the selected position network). Every step
-#           resumes: the build from its chunks, a training from its checkpoints, an evaluation
-#           from its results.
-# Reduced:  what ran here (docs/results.md, Table 13), on the two cores side by side:
-#           THREADS=1 POSITION_EPOCHS=500 STEPS="position nn+nn" train/table13_wide.sh and
-#           THREADS=1 TORQUE_EPOCHS=100 TORQUE_EVERY=25 PID_EVERY=100 STEPS="torque pid"
-#           train/table13_wide.sh (the data step first, the table step last).
-# Time here (2 CPU cores, no GPU): the build about 35 min (exact physics, the training split:
-#   1240 configurations x 10 s); training 2-4 s per epoch (731 torque patterns against 332 of
-#   Taga's CPG); one checkpoint on sub2_val in the fast mode 1-3 min.
+# Knobs:    TORQUE_EPOCHS (400), TORQUE_EVERY (50), TORQUE_L2 (0.5), TORQUE_M (40), TORQUE_RUN
+#           (its run directory), POSITION_EPOCHS (2600), POSITION_EVERY (100), PID_EPOCHS
+#           (400), PID_EVERY (50), SELECT (sub2_val), FINAL (sub2_train,sub2_test), THREADS
+#           (torch and MuJoCo threads of each training and evaluation; 0 = all cores, the
+#           default; 1 to run two steps side by side), STEPS (a subset of "data torque
+#           position pid nn+nn table", all by default: pid trains the replacement, nn+nn
+#           selects it with the selected position network). Every step resumes: the build
+#           from its chunks, a training from its checkpoints, an evaluation from its results.
+# Reduced:  what ran here (docs/results.md, Table 13), with THREADS=1 and two steps at a time:
+#           STEPS=data train/table13_wide.sh;
+#           STEPS=torque TORQUE_EPOCHS=100 TORQUE_EVERY=25 (the selected cell), and for a finer
+#           scan and two other cells TORQUE_EPOCHS=50 TORQUE_EVERY=5
+#           TORQUE_RUN=runs/wide_torque_l2-0.5_m40_learned_e5, TORQUE_M=199 TORQUE_EPOCHS=200
+#           TORQUE_EVERY=20, TORQUE_L2=0.05 TORQUE_EPOCHS=200 TORQUE_EVERY=25;
+#           STEPS=position POSITION_EPOCHS=1000 (run to 500 first, then resumed);
+#           STEPS=pid PID_EVERY=100; then STEPS=nn+nn; then STEPS=table.
+# Time here (2 CPU cores, no GPU, 2-3 jobs at a time): the build 2788 s (exact physics, the
+#   training split: 1240 configurations x 10 s, then the PID on the 731 patterns); training
+#   2.1 s per epoch for the torque network at M 40, 1.5-3.2 s for the position network (its
+#   curriculum: 1000 epochs in about 35 min), 4.4 s for the replacement (400 epochs in 27
+#   min); one checkpoint on sub2_val in the fast mode 20-60 s.
 # Physics:  data in PHYSICS (default exact, the paper's model); selection scans and their final
 #           sets in SELECT_PHYSICS (default fast).
 # Dry run:  DRY_RUN=1 train/table13_wide.sh   (or --dry-run first): prints the commands only.
@@ -38,7 +44,8 @@ for s in $steps; do
     exit 2 ;;
   esac
 done
-torque=${TORQUE_RUN:-runs/wide_torque_l2-0.5_m40_learned}
+torque_l2=${TORQUE_L2:-0.5}; torque_m=${TORQUE_M:-40}
+torque=${TORQUE_RUN:-runs/wide_torque_l2-${torque_l2}_m${torque_m}_learned}
 position="runs/wide_position_l2-0.05_m199_learned"
 replacement="runs/wide_pid_c1"
 has() { [[ "$steps" == *" $1 "* ]]; }
@@ -49,8 +56,8 @@ if has data; then
     --pid-json checkpoints/pid.json "${PHYSICS_ARGS[@]}"
 fi
 if has torque; then
-  run biped-mj train --scenario torque --data data_wide/torque.h5 --arch c1 --l2 0.5 \
-    --batch-size 40 --epochs "${TORQUE_EPOCHS:-400}" --save-every "${TORQUE_EVERY:-50}" \
+  run biped-mj train --scenario torque --data data_wide/torque.h5 --arch c1 --l2 "$torque_l2" \
+    --batch-size "$torque_m" --epochs "${TORQUE_EPOCHS:-400}" --save-every "${TORQUE_EVERY:-50}" \
     --initial-state learned --out "$torque" "${threads[@]}"
   run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline torque --checkpoint "$torque" \
     --select --grids "$select" --track none --final "$final" "${threads[@]}"
