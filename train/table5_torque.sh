@@ -10,7 +10,8 @@
 #           table, out/grids/cpg_mujoco_{train,val,test}.csv (written by that build with
 #           `--grid-results out/grids`, or eval/table2_cpg_grids.sh).
 # Usage:    train/table5_torque.sh   (knobs: CELLS="L2:M ...", EPOCHS, SAVE_EVERY, SELECT,
-#           TRACK, FINAL, INITIAL_STATE=zero|learned, SEED; a run resumes from its checkpoints,
+#           TRACK, FINAL, INITIAL_STATE=zero|learned, SEED, THREADS (default 0 = all cores);
+#           a run resumes from its checkpoints,
 #           an evaluation from its results). INITIAL_STATE=learned (runs/..._learned) trains
 #           the LSTM's initial state with the weights (the start-up transient fix, beyond the
 #           paper); zero is the paper's.
@@ -37,6 +38,7 @@ case "$initial" in zero) suffix="" ;; learned) suffix="_learned" ;; *)
   echo "$(basename "$0"): INITIAL_STATE must be zero or learned, got '$initial'" >&2; exit 2 ;;
 esac
 [ "$seed" = 0 ] || suffix="${suffix}_seed${seed}"
+threads=(--threads "${THREADS:-0}")  # torch and MuJoCo threads; 1 to run two scripts side by side
 cells=${CELLS:-"0:1 0:40 0:199 0.0005:1 0.0005:40 0.0005:199 0.005:1 0.005:40 0.005:199 0.05:1 0.05:40 0.05:199 0.5:1 0.5:40 0.5:199"}
 runs=()
 for cell in $cells; do
@@ -44,10 +46,10 @@ for cell in $cells; do
   dir="runs/torque_l2-${l2}_m${m}${suffix}"
   run biped-mj train --scenario torque --data "${DATA:-data/torque.h5}" --arch c1 --l2 "$l2" \
     --batch-size "$m" --epochs "$epochs" --save-every "$every" --initial-state "$initial" \
-    --seed "$seed" --out "$dir"
+    --seed "$seed" --out "$dir" "${threads[@]}"
   run biped-mj eval --physics "$SELECT_PHYSICS" --pipeline torque --checkpoint "$dir" \
     --select --grids "$select" \
-    --track "$track" --final "$final"
+    --track "$track" --final "$final" "${threads[@]}"
   runs+=("$dir")
 done
 run biped-mj results "${runs[@]}" --cpg out/grids --out out/table5_torque.md --maps out/maps
