@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from biped_mj.cli.registry import register
-from biped_mj.errors import UsageError
+from biped_mj.control.cpg import preset
+from biped_mj.errors import BipedError, UsageError
 from biped_mj.experiments.results import (
     compare_files,
     selection_table,
@@ -47,9 +48,10 @@ def cmd_results(args) -> int:
             raise UsageError("--json: needs run directories, not --files")
         if not args.table:
             raise UsageError("--json: give --table NAME too")
-    if not args.cpg_preset.replace("_", "").replace("-", "").isalnum():
-        raise UsageError(f"--cpg-preset: expected a preset name (taga, wide, ...), got "
-                         f"{args.cpg_preset!r}")
+    try:  # a preset the package knows, so that its results file name is one
+        preset(args.cpg_preset)
+    except BipedError as e:
+        raise UsageError(f"--cpg-preset: {e}") from None
     if bool(args.runs) == bool(args.files):
         raise UsageError("give run directories or --files LABEL=CSV ..., one of the two")
     cache: dict = {}
@@ -119,9 +121,8 @@ def cmd_mse(args) -> int:
     if args.plot:
         from biped_mj.viz.report_plots import error_maps
 
-        error_maps([{"title": f"{s}: {e['patterns']} patterns, mean {e['mean']:.3g}", **e}
-                    for s, e in rec["splits"].items() if e["patterns"]], args.plot,
-                   f"approximation MSE per pattern, {rec['checkpoint']['path']}")  # fmt: skip
+        error_maps(rec["splits"], args.plot,
+                   f"approximation MSE per pattern, {rec['checkpoint']['path']}")
         print(f"wrote {args.plot}")
     print(f"wrote {args.out}")
     return 0

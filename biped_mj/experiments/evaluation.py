@@ -561,12 +561,13 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
     plot_selection(plot, rows_out, labels + track_labels, [lb for lb, _ in final_sets], b_epoch,
                     f"{run_dir.name}: success vs epoch")  # fmt: skip
     src = b_net.path
-    atomic_write_bytes(run_dir / "selected.pt", src.read_bytes())
+    blob = src.read_bytes()  # copied and hashed from one read
+    atomic_write_bytes(run_dir / "selected.pt", blob)
     doc = {
         "epoch": b_epoch,
         "checkpoint": str(src),
         "selected": str(run_dir / "selected.pt"),
-        "sha256": hashlib.sha256(src.read_bytes()).hexdigest(),
+        "sha256": hashlib.sha256(blob).hexdigest(),
         "pipeline": spec.pipeline,
         "selected_network": which,
         "other_network": None if other is None else other.describe(),

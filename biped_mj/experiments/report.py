@@ -1369,10 +1369,8 @@ def _rough_fig(path: Path, ms: list[Measured]) -> None:
 def _mse_fig(path: Path, splits: dict[str, dict[str, Any]]) -> None:
     from biped_mj.viz.report_plots import error_maps
 
-    error_maps([{"title": f"{k}: {v['patterns']} patterns, mean {v['mean']:.3g}", **v}
-                for k, v in splits.items()], path,
-               f"Fig. 10 (paper p. {paper.ITEMS['Fig. 10'].page}): torque network's MSE per "
-               "pattern against the CPG's torques")  # fmt: skip
+    error_maps(splits, path, f"Fig. 10 (paper p. {paper.ITEMS['Fig. 10'].page}): torque "
+               "network's MSE per pattern against the CPG's torques")
 
 
 def _unit(path: Path, pts: list[dict[str, Any]]) -> None:

@@ -103,26 +103,28 @@ def outcome_maps(panels: Sequence[dict[str, Any]], path: str | Path, title: str)
         _save(fig, plt, path)
 
 
-def error_maps(panels: Sequence[dict[str, Any]], path: str | Path, title: str) -> None:
+def error_maps(splits: dict[str, dict[str, Any]], path: str | Path, title: str) -> None:
     """Per-pattern approximation error over the configuration plane, one panel per data set:
-    each panel a dict with ``title``, ``u0``, ``ramp_deg`` and ``mse`` (scaled units, drawn on
-    one logarithmic colour scale shared by the panels)."""
+    ``splits`` maps a split's name to its entry of a per-pattern MSE record (``patterns``,
+    ``mean``, ``u0``, ``ramp_deg`` and ``mse``, scaled units; splits without patterns are
+    left out), drawn on one logarithmic colour scale shared by the panels."""
     from matplotlib.colors import LogNorm
 
-    vals = np.concatenate([np.asarray(p["mse"], float) for p in panels]) if panels else []
+    panels = [(k, v) for k, v in splits.items() if v.get("patterns")]
+    vals = np.concatenate([np.asarray(v["mse"], float) for _, v in panels]) if panels else []
     pos = vals[vals > 0] if len(vals) else vals
     norm = LogNorm(vmin=float(pos.min()), vmax=float(pos.max())) if len(pos) else None
     with _style() as plt:
-        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels) + 0.8, 4.0),
+        fig, axes = plt.subplots(1, max(len(panels), 1), figsize=(4.2 * len(panels) + 0.8, 4.0),
                                  squeeze=False, layout="constrained")  # fmt: skip
         sc = None
-        for ax, p in zip(axes[0], panels, strict=True):
+        for ax, (name, p) in zip(axes[0], panels, strict=False):
             sc = ax.scatter(np.asarray(p["u0"], float), np.asarray(p["ramp_deg"], float),
                             c=np.maximum(np.asarray(p["mse"], float), 1e-12), norm=norm,
                             cmap="viridis", marker="s", s=14)  # fmt: skip
             ax.set_xlabel("speed excitation u0 (1)")
             ax.set_ylabel("ramp angle (deg, + uphill)")
-            ax.set_title(p["title"], fontsize=9)
+            ax.set_title(f"{name}: {p['patterns']} patterns, mean {p['mean']:.3g}", fontsize=9)
         if sc is not None:
             fig.colorbar(sc, ax=list(axes[0]), label="MSE per pattern (scaled, log)",
                          fraction=0.03, pad=0.01)  # fmt: skip
