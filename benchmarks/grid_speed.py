@@ -7,7 +7,10 @@ For each (controller, physics mode) it measures, in the same run and on the same
 
 * the raw rate: a ``mujoco.batch.Batch`` of ``--chunk`` copies of the model stepped in C by
   ``batch.step(nstep=K)``, no controller (sim-steps/s), before and after the sweep (their mean
-  is the baseline);
+  is the baseline), twice: with MuJoCo's stage timers off, as the engine's loop steps
+  (:func:`biped_mj.physics.fused_step.stage_timers_off`; the baseline of ``ratio``), and as
+  the bindings leave them (their time callback on: ``raw_default``, ``ratio_default``), which
+  costs the step itself about a sixth;
 * the sweep: :func:`biped_mj.experiments.grid.run_grid` (a full-batch
   :func:`~biped_mj.experiments.sweep.sweep`: a slot takes the next configuration when its
   simulation falls) over the whole grid and the whole ``--seconds``, counting only the steps
@@ -26,6 +29,7 @@ machine, the load average and provenance). Target: sweep rate >= 0.85 x raw in b
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import time
@@ -35,6 +39,7 @@ from biped_mj.control.pipelines import make_factory
 from biped_mj.experiments.grid import cpg_factory, grid_configs, run_grid
 from biped_mj.files import atomic_write_text, provenance
 from biped_mj.physics.config import Physics
+from biped_mj.physics.fused_step import stage_timers_off
 from biped_mj.physics.mujoco_engine import MujocoEngine
 
 TARGET = 0.85
@@ -42,18 +47,21 @@ CPP_SECONDS_PER_ROLLOUT = 0.47  #: serial C++ reimplementation, RK4 1e-4 s, one 
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
-def raw_rate(n: int, physics: Physics, nthread: int, seconds: float = 0.05) -> tuple[float, float]:
+def raw_rate(n: int, physics: Physics, nthread: int, seconds: float = 0.05,
+             timers: bool = False) -> tuple[float, float]:  # fmt: skip
     """Best of three (wall, CPU) sim-steps/s of a Batch of n bipeds stepped in C, ``seconds``
-    each (CPU: this process's CPU time, all threads; robust to other jobs on the cores)."""
+    each (CPU: this process's CPU time, all threads; robust to other jobs on the cores), with
+    MuJoCo's stage timers as the bindings leave them (``timers``) or off."""
     eng = MujocoEngine(n=n, dt=physics.dt, integrator=physics.integrator, nthread=nthread)
     k = max(1, int(round(seconds / physics.dt)))
     best = best_cpu = 0.0
     for _ in range(3):
         eng.reset()
-        t0, c0 = time.perf_counter(), time.process_time()
-        eng.batch.step(nstep=k)
-        best = max(best, n * k / (time.perf_counter() - t0))
-        best_cpu = max(best_cpu, n * k / (time.process_time() - c0))
+        with contextlib.nullcontext() if timers else stage_timers_off():
+            t0, c0 = time.perf_counter(), time.process_time()
+            eng.batch.step(nstep=k)
+            best = max(best, n * k / (time.perf_counter() - t0))
+            best_cpu = max(best_cpu, n * k / (time.process_time() - c0))
     return best, best_cpu
 
 
@@ -114,6 +122,7 @@ def main() -> None:
             phys = Physics.named(mode)
             slots = min(args.chunk, len(cfgs))
             before, before_cpu = raw_rate(slots, phys, args.threads)
+            before_d, _ = raw_rate(slots, phys, args.threads, timers=True)
             c0 = time.process_time()
             with StepClock() as clock:
                 res = run_grid(cfgs, fac, seconds=args.seconds, chunk=slots,
@@ -121,7 +130,9 @@ def main() -> None:
                                integrator=phys.integrator)  # fmt: skip
             cpu = time.process_time() - c0
             after, after_cpu = raw_rate(slots, phys, args.threads)
+            after_d, _ = raw_rate(slots, phys, args.threads, timers=True)
             raw = 0.5 * (before + after)
+            raw_default = 0.5 * (before_d + after_d)
             raw_cpu = 0.5 * (before_cpu + after_cpu)
             rate = res.sim_steps / res.wall_seconds
             rate_cpu = res.sim_steps / cpu
@@ -134,6 +145,8 @@ def main() -> None:
                 "rate_k": round(rate / 1e3, 1), "raw_k": round(raw / 1e3, 1),
                 "raw_before_k": round(before / 1e3, 1), "raw_after_k": round(after / 1e3, 1),
                 "ratio": round(rate / raw, 3),
+                "raw_default_k": round(raw_default / 1e3, 1),
+                "ratio_default": round(rate / raw_default, 3),
                 "cpu_s": round(cpu, 1), "rate_cpu_k": round(rate_cpu / 1e3, 1),
                 "raw_cpu_k": round(raw_cpu / 1e3, 1), "ratio_cpu": round(rate_cpu / raw_cpu, 3),
                 "c_share": round(clock.seconds / res.wall_seconds, 3),
@@ -143,7 +156,9 @@ def main() -> None:
             rows.append(row)
             print(f"{controller:7s} {mode:5s}: {res.sim_steps / 1e6:7.1f} M sim-steps in "
                   f"{res.wall_seconds:6.1f} s = {rate / 1e3:6.1f} k/s; raw {raw / 1e3:6.1f} k/s;"
-                  f" ratio {rate / raw:.2f} (target {TARGET}), by CPU time "
+                  f" ratio {rate / raw:.2f} (target {TARGET}; against the Batch with the "
+                  f"bindings' timers, {raw_default / 1e3:.1f} k/s: {rate / raw_default:.2f}), "
+                  "by CPU time "
                   f"{rate_cpu / raw_cpu:.2f}; "
                   f"{100 * row['c_share']:.0f} % in the compiled loop; {per_rollout:.3f} core-s "
                   "per 10 s rollout "
@@ -158,13 +173,15 @@ def main() -> None:
                "cpp_seconds_per_rollout": CPP_SECONDS_PER_ROLLOUT, "rows": rows}  # fmt: skip
         atomic_write_text(out / "grid_speed.json", json.dumps(doc, indent=1) + "\n")
         head = ("| controller | mode | configs | M sim-steps | wall (s) | k sim-steps/s | raw k/s "
-                "| ratio | CPU (s) | ratio by CPU time | in the compiled loop "
+                "| ratio | raw k/s, bindings' timers on | ratio to it | CPU (s) "
+                "| ratio by CPU time | in the compiled loop "
                 "| core-s per 10 s rollout | C++ / ours |\n"
-                "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+                "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
         body = "".join(
             f"| {r['controller']} | {r['mode']} ({r['integrator']} {r['dt']:g} s) | "
             f"{r['configs']} | {r['sim_steps'] / 1e6:.1f} | {r['wall_s']} | {r['rate_k']} | "
-            f"{r['raw_k']} | {r['ratio']:.2f} | {r['cpu_s']} | {r['ratio_cpu']:.2f} | "
+            f"{r['raw_k']} | {r['ratio']:.2f} | {r['raw_default_k']} | "
+            f"{r['ratio_default']:.2f} | {r['cpu_s']} | {r['ratio_cpu']:.2f} | "
             f"{100 * r['c_share']:.0f} % | "
             f"{r['core_s_per_rollout']:.3f} | {r['vs_cpp']:.2f} |\n" for r in rows)
         note = (f"\n{args.grid} grid, {args.seconds:g} s, {args.chunk} slots, {threads} thread(s) "

@@ -100,6 +100,32 @@ def test_fused_held_torques_equal_the_one_step_loop():
     assert np.abs(b.last_applied[1::2]).max() <= 25.0 < np.abs(b.last_applied[::2]).max()
 
 
+def test_the_loop_steps_without_stage_timers_and_restores_the_callback():
+    """The loop's steps leave the stage timers of its scratch mjData at zero duration, where
+    a plain mj_step under the bindings' callback times them. The callback is back after the
+    call, and after nested switches. (The same bits with timers on: the tests above.)"""
+    import mujoco
+
+    from biped_mj.physics import fused_step
+
+    before = fused_step.time_callback()
+    assert before is not None  # the bindings install one; else this test shows nothing
+    eng, cpg = make(n=8)
+    eng.run_cpg(cpg, 20)
+    step_timer = int(mujoco.mjtTimer.mjTIMER_STEP)
+    scratch = eng._workers.data[0]
+    assert scratch.timer[step_timer].number > 0  # steps are counted, not timed
+    assert scratch.timer[step_timer].duration == 0.0
+    assert fused_step.time_callback() == before
+    mujoco.mj_step(eng._workers.models[0], scratch)
+    assert scratch.timer[step_timer].duration > 0.0
+    with fused_step.stage_timers_off():
+        with fused_step.stage_timers_off():
+            assert fused_step.time_callback() is None
+        assert fused_step.time_callback() is None
+    assert fused_step.time_callback() == before
+
+
 def test_rows_that_differ_beyond_what_a_step_changes_take_the_whole_state():
     """The loop copies into its scratch mjData only what a step changes (and the controls)
     while every row has the same applied forces and mocap orientations; a row with its own

@@ -163,6 +163,46 @@ def test_controller_steps_equal_sequence_and_select() -> None:
         ctrl(phys[:2, 0])
 
 
+def test_controller_steps_on_its_own_threads_and_restores_the_process_count() -> None:
+    """A step runs on the controller's intra-op threads (default one), leaves the process's
+    count as it was, and gives the same bits on one thread as on two (what lets the step loop
+    run the networks single-threaded without changing a result)."""
+    from biped_mj.control.network import INFERENCE_THREADS
+
+    torch.manual_seed(3)
+    n_in, n_out, T, n = 32, 6, 12, 700  # the torque network's shape, a full batch
+    net = build(architecture("c1", n_in, n_out))
+    meta = _metadata(n_in, n_out)
+    phys = np.random.default_rng(4).normal(size=(T, n, n_in)) * 3
+    seen: list[int] = []
+    step = net.step
+
+    def spy(*a, **k):
+        seen.append(torch.get_num_threads())
+        return step(*a, **k)
+
+    before = torch.get_num_threads()
+    outs = {}
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(2)
+            ctrl = NetworkController(net, meta, threads=threads)
+            ctrl.reset(n)
+            net.step = spy
+            outs[threads] = np.stack([ctrl(phys[t]) for t in range(T)])
+            net.step = step
+            assert torch.get_num_threads() == 2
+            assert seen == [threads] * T
+            seen.clear()
+    finally:
+        net.step = step
+        torch.set_num_threads(before)
+    np.testing.assert_array_equal(outs[1], outs[2])
+    assert INFERENCE_THREADS == 1 and NetworkController(net, meta).threads == 1
+    with pytest.raises(ValueError, match="threads"):
+        NetworkController(net, meta, threads=0)
+
+
 
 def test_learned_initial_state_trains_runs_and_is_not_penalised(tmp_path) -> None:
     """A learned (h0, c0) is what forward(state=None), step() and the controller start from;
@@ -185,13 +225,14 @@ def test_learned_initial_state_trains_runs_and_is_not_penalised(tmp_path) -> Non
             p.normal_()
     x = torch.randn(3, 12, 4)
     net.eval()
-    full, _ = net(x)
-    zero, _ = net(x, build(architecture("c2", 4, 2)).initial_state(3))
-    assert not torch.allclose(full[:, 0], zero[:, 0])  # the learned state changes the start
-    state, steps = net.initial_state(3), []
-    for t in range(12):
-        y, state = net.step(x[:, t], state)
-        steps.append(y)
+    with torch.no_grad():  # inference, as the controller runs it
+        full, _ = net(x)
+        zero, _ = net(x, build(architecture("c2", 4, 2)).initial_state(3))
+        assert not torch.allclose(full[:, 0], zero[:, 0])  # the learned state changes the start
+        state, steps = net.initial_state(3), []
+        for t in range(12):
+            y, state = net.step(x[:, t], state)
+            steps.append(y)
     assert torch.equal(torch.stack(steps, 1), full)
     ctrl = NetworkController(net, _metadata(4, 2))
     ctrl.reset(3)

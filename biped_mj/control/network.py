@@ -11,11 +11,21 @@ Scaling dicts (``metadata["scaling_in"]``, ``metadata["scaling_out"]``) are thos
 (``max == min``), which pass through unchanged. :func:`invert_scaling` is the inverse map.
 The arithmetic is :class:`~biped_mj.learning.scaling.MinMaxScaling`'s, so the controller scales
 bit for bit like the data sets the network was trained on.
+
+**Threads.** A control step is one tiny batched step (an LSTM of 50 on at most a few thousand
+rows), which torch's intra-op thread pool makes slower, not faster: its workers spin between
+calls and take the cores from MuJoCo's step loop. Measured here (2 cores, the three shipped
+networks, batches of 1-1240): one thread is 1.5-25x faster per call than two, and the outputs
+are the same bits. So a controller runs its steps on :data:`INFERENCE_THREADS` intra-op
+threads (``threads=`` to change it), setting torch's process-wide count only for the call and
+restoring it after, so that training in the same process keeps its own.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -25,6 +35,24 @@ from biped_mj.errors import BipedError
 from biped_mj.learning.nets import NetConfig, SequenceNet, State, build
 from biped_mj.learning.scaling import MinMaxScaling
 from biped_mj.learning.training import load_checkpoint
+
+#: torch intra-op threads of a control step (see the module docstring)
+INFERENCE_THREADS = 1
+
+
+@contextmanager
+def intra_op_threads(n: int | None) -> Iterator[None]:
+    """Run the body on ``n`` torch intra-op threads (None: as they are), then restore the
+    process's count."""
+    before = torch.get_num_threads()
+    if n is None or n == before:
+        yield
+        return
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _scaling(scaling: dict[str, Any], n: int, what: str) -> MinMaxScaling:
@@ -67,7 +95,8 @@ class NetworkController:
         ctrl.select(alive_ids)   # drop failed simulations, keep the others' state
 
     ``ctrl(obs, ids=...)`` steps only the rows ``ids`` of the batch (``obs`` then has
-    ``len(ids)`` rows) and leaves the other rows' state as it was.
+    ``len(ids)`` rows) and leaves the other rows' state as it was. ``threads``: torch
+    intra-op threads of a step (None: the process's count; see the module docstring).
     """
 
     def __init__(
@@ -77,7 +106,11 @@ class NetworkController:
         device: str | torch.device = "cpu",
         *,
         unscaled: bool = False,
+        threads: int | None = INFERENCE_THREADS,
     ) -> None:
+        if threads is not None and (not isinstance(threads, int) or threads < 1):
+            raise BipedError(f"threads must be a positive integer or None, got {threads!r}")
+        self.threads = threads
         if isinstance(net, str | os.PathLike):
             ckpt = load_checkpoint(net)
             model = build(NetConfig.from_dict(ckpt["net_config"]))
@@ -196,14 +229,24 @@ class NetworkController:
             x = self.scaling_in.transform(x)
         xt = torch.as_tensor(x, dtype=torch.float32, device=self.device)
         assert self.state is not None
+        with intra_op_threads(self.threads):
+            y = self._step(xt, ids, x.shape[0])
+        out = y.double().cpu().numpy()
+        if self.scaling_out is not None:
+            out = self.scaling_out.inverse(out)
+        return out[0] if squeeze else out
+
+    def _step(self, xt: torch.Tensor, ids: Any, rows: int) -> torch.Tensor:
+        """The network's step for the rows ``ids`` (None: all), advancing their state."""
+        assert self.state is not None
         if ids is None:
-            if x.shape[0] != self.n:
-                raise BipedError(f"got {x.shape[0]} input rows for {self.n} simulations")
+            if rows != self.n:
+                raise BipedError(f"got {rows} input rows for {self.n} simulations")
             y, self.state = self.net.step(xt, self.state)
         else:
             idx = self._index(ids)
-            if x.shape[0] != idx.numel():
-                raise BipedError(f"got {x.shape[0]} input rows for {idx.numel()} ids")
+            if rows != idx.numel():
+                raise BipedError(f"got {rows} input rows for {idx.numel()} ids")
             sub = tuple((h[:, idx], c[:, idx]) for h, c in self.state)
             y, new = self.net.step(xt, sub)
             state = []
@@ -212,7 +255,4 @@ class NetworkController:
                 h[:, idx], c[:, idx] = hn, cn
                 state.append((h, c))
             self.state = tuple(state)
-        out = y.double().cpu().numpy()
-        if self.scaling_out is not None:
-            out = self.scaling_out.inverse(out)
-        return out[0] if squeeze else out
+        return y

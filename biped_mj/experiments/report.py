@@ -842,6 +842,8 @@ def _sel_physics(r: dict[str, Any]) -> str:
 def _protocol_sel(s: Selection) -> list[str]:
     r = s.record
     eps = s.epochs()
+    prov = r.get("provenance")
+    command = prov.get("command") if isinstance(prov, dict) else None
     return [f"- `{s.file}`: run {s.run}, {_fmt_cond(s.condition)}; "
             f"{'' if eps is None else f'{eps} epochs trained, '}selected epoch {r.get('epoch')}"
             f" ({r.get('criterion', '?')}; selection sets "
@@ -849,6 +851,7 @@ def _protocol_sel(s: Selection) -> list[str]:
             f"; {r.get('seconds', '?')} s per run, engine {r.get('engine', '?')}, physics "
             f"{_sel_physics(r)}; checkpoint `{r.get('checkpoint')}` "
             f"(sha256 {str(r.get('sha256', ''))[:12]})",
+            f"  command: `{command}`" if command else
             "  command: `biped-mj eval --select` of the run (the command is not in the "
             "record; see docs/results/README.md)"]  # fmt: skip
 

@@ -19,11 +19,13 @@ at that step, as the former one-step loop did (records and step counts identical
 **Batch independence.** Every configuration's run is that of a batch of its own to the limit
 the engine already has: MuJoCo's simulations in a ``Batch`` are independent and the per-row
 compiled arithmetic is row-wise (a CPG sweep's records equal :func:`simulate`'s bit for bit;
-``tests/test_fused_step.py``), but torch's float32 network arithmetic rounds differently with the
-number of rows, in a sweep as between two chunkings of :func:`simulate` (measured: mean speeds
-move by up to 5e-4 m/s over 2 s for NN + PID, 1e-6 for the torque network; a marginal
-configuration's verdict can flip), and ``mj_setConst`` on per-simulation masses may round
-with the batch's make-up.
+``tests/test_fused_step.py``). The network pipelines run torch's float32 arithmetic on one
+thread in MKL's reproducible mode (docs/architecture.md, "Determinism"). Their rows then agree
+bit for bit in every batch of two or more rows. A batch of one row rounds differently, and so
+does MKL without that mode on some CPUs. Measured with a 1-row against a 3-row chunking of
+:func:`simulate`: mean speeds move by up to 5e-4 m/s over 2 s for NN + PID, and by 1e-6 m/s for
+the torque network. A marginal configuration's verdict can flip. ``mj_setConst`` on
+per-simulation masses may also round with the batch's make-up.
 
 Controllers: a physics-rate controller is stepped by the engine; a CPG takes new rows by
 :meth:`~biped_mj.control.cpg.CPG.extend`. A discrete controller (the network pipelines, the

@@ -44,6 +44,11 @@ therefore the same bits for any thread count, any block or worker assignment and
 of configurations into batches (``tests/test_fused_step.py``), and the same as the former
 one-step loop over ``Batch.step`` (same tests).
 
+**Stage timers.** The loop's calls run with MuJoCo's stage timers off
+(:func:`stage_timers_off`): the Python bindings install a time callback whose clock reads cost
+18 % of a fast-mode step, and the timers feed only ``mjData.timer`` (profiling), which no row
+keeps. The physics is the same bits with them on or off.
+
 **Errors.** MuJoCo's warnings (NaN or huge values in ctrl, qpos, qvel, qacc) are counters in
 ``mjData`` and print once, as under a Batch. ``mju_error`` is different: called outside the
 Python bindings (which install a handler per call) it prints the message, writes
@@ -61,6 +66,9 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import NamedTuple
 
 import mujoco
@@ -101,6 +109,45 @@ SET_STATE = _LIB.mj_setState
 SET_STATE.argtypes, SET_STATE.restype = [_u64, _u64, _u64, ctypes.c_int], None
 GET_STATE = _LIB.mj_getState
 GET_STATE.argtypes, GET_STATE.restype = [_u64, _u64, _u64, ctypes.c_int], None
+
+#: MuJoCo's global time callback. The Python bindings install one (a clock read) that
+#: ``mj_step`` calls at each of its stage timers; :func:`stage_timers_off` removes it for the
+#: loop's calls.
+_MJCB_TIME = ctypes.c_void_p.in_dll(_LIB, "mjcb_time")
+_TIMERS_LOCK = threading.Lock()
+_timers_users = 0
+_timers_saved: int | None = None
+
+
+@contextmanager
+def stage_timers_off() -> Iterator[None]:
+    """MuJoCo's stage timers off (``mjcb_time`` NULL) for the body, restored after.
+
+    The timers only fill ``mjData.timer`` (profiling: no state, nothing a Batch keeps in its
+    rows, nothing the physics reads), but the bindings' clock costs 18 % of a fast-mode step
+    of this model (measured: 3.3 against 4.0-4.1 us per step in a Batch of 640, one thread).
+    ``mjcb_time`` is process-global, so nested and concurrent users (engines stepped from
+    several Python threads) share one switch: the first turns it off, the last restores it.
+    """
+    global _timers_users, _timers_saved
+    with _TIMERS_LOCK:
+        if _timers_users == 0:
+            _timers_saved = _MJCB_TIME.value
+            _MJCB_TIME.value = None
+        _timers_users += 1
+    try:
+        yield
+    finally:
+        with _TIMERS_LOCK:
+            _timers_users -= 1
+            if _timers_users == 0:
+                _MJCB_TIME.value = _timers_saved
+
+
+def time_callback() -> int | None:
+    """The address of MuJoCo's time callback now (None: no stage timers)."""
+    return _MJCB_TIME.value
+
 
 _S = mujoco.mjtState
 #: the state components in the order of the rows (mj_getState concatenates them so)

@@ -471,15 +471,16 @@ class MujocoEngine:
                 (cpg is not None, u, v, u0, prm),
                 (judging, check_every, first_end, slot_start, nsteps, slot_cfg, mon),
                 counts)  # fmt: skip
-        if nworker == 1:
-            reached = fused_step.run_serial(*args)
-        else:
-            before = numba.get_num_threads()
-            numba.set_num_threads(min(nworker, numba.config.NUMBA_NUM_THREADS))
-            try:
-                reached = fused_step.run_parallel(*args)
-            finally:
-                numba.set_num_threads(before)
+        with fused_step.stage_timers_off():
+            if nworker == 1:
+                reached = fused_step.run_serial(*args)
+            else:
+                before = numba.get_num_threads()
+                numba.set_num_threads(min(nworker, numba.config.NUMBA_NUM_THREADS))
+                try:
+                    reached = fused_step.run_parallel(*args)
+                finally:
+                    numba.set_num_threads(before)
         self.t = float(t[0])
         self.sim_steps = int(counts.sum())
         self._cache = None
