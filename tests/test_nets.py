@@ -253,3 +253,36 @@ def test_learned_initial_state_trains_runs_and_is_not_penalised(tmp_path) -> Non
         NetConfig("lstm", 3, 2, [("lstm", 4)], initial="burnt")
     with pytest.raises(ValueError, match="LSTM"):
         NetConfig("ffn", 3, 2, [("tanh", 4)], initial="learned")
+
+
+def test_controllers_stepped_together_continue_as_stepped_alone() -> None:
+    """step_together gives every controller of two rows or more the bits of its own calls, and
+    a lone row to float32 rounding; each controller's state advances as under its own calls."""
+    from biped_mj.control.network import step_together
+
+    torch.manual_seed(5)
+    n_in, n_out, T = 6, 3, 15
+    net = build(architecture("c1", n_in, n_out))
+    meta = _metadata(n_in, n_out)
+    sizes = [3, 1, 4]
+    rng = np.random.default_rng(6)
+    phys = [rng.normal(size=(T, k, n_in)) * 3 for k in sizes]
+    alone = [NetworkController(net, meta) for _ in sizes]
+    together = [NetworkController(net, meta) for _ in sizes]
+    for c, k in zip(alone + together, sizes + sizes, strict=True):
+        c.reset(k)
+    for t in range(T):
+        want = [c(x[t]) for c, x in zip(alone, phys, strict=True)]
+        got = step_together(together, [x[t] for x in phys])
+        for k, w, g in zip(sizes, want, got, strict=True):
+            if k > 1:
+                np.testing.assert_array_equal(g, w)
+            else:
+                np.testing.assert_allclose(g, w, rtol=0, atol=1e-4)
+    # the states go on: a controller stepped together continues alone as the other does
+    np.testing.assert_array_equal(together[0](phys[0][0]), alone[0](phys[0][0]))
+    other = build(architecture("c1", n_in, n_out))
+    with pytest.raises(ValueError, match="share one network"):
+        step_together([together[0], NetworkController(other, meta)], [phys[0][0], phys[0][0]])
+    with pytest.raises(ValueError, match="input rows"):
+        step_together(together[:2], [phys[0][0], phys[0][0]])

@@ -99,6 +99,44 @@ def test_controller_groups_split_rows_and_time():
     assert [g[1] for g in groups.groups] == [2]  # the first group is gone, the second kept 2
 
 
+def test_torque_groups_share_one_network_step():
+    """The groups of a sweep's refills that run one torque network are stepped as one batch
+    (TorqueNN.call_together): the same torques as their own calls (a lone row to float32
+    rounding), one network call instead of one per group."""
+    from pathlib import Path
+
+    from biped_mj.control.pipelines import LoadedNet, TorqueNN
+
+    net = LoadedNet.load(Path(__file__).resolve().parent.parent / "checkpoints" / "torque.pt")
+    cfgs = [RunConfig(u0=4.0 + 0.5 * i) for i in range(6)]
+
+    def make():
+        groups = ControllerGroups(lambda c: TorqueNN(net, c))
+        for part, t0 in ((cfgs[:3], 0.0), (cfgs[3:4], 0.25), (cfgs[4:], 0.5)):
+            groups.add(part, t0)
+        return groups
+
+    merged, separate = make(), make()
+    calls = []
+    step = net.net.step
+    net.net.step = lambda *a, **k: (calls.append(1), step(*a, **k))[1]
+    eng = make_engine("mujoco", cfgs)
+    try:
+        for _ in range(5):
+            obs = eng.observe()
+            a = merged(obs)
+            n = len(calls)
+            b = np.concatenate([g[0](obs.rows(slice(r, r + g[1]), obs.t))
+                                for g, r in zip(separate.groups, (0, 3, 4), strict=True)])
+            assert n == 1 and len(calls) == 4  # one step for three groups, against three
+            calls.clear()
+            np.testing.assert_array_equal(a[[0, 1, 2, 4, 5]], b[[0, 1, 2, 4, 5]])
+            np.testing.assert_allclose(a[3], b[3], rtol=0, atol=1e-3)  # N m, the lone row
+            eng.run_torque(a, 100)
+    finally:
+        net.net.step = step
+
+
 def test_run_grid_results_do_not_depend_on_slots_or_task_size(tmp_path):
     cfgs = MIXED[:6]
     a = run_grid(cfgs, cpg_factory(), seconds=0.6, chunk=6, progress=False).rows

@@ -256,3 +256,49 @@ class NetworkController:
                 state.append((h, c))
             self.state = tuple(state)
         return y
+
+
+@torch.no_grad()
+def step_together(ctrls: list[NetworkController], inputs: list[np.ndarray]) -> list[np.ndarray]:
+    """One control step of several controllers of the same network as one batched step.
+
+    ``inputs[i]`` (k_i, Cin) are controller i's physical inputs; returns each controller's
+    (k_i, Cout) outputs, and each advances its own state, as ``[c(x) for c, x in zip(ctrls,
+    inputs)]`` does. The rows are computed in one batch of sum(k_i) rows: with MKL's
+    reproducible mode a row's bits are the same in every batch of two rows or more
+    (docs/architecture.md, "Determinism"), so only a controller of one row can differ from
+    its own call, in the last bits (a lone row takes MKL's matrix-vector path).
+    """
+    if len(ctrls) != len(inputs) or not ctrls:
+        raise BipedError(f"got {len(ctrls)} controllers and {len(inputs)} inputs")
+    first = ctrls[0]
+    if any(c.net is not first.net for c in ctrls):
+        raise BipedError("step_together: the controllers must share one network")
+    xs = [np.asarray(x, dtype=np.float64) for x in inputs]
+    for c, x in zip(ctrls, xs, strict=True):
+        if x.ndim != 2 or x.shape[1] != c.n_in:
+            raise BipedError(f"expected inputs of shape (n, {c.n_in}), got {x.shape}")
+        if c.state is None:
+            c.reset(x.shape[0])
+        if x.shape[0] != c.n:
+            raise BipedError(f"got {x.shape[0]} input rows for {c.n} simulations")
+    x = np.concatenate(xs)
+    if first.scaling_in is not None:
+        x = first.scaling_in.transform(x)
+    xt = torch.as_tensor(x, dtype=torch.float32, device=first.device)
+    layers = len(first.state)
+    state = tuple((torch.cat([c.state[i][0] for c in ctrls], 1),
+                   torch.cat([c.state[i][1] for c in ctrls], 1)) for i in range(layers))
+    with intra_op_threads(first.threads):
+        y, new = first.net.step(xt, state)
+    out = y.double().cpu().numpy()
+    if first.scaling_out is not None:
+        out = first.scaling_out.inverse(out)
+    res, r = [], 0
+    for c in ctrls:
+        a, b = r, r + c.n
+        c.state = tuple((h[:, a:b], cc[:, a:b]) for h, cc in new)
+        res.append(out[a:b])
+        r = b
+    return res
+

@@ -293,12 +293,18 @@ class TorqueNN:
 
     def inputs(self, obs) -> np.ndarray:
         """(k, Cin) physical inputs in the network's channel order, for the active rows."""
+        return self._assemble(obs, self.u0)
+
+    def _assemble(self, obs, u0: np.ndarray) -> np.ndarray:
+        """The inputs of the rows of ``obs``, whose configurations have excitation ``u0``."""
         k = obs.q.shape[0]
+        if u0.shape[0] != k:
+            raise BipedError(f"got {k} observation rows for {u0.shape[0]} simulations")
         x = np.empty((k, len(TORQUE_INPUTS)))
         x[:, :12] = self.feedback(obs.theta, obs.omega[:, 2:], obs.fg_vertical)
         x[:, 12:16] = obs.theta
         x[:, 16:30] = obs.xd
-        x[:, 30] = self.u0
+        x[:, 30] = u0
         x[:, 31] = 1.0
         return x[:, self._in_idx]
 
@@ -306,6 +312,29 @@ class TorqueNN:
         x = self.inputs(obs)
         self.last_inputs = x
         return self.ctrl(x)[:, self._out_idx]
+
+    def joins(self, other: Any) -> bool:
+        """Whether ``other`` can share this controller's network steps
+        (:meth:`call_together`): a torque pipeline of the same loaded network."""
+        return type(other) is TorqueNN and other.net is self.net
+
+    @staticmethod
+    def call_together(ctrls: Sequence[TorqueNN], obs) -> np.ndarray:
+        """``__call__`` of controllers that :meth:`joins` each other, on consecutive row blocks
+        of ``obs`` (ctrls[0]'s rows first), as one batched network step (what a sweep's
+        refills, each with its own controller, would otherwise pay once each;
+        :func:`biped_mj.control.network.step_together` says which bits can move)."""
+        from biped_mj.control.network import step_together
+
+        first = ctrls[0]
+        x = first._assemble(obs, np.concatenate([c.u0 for c in ctrls]))
+        parts, r = [], 0
+        for c in ctrls:
+            c.last_inputs = x[r : r + c.n]
+            parts.append(c.last_inputs)
+            r += c.n
+        outs = step_together([c.ctrl for c in ctrls], parts)
+        return np.concatenate([o[:, first._out_idx] for o in outs])
 
     def select(self, keep) -> None:
         ids = _keep_ids(keep, self.n)

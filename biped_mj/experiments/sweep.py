@@ -73,6 +73,11 @@ class ControllerGroups:
         self.groups.append([ctrl, len(configs), t0])
 
     def __call__(self, obs: Observation) -> np.ndarray:
+        ctrls = [g[0] for g in self.groups]
+        if len(ctrls) > 1 and hasattr(ctrls[0], "call_together") and all(
+                ctrls[0].joins(c) for c in ctrls[1:]):  # fmt: skip
+            # one network step for all groups (their clocks do not enter the inputs)
+            return np.asarray(type(ctrls[0]).call_together(ctrls, obs), dtype=float)
         out, r = [], 0
         for ctrl, k, t0 in self.groups:
             sub = obs.rows(slice(r, r + k), round(obs.t - t0, 12))
