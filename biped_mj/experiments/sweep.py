@@ -30,7 +30,8 @@ per-simulation masses may also round with the batch's make-up.
 Controllers: a physics-rate controller is stepped by the engine; a CPG takes new rows by
 :meth:`~biped_mj.control.cpg.CPG.extend`. A discrete controller (the network pipelines, the
 PID) is made per refill by the factory and run in :class:`ControllerGroups`, each group seeing
-its own rows and its own time.
+its own rows and its own time; groups whose controllers can share one batched step
+(``call_together``, the torque network's) are stepped together.
 """
 
 from __future__ import annotations
