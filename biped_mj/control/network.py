@@ -14,11 +14,12 @@ bit for bit like the data sets the network was trained on.
 
 **Threads.** A control step is one tiny batched step (an LSTM of 50 on at most a few thousand
 rows), which torch's intra-op thread pool makes slower, not faster: its workers spin between
-calls and take the cores from MuJoCo's step loop. Measured here (2 cores, the three shipped
-networks, batches of 1-1240): one thread is 1.5-25x faster per call than two, and the outputs
-are the same bits. So a controller runs its steps on :data:`INFERENCE_THREADS` intra-op
-threads (``threads=`` to change it), setting torch's process-wide count only for the call and
-restoring it after, so that training in the same process keeps its own.
+calls and take the cores from MuJoCo's step loop. Measured here (2 cores with another job
+running; the three shipped networks; batches of 1-1240): one thread is 1.5-90x faster per call
+than two, and the outputs are the same bits. So a controller runs its steps on
+:data:`INFERENCE_THREADS` intra-op threads (``threads=`` to change it), setting torch's
+process-wide count only for the call and restoring it after, so that training in the same
+process keeps its own.
 """
 
 from __future__ import annotations
