@@ -220,22 +220,30 @@ class NetworkController:
         """
         x = np.asarray(inputs, dtype=np.float64)
         squeeze = x.ndim == 1
-        if squeeze:
-            x = x[None]
+        x = self._checked(x[None] if squeeze else x)
+        with intra_op_threads(self.threads):
+            y = self._step(self._tensor(x), ids, x.shape[0])
+        out = self._physical(y)
+        return out[0] if squeeze else out
+
+    def _checked(self, x: np.ndarray) -> np.ndarray:
+        """``x`` (k, Cin) checked against the network, the state reset to k rows if none."""
         if x.ndim != 2 or x.shape[1] != self.n_in:
             raise BipedError(f"expected inputs of shape (n, {self.n_in}), got {x.shape}")
         if self.state is None:
             self.reset(x.shape[0])
+        return x
+
+    def _tensor(self, x: np.ndarray) -> torch.Tensor:
+        """Physical inputs (k, Cin) as the network's scaled float32 tensor."""
         if self.scaling_in is not None:
             x = self.scaling_in.transform(x)
-        xt = torch.as_tensor(x, dtype=torch.float32, device=self.device)
-        assert self.state is not None
-        with intra_op_threads(self.threads):
-            y = self._step(xt, ids, x.shape[0])
+        return torch.as_tensor(x, dtype=torch.float32, device=self.device)
+
+    def _physical(self, y: torch.Tensor) -> np.ndarray:
+        """The network's outputs (k, Cout) in physical units (float64)."""
         out = y.double().cpu().numpy()
-        if self.scaling_out is not None:
-            out = self.scaling_out.inverse(out)
-        return out[0] if squeeze else out
+        return out if self.scaling_out is None else self.scaling_out.inverse(out)
 
     def _step(self, xt: torch.Tensor, ids: Any, rows: int) -> torch.Tensor:
         """The network's step for the rows ``ids`` (None: all), advancing their state."""
@@ -261,7 +269,8 @@ class NetworkController:
 
 @torch.no_grad()
 def step_together(ctrls: list[NetworkController], inputs: list[np.ndarray]) -> list[np.ndarray]:
-    """One control step of several controllers of the same network as one batched step.
+    """One control step of several controllers of the same network (and scalings) as one
+    batched step.
 
     ``inputs[i]`` (k_i, Cin) are controller i's physical inputs; returns each controller's
     (k_i, Cout) outputs, and each advances its own state, as ``[c(x) for c, x in zip(ctrls,
@@ -275,26 +284,17 @@ def step_together(ctrls: list[NetworkController], inputs: list[np.ndarray]) -> l
     first = ctrls[0]
     if any(c.net is not first.net for c in ctrls):
         raise BipedError("step_together: the controllers must share one network")
-    xs = [np.asarray(x, dtype=np.float64) for x in inputs]
+    xs = [c._checked(np.asarray(x, dtype=np.float64))
+          for c, x in zip(ctrls, inputs, strict=True)]
     for c, x in zip(ctrls, xs, strict=True):
-        if x.ndim != 2 or x.shape[1] != c.n_in:
-            raise BipedError(f"expected inputs of shape (n, {c.n_in}), got {x.shape}")
-        if c.state is None:
-            c.reset(x.shape[0])
         if x.shape[0] != c.n:
             raise BipedError(f"got {x.shape[0]} input rows for {c.n} simulations")
-    x = np.concatenate(xs)
-    if first.scaling_in is not None:
-        x = first.scaling_in.transform(x)
-    xt = torch.as_tensor(x, dtype=torch.float32, device=first.device)
     layers = len(first.state)
     state = tuple((torch.cat([c.state[i][0] for c in ctrls], 1),
                    torch.cat([c.state[i][1] for c in ctrls], 1)) for i in range(layers))
     with intra_op_threads(first.threads):
-        y, new = first.net.step(xt, state)
-    out = y.double().cpu().numpy()
-    if first.scaling_out is not None:
-        out = first.scaling_out.inverse(out)
+        y, new = first.net.step(first._tensor(np.concatenate(xs)), state)
+    out = first._physical(y)
     res, r = [], 0
     for c in ctrls:
         a, b = r, r + c.n
