@@ -207,6 +207,29 @@ def test_tolerance():
     assert report.tolerance_pts(50.0, None) == 3.0
 
 
+def test_a_cell_run_two_ways_judges_the_preferred_variant_and_lists_the_other():
+    cell = next(c for c in paper.TABLE5 if c.split == "val" and c.cond() == {"l2": 0.0,
+                                                                               "M": 199})
+    zero = report.Measured("torque", "sub2_val", 0.0, 0, 225, {"l2": 0.0, "M": 199},
+                           source="a_zero.json")
+    learned = report.Measured("torque", "sub2_val", 29.33, 66, 225,
+                              {"l2": 0.0, "M": 199, "initial_state": "learned"},
+                              source="b_learned.json")
+    small = report.Measured("torque", "sub4_val", 30.0, 24, 80, dict(learned.condition),
+                            source="c_learned_sub4.json")
+    # without a preference the tie on grid size goes to the first source (zero state)
+    assert report.compare_cells((cell,), [zero, learned])[0].ours is zero
+    liked = report.compare_cells((cell,), [zero, learned],
+                                 prefer=lambda m: m.cond().get("initial_state") == "learned")
+    assert liked[0].ours is learned
+    sec = report._section_numeric("Table 5", [zero, learned, small], [],
+                                  prefer=lambda m: m.cond().get("initial_state") == "learned",
+                                  unjudged=True)
+    text = "\n".join(sec.lines)
+    assert "0/225 (0.00 %)" in text and "another variant of this cell; not judged" in text
+    assert "24/80" not in text  # a smaller grid of the judged variant is not another row
+
+
 def test_paper_data_agrees_with_the_results_module():
     """experiments/results.py keeps its own copy of the paper's Tables 2, 5, 7, 8."""
     t5 = {(c.cond()["l2"], int(c.cond()["M"])): c for c in paper.TABLE5 if c.split == "val"}

@@ -446,11 +446,18 @@ def _best(ms: list[Measured]) -> Measured | None:
 
 
 def compare_cells(cells: tuple[paper.Cell, ...], ms: list[Measured],
-                  ignore: tuple[str, ...] = ()) -> list[Compared]:  # fmt: skip
+                  ignore: tuple[str, ...] = (),
+                  prefer: Callable[[Measured], bool] | None = None) -> list[Compared]:  # fmt: skip
     """Each paper cell with our best matching measurement (``ignore``: conditions not to
     match, e.g. ("l2", "M") for a selected controller whose (L2, M) differs from the
-    paper's)."""
-    return [Compared(c, _best([m for m in ms if _matches(c, m, ignore)])) for c in cells]
+    paper's; ``prefer``: where several variants match a cell, judge one of these if there
+    is one)."""
+    out = []
+    for c in cells:
+        hits = [m for m in ms if _matches(c, m, ignore)]
+        liked = [m for m in hits if prefer(m)] if prefer is not None else []
+        out.append(Compared(c, _best(liked or hits)))
+    return out
 
 
 def numeric_status(cmp: list[Compared]) -> tuple[str, str]:
@@ -766,9 +773,12 @@ def _compared_table(cmp: list[Compared], extra: list[Measured] = ()) -> list[str
             f"{_cpg_cell(m)} | {_ratio(m)} | {c.cell.pct:g} % | {pratio} | "
             f"{c.delta:+.2f} pts | {c.tol:.2f} | {'yes' if c.within else '**no**'} |")
     for m in extra:
+        cell = next((c.cell for c in cmp if _matches(c.cell, m)), None)
+        what = ("(no paper cell)" if cell is None else
+                f"{cell.pct:g} % (another variant of this cell; not judged)")
         lines.append(f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | "
                      f"{_fmt_cond(m.cond())} | {m.count()} | {_cpg_cell(m)} | {_ratio(m)} | "
-                     f"(no paper cell) | | | | |")  # fmt: skip
+                     f"{what} | | | | |")  # fmt: skip
     return lines
 
 
@@ -857,10 +867,24 @@ def _protocol_sel(s: Selection) -> list[str]:
 
 
 def _section_numeric(item: str, ms: list[Measured], protocol: list[str], intro: str = "",
-                     ignore: tuple[str, ...] = (),
-                     extra: list[Measured] = ()) -> Section:  # fmt: skip
+                     ignore: tuple[str, ...] = (), extra: list[Measured] = (),
+                     prefer: Callable[[Measured], bool] | None = None,
+                     unjudged: bool = False) -> Section:  # fmt: skip
+    """``unjudged``: also list the measurements of ``ms`` that no cell judged (other
+    variants of a cell, or conditions the paper has no cell for)."""
     it = paper.ITEMS[item]
-    cmp = compare_cells(it.cells, ms, ignore)
+    cmp = compare_cells(it.cells, ms, ignore, prefer)
+    if unjudged:  # one row per variant: its largest grid, unless a cell judged it
+        def variant(m: Measured) -> tuple:
+            return m.controller, m.split, _fmt_cond(m.cond())
+
+        judged = {variant(c.ours) for c in cmp if c.ours is not None}
+        rest: dict[tuple, list[Measured]] = {}
+        for m in ms:
+            if variant(m) not in judged:
+                rest.setdefault(variant(m), []).append(m)
+        extra = list(extra) + [_best(v) for _, v in sorted(rest.items(), key=lambda kv:
+                                                           (str(kv[0][1]), kv[0][2]))]
     status, detail = numeric_status(cmp)
     lines = ([intro, ""] if intro else []) + _compared_table(cmp, list(extra)) + [""] + protocol
     return Section(item, status, detail, lines)
@@ -973,10 +997,17 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     ms5 = [m for s in tor for m in s.measured(src)] + src.table_rows("table5_torque.json")
     ms5 += [m for m in full["torque"].values() if m]
     prot = [p for s in tor for p in _protocol_sel(s)] + _protocol_json(src, "table5_torque.json")
+    state = (chosen["torque"].condition.get("initial_state", "zero") if chosen["torque"]
+             else "zero")  # fmt: skip
     sections.append(_section_numeric(
         "Table 5", ms5, prot, "Each (L2, M) run's checkpoint selected by its validation "
         "success; a cell shows the largest grid we evaluated it on (the quarter grids `sub2_*` "
-        "unless `table5_torque.json` or a full-grid file has more)."))  # fmt: skip
+        "unless `table5_torque.json` or a full-grid file has more). Where a cell was run both "
+        f"with the paper's zero initial LSTM state and with a learned one, the variant of the "
+        f"selected torque network ({state} state) is judged; the other is listed below the "
+        "judged cells, as are our cells the paper's table has no number for.",
+        prefer=lambda m: m.cond().get("initial_state", "zero") == state,
+        unjudged=True))  # fmt: skip
 
     # ---------------------------------------------------------------- Tables 6 and 8
     def rough_rows(ctrls: tuple[str, ...]) -> list[Measured]:
