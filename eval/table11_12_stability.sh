@@ -11,8 +11,10 @@
 # Needs:    checkpoints/{torque.pt, position.pt, pid_replacement.pt, pid.json}.
 # Usage:    eval/table11_12_stability.sh [RESULTS] [FIGURES] [OUT]
 #           U0 (default 4.794871794871795, the train grid's point nearest 6.41 where all four
-#           walk on level ground) and GRIDS (default sub8_train,sub8_val,sub8_test) from the
-#           environment.
+#           walk on level ground), GRIDS (default sub8_train,sub8_val,sub8_test) and
+#           SECTION_LEGS (default "nn_nn=left": the controllers whose apex section is the
+#           mirror one, theta2 < pi/2; the shipped NN + NN's hip apexes all come with the left
+#           thigh in front at U0, docs/stability.md section 4) from the environment.
 # Reduced:  the grids are already sub8 (every 8th u0 and ramp: 52 configurations); GRIDS=
 #           sub2_train,sub2_val,sub2_test (785) or train,val,test for the paper's size.
 # Time here (2 CPU cores, shared with other jobs, no GPU): 1 to 7 minutes per stability run
@@ -34,11 +36,21 @@ declare -A opts=(
   [nn_nn]="--checkpoint $ck/position.pt --replacement $ck/pid_replacement.pt"
 )
 declare -A name=([cpg]=cpg [torque]=torque [nn_pid]=nn+pid [nn_nn]=nn+nn)
+declare -A leg=([cpg]=right [torque]=right [nn_pid]=right [nn_nn]=right)
+for kv in ${SECTION_LEGS-nn_nn=left}; do
+  k=${kv%%=*}
+  if [ -z "${leg[$k]+x}" ] || { [ "${kv#*=}" != right ] && [ "${kv#*=}" != left ]; }; then
+    echo "$(basename "$0"): SECTION_LEGS entries are <cpg|torque|nn_pid|nn_nn>=<right|left>, got '$kv'" >&2
+    exit 2
+  fi
+  leg[$k]=${kv#*=}
+done
 stab=() shares=()
 for c in cpg torque nn_pid nn_nn; do
   # shellcheck disable=SC2086  # the options are words
   run biped-mj stability --controller "${name[$c]}" ${opts[$c]} --u0 "$u0" --ramp 0 \
-    --max-strides 30 --validate-strides 8 "${PHYSICS_ARGS[@]}" --out "$out/stab_$c.json"
+    --max-strides 30 --validate-strides 8 --section-leg "${leg[$c]}" "${PHYSICS_ARGS[@]}" \
+    --out "$out/stab_$c.json"
   # shellcheck disable=SC2086
   run biped-mj cog-zmp --controller "${name[$c]}" ${opts[$c]} --grids "$grids" \
     --threads 2 "${PHYSICS_ARGS[@]}" --out "$out/cog_zmp_$c.json"

@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 
 from biped_mj.control.pid import pid_settings_from_doc, resolve_pid_settings
+from biped_mj.errors import BipedError
 from biped_mj.experiments.rollout import RolloutSpec
 from biped_mj.experiments.simulate import simulate
 from biped_mj.experiments.stability import (
     ClosedLoop,
     CriteriaMeter,
+    StabilitySpec,
     biped_system,
     cog_projection,
     collect_sections,
@@ -244,6 +246,30 @@ def test_closed_loop_steps_as_simulate_does():
     _run(loop, 2500)
     np.testing.assert_array_equal(np.concatenate(loop.engine.generalized(), axis=1),
                                   np.concatenate(eng.generalized(), axis=1))  # fmt: skip
+
+
+def test_the_left_thigh_section_is_the_mirror_of_the_right():
+    """leg="left" puts the side condition on theta2 instead of theta1; the CPG's gait crosses
+    either section once a stride."""
+    spec = _spec("cpg")
+    for leg, thigh in (("right", 2), ("left", 3)):
+        loop = biped_system(spec, 1, leg)
+        seen = set()
+        for k in range(6000):
+            loop.step()
+            if k % 50 == 0:
+                _, _, ok = loop.section_state()
+                q = loop.engine.observe().q
+                assert ok[0] == (q[0, thigh] < math.pi / 2)
+                seen.add(bool(ok[0]))
+        assert seen == {True, False}
+        sec = collect_sections(biped_system(spec, 1, leg), 4, 0.3, 8.0)
+        assert np.isfinite(sec.t).all()
+        assert 0.8 < float(np.median(np.diff(sec.t[0]))) < 1.5  # one crossing a stride
+    with pytest.raises(BipedError, match="section leg"):
+        biped_system(spec, 1, "middle")
+    with pytest.raises(BipedError, match="leg must be"):
+        StabilitySpec(spec, leg="middle")
 
 
 def test_reference_engine_snapshot_restore():

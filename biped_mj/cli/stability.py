@@ -80,6 +80,10 @@ def _stability_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--period", type=int, default=1,
                    help="apexes per cycle: analyse the K-th return map of a gait that repeats "
                         "every K apexes (default 1, the paper's stride map)")  # fmt: skip
+    p.add_argument("--section-leg", choices=("right", "left"), default="right",
+                   help="the thigh whose angle < pi/2 the apex section requires: right (theta1, "
+                        "the paper's) or left (theta2, the mirror section, for a gait whose hip "
+                        "apexes all come with the left thigh in front)")  # fmt: skip
     p.add_argument("--validate-delta", type=positive_float, default=3e-2,
                    help="size (max norm) of its perturbation along the dominant eigenvector")
     p.add_argument("--out", "-o", required=True, help="result JSON")
@@ -104,7 +108,8 @@ def cmd_stability(args) -> int:
     spec = StabilitySpec(_spec(args), deltas=_floats(args.deltas, "--deltas"), tol=args.tol,
                          max_strides=args.max_strides,
                          validate_strides=args.validate_strides,
-                         validate_delta=args.validate_delta, period=args.period)  # fmt: skip
+                         validate_delta=args.validate_delta, period=args.period,
+                         leg=args.section_leg)  # fmt: skip
     line = pipeline_line(spec.rollout)
     if line:
         print(line, flush=True)
@@ -349,6 +354,7 @@ def _table12(docs, args):
                "settled": d["settle"]["settled"], "strides": d["settle"]["strides"],
                "apexes": d["settle"]["apexes"], "fixed_point": d["fixed_point"],
                "period_apexes": d["settings"].get("period", 1),
+               "section_leg": d["settings"].get("leg", "right"),
                "fixed_point_residual_norm": d["fixed_point_residual_norm"],
                "delta": d["delta"], "jacobian": d["jacobian"], "eigenvalues": d["eigenvalues"],
                "moduli": d["moduli"], "largest_modulus_per_delta": sens,
@@ -364,7 +370,8 @@ def _table12(docs, args):
         rows.append(row)
         st = f"yes ({row['strides']})" if row["settled"] else f"no ({row['apexes']} apexes)"
         per = row["period_apexes"]
-        name = row["controller"] + (f" ({per}-apex return)" if per > 1 else "")
+        name = row["controller"] + (f" ({per}-apex return)" if per > 1 else "") + (
+            " (left-thigh section)" if row["section_leg"] != "right" else "")
         lines.append(f"| {name} | {c['u0']:.3g} | {c['ramp_deg']:g} | {st} | "
                      f"{row['fixed_point_residual_norm']:.2e} | "
                      f"{'; '.join(_fmt_ev(z) for z in row['eigenvalues'])} | "

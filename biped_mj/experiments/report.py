@@ -398,8 +398,13 @@ def selections(src: Sources) -> list[Selection]:
             cond = {"l2": float(lm["l2"]), "M": int(lm["m"])}
             if lm["init"]:  # trained with a learned initial LSTM state (`--initial-state`)
                 cond["initial_state"] = lm["init"]
-        else:
-            cond = {"architecture": rest}
+        else:  # a PID replacement: "<architecture>[_m<M>][_learned]" (M 199 when absent)
+            am = re.fullmatch(r"(?P<arch>.+?)(?:_m(?P<m>[0-9]+))?(?:_(?P<init>learned))?", rest)
+            cond = {"architecture": am["arch"]}
+            if am["m"]:
+                cond["M"] = int(am["m"])
+            if am["init"]:
+                cond["initial_state"] = am["init"]
         controller = {"torque": "torque", "position": "nn+pid", "pid": "nn+nn"}[scen]
         curve = _read_curve(src.root / f"selection_{m['run']}.csv")
         out.append(Selection(m["run"], scen, controller, cond, rec, src.rel(path.name), curve))
@@ -604,14 +609,21 @@ def _check(ctx: dict[str, Any], key: str) -> tuple[bool | None, str]:  # noqa: C
         sels = [s for s in ctx.get("selections", []) if s.scenario == "pid"]
         if len(sels) < 2 or not any(s.condition.get("architecture") == "c1" for s in sels):
             return None, "needs the c1 and a feed-forward replacement record"
+        # several runs of one architecture (e.g. c1 at two M): its best run speaks for it
         if key == "t4_lstm_lowest_error":
-            vals = {s.condition["architecture"]: s.record.get("val_loss") for s in sels}
-            if any(v is None for v in vals.values()):
+            if any(s.record.get("val_loss") is None for s in sels):
                 return None, "a record has no val_loss"
+            vals: dict[str, float] = {}
+            for s in sels:
+                a = s.condition["architecture"]
+                vals[a] = min(vals.get(a, math.inf), float(s.record["val_loss"]))
             low = min(vals, key=lambda a: vals[a])
             return low == "c1", "val loss " + ", ".join(f"{a} {v:.3g}" for a, v in
                                                         sorted(vals.items()))  # fmt: skip
-        walks = {s.condition["architecture"]: s.val_walks() for s in sels}
+        walks: dict[str, int] = {}
+        for s in sels:
+            a = s.condition["architecture"]
+            walks[a] = max(walks.get(a, 0), s.val_walks())
         top = max(walks.values())
         return walks["c1"] == top, "walks on the selection sets " + ", ".join(
             f"{a} {w}" for a, w in sorted(walks.items()))
@@ -983,7 +995,10 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         vl = s.record.get("val_loss")
         n_sel = sum(int(s.record["scores"][x]["n"]) for x in s.record.get("selection_sets") or []
                     if x in s.record["scores"])  # fmt: skip
-        t4.append(f"| {s.condition.get('architecture')} | "
+        label = str(s.condition.get("architecture"))
+        if "M" in s.condition:
+            label += f", M {s.condition['M']}"
+        t4.append(f"| {label} | "
                   f"{'' if vl is None else format(float(vl), '.3g')} | "
                   + " / ".join(f"{mse[k]:.3g}" for k in SPLITS if k in mse)
                   + f" | {s.val_walks()} of {n_sel} |")

@@ -447,14 +447,25 @@ class SectionSystem(Protocol):
     def restore(self, state: Any) -> None: ...
 
 
+#: the thigh angle whose ``< pi/2`` is the apex section's side condition, by leg (q index)
+SECTION_LEGS = {"right": 2, "left": 3}
+
+
 class BipedSection(ClosedLoop):
     """The biped's apex section: g = x2' (m/s), side condition theta1 < pi/2 (the right thigh
-    in front of the hip), h = (x2, x1', x2') (eq. 27)."""
+    in front of the hip; ``leg="left"``: theta2 < pi/2, the mirror section for a gait whose
+    hip apexes all come with the left thigh in front), h = (x2, x1', x2') (eq. 27)."""
+
+    def __init__(self, engine: Any, controller: Any, leg: str = "right") -> None:
+        super().__init__(engine, controller)
+        if leg not in SECTION_LEGS:
+            raise BipedError(f"section leg must be one of {sorted(SECTION_LEGS)}, got {leg!r}")
+        self.thigh = SECTION_LEGS[leg]
 
     def section_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         obs = self.engine.observe()
         h = np.stack([obs.q[:, 1], obs.qd[:, 0], obs.qd[:, 1]], axis=1)
-        return h, obs.qd[:, 1].copy(), obs.q[:, 2] < HALF_PI
+        return h, obs.qd[:, 1].copy(), obs.q[:, self.thigh] < HALF_PI
 
     def perturb(self, dh: np.ndarray) -> None:
         """Add dh (n, 3) to (x2, x1', x2'): the whole robot moves and moves with the hip."""
@@ -746,6 +757,9 @@ class StabilitySpec:
         validate_delta: size of its perturbation (along the dominant eigenvector).
         period: apexes per cycle (1: the paper's stride map; K: the K-th return, for a gait
             that repeats every K apexes; strides then count cycles of K apexes).
+        leg: the thigh of the section's side condition: "right" (theta1 < pi/2, the paper's)
+            or "left" (theta2 < pi/2), for a gait that never has its hip apex with the right
+            thigh in front.
     """
 
     rollout: RolloutSpec
@@ -758,8 +772,11 @@ class StabilitySpec:
     validate_strides: int = 8
     validate_delta: float = 3e-2
     period: int = 1
+    leg: str = "right"
 
     def __post_init__(self) -> None:
+        if self.leg not in SECTION_LEGS:
+            raise BipedError(f"leg must be one of {sorted(SECTION_LEGS)}, got {self.leg!r}")
         if not self.deltas or any(not (math.isfinite(d) and d > 0) for d in self.deltas):
             raise BipedError(f"deltas must be positive numbers, got {self.deltas!r}")
         for name in ("tol", "min_gap", "max_time", "validate_delta"):
@@ -778,13 +795,14 @@ class StabilitySpec:
         return d
 
 
-def biped_system(spec: RolloutSpec, m: int) -> BipedSection:
-    """m copies of the spec's configuration, MuJoCo engine (one thread) and controller."""
+def biped_system(spec: RolloutSpec, m: int, leg: str = "right") -> BipedSection:
+    """m copies of the spec's configuration, MuJoCo engine (one thread) and controller; the
+    section's side condition on the ``leg`` thigh."""
     cfgs = [spec.config] * m
     phys = spec.physics
     eng = make_engine("mujoco", cfgs, spec.body, spec.options, phys.dt,
                       integrator=phys.integrator, nthread=1)  # fmt: skip
-    return BipedSection(eng, controller_for(spec, cfgs))
+    return BipedSection(eng, controller_for(spec, cfgs), leg)
 
 
 def _pairs(ev: np.ndarray) -> list[list[float]]:
@@ -798,7 +816,7 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     rs = spec.rollout
     log = log or (lambda s: None)
     t0 = time.perf_counter()
-    base = biped_system(rs, 1)
+    base = biped_system(rs, 1, spec.leg)
     st = settle(base, spec.tol, spec.max_strides, spec.min_gap, spec.max_time, spec.confirm,
                 period=spec.period)  # fmt: skip
     log(f"{rs.controller}: {'settled after ' + str(st.strides) if st.settled else 'not settled in'}"
@@ -808,12 +826,12 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
     gap = max(spec.min_gap, 0.5 * st.period) if math.isfinite(st.period) else spec.min_gap
 
     def snapshot_of(m: int) -> Any:
-        b = biped_system(rs, 1)
+        b = biped_system(rs, 1, spec.leg)
         b.restore(one)
         return b.snapshot(np.zeros(m, dtype=np.intp))
 
     def make(m: int) -> BipedSection:
-        return biped_system(rs, m)
+        return biped_system(rs, m, spec.leg)
 
     jac = jacobian(make, snapshot_of, spec.deltas, gap, spec.max_time, st.t[-1],
                    period=spec.period)  # fmt: skip
@@ -838,10 +856,13 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
         f"simulation decays by {dec.factor:.4f} per stride")  # fmt: skip
     trace = dec.trace if dec.trace is not None else np.zeros((0, 1, 3))
     return plain({
-        "section": {"vector": list(SECTION_NAMES), "units": list(SECTION_UNITS),
-                    "definition": "apex: downward zero of x2' (hip at its highest) with theta1 < "
-                                  "pi/2 (right thigh in front of the hip), located on the "
-                                  "parabola through three physics steps (eq. 27)"},
+        "section": {"vector": list(SECTION_NAMES), "units": list(SECTION_UNITS), "leg": spec.leg,
+                    "definition": "apex: downward zero of x2' (hip at its highest) with "
+                                  + ("theta1 < pi/2 (right thigh in front of the hip)"
+                                     if spec.leg == "right" else "theta2 < pi/2 (left thigh in "
+                                     "front of the hip; the paper's section mirrored)")
+                                  + ", located on the parabola through three physics steps "
+                                    "(eq. 27)"},
         "controller": rs.controller,
         "config": rs.config.to_dict(),
         "physics": rs.physics.to_dict(),
@@ -878,6 +899,7 @@ def analyse(spec: StabilitySpec, log: Callable[[str], None] | None = None) -> di
 
 
 __all__ = [
+    "SECTION_LEGS",
     "SECTION_NAMES",
     "SHARE_NAMES",
     "BipedSection",
