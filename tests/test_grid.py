@@ -30,11 +30,11 @@ from biped_mj.experiments.grid import (
     grid_points,
     read_results,
     run_grid,
-    success_map,
     write_results,
 )
 from biped_mj.experiments.success import SuccessCriteria
 from biped_mj.physics.config import CONFIG_COLUMNS, RunConfig, make_engine
+from biped_mj.viz.maps import success_map
 
 CONFIGS = [RunConfig(u0=4.0, ramp_deg=0.0), RunConfig(u0=6.0, ramp_deg=2.0),
            RunConfig(u0=8.0, ramp_deg=-3.0), RunConfig(u0=3.0, ramp_deg=7.0)]  # fmt: skip

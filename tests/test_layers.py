@@ -15,7 +15,8 @@ imports resolved. The rules:
   no ``alias._private`` read through an imported module;
 * (d) the layers, one direction of imports::
 
-      4  cli
+      5  cli
+      4  reporting    (reads result files, never simulates)
       3  experiments, suite
       2  learning, control, viz
       1  physics
@@ -25,7 +26,8 @@ imports resolved. The rules:
   only these edges exist: control -> learning (the network controllers read trained
   networks) and suite -> experiments (the dm_control suite reuses the success test and the
   simulation runner). So learning must not import control, viz imports physics and the base
-  modules only (not experiments, control or learning), and experiments does not import suite.
+  modules only (not experiments, control or learning), experiments does not import suite, and
+  experiments never imports reporting (it writes the files reporting reads).
   Nothing imports upwards. The compiled step loop ``physics.fused_step`` runs the CPG's and
   the success test's kernels, which numba must bind by name: they live in
   ``physics.kernels``, at the bottom of the physics layer, and ``control.cpg`` and
@@ -50,7 +52,8 @@ import biped_mj
 
 PACKAGE = "biped_mj"
 BASE_MODULES = {"biped_mj", "biped_mj.errors", "biped_mj.files"}
-LAYERS = {"cli": 4, "experiments": 3, "suite": 3, "learning": 2, "control": 2, "viz": 2,
+LAYERS = {"cli": 5, "reporting": 4, "experiments": 3, "suite": 3, "learning": 2, "control": 2,
+          "viz": 2,
           "physics": 1, "base": 0}  # fmt: skip
 #: the only imports between different groups of the same layer (importer, imported)
 SAME_LAYER_ALLOWED = {("control", "learning"), ("suite", "experiments")}
@@ -272,7 +275,10 @@ def _write_pkg(root: Path, files: dict[str, str]) -> Path:
         "biped_mj/errors.py": "class BipedError(ValueError):\n    pass\n",
         "biped_mj/files.py": "from biped_mj import __version__\nfrom .errors import BipedError\n",
         "biped_mj/cli/__init__.py": "from biped_mj.cli import common\nfrom . import common as c\n",
-        "biped_mj/cli/common.py": "from biped_mj.experiments import run\n",
+        "biped_mj/cli/common.py": "from biped_mj.experiments import run\n"
+                                  "from biped_mj.reporting import paper\n",
+        "biped_mj/reporting/__init__.py": "",
+        "biped_mj/reporting/paper.py": "from biped_mj.experiments.run import go\n",
         "biped_mj/experiments/__init__.py": "",
         "biped_mj/experiments/run.py": "from ..control import ctl\nfrom biped_mj.viz import plot\n",
         "biped_mj/suite/__init__.py": "from biped_mj.suite import env\n",
@@ -345,6 +351,8 @@ def test_checker_passes_a_clean_synthetic_package(tmp_path) -> None:
          "(d) viz must not import learning", "biped_mj.viz.plot"),
         ({"biped_mj/experiments/run.py": "from biped_mj.suite.env import x\n"},
          "(d) experiments must not import suite", "biped_mj.experiments.run"),
+        ({"biped_mj/experiments/run.py": "def f():\n    from biped_mj.reporting import paper\n"},
+         "(d) layer 3 (experiments) imports layer 4 (reporting)", "biped_mj.experiments.run"),
         # (e) the kernels importing physics above params, or a higher layer
         ({"biped_mj/physics/kernels/k.py": "from ..geo import x\n"},
          "(e) the kernels import above", "biped_mj.physics.kernels.k -> biped_mj.physics.geo"),

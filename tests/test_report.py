@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from biped_mj.errors import BipedError
-from biped_mj.experiments import paper, report, results
+from biped_mj.reporting import claims, paper, report, verdicts
+from biped_mj.reporting.sources import Measured, Sources
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -202,24 +203,24 @@ def test_readme_block_replaces_only_the_block():
 
 
 def test_tolerance():
-    assert report.tolerance_pts(30.0, 1240) == 3.0
-    assert report.tolerance_pts(20.0, 225) == pytest.approx(5.333, abs=1e-3)
-    assert report.tolerance_pts(50.0, None) == 3.0
+    assert verdicts.tolerance_pts(30.0, 1240) == 3.0
+    assert verdicts.tolerance_pts(20.0, 225) == pytest.approx(5.333, abs=1e-3)
+    assert verdicts.tolerance_pts(50.0, None) == 3.0
 
 
 def test_a_cell_run_two_ways_judges_the_preferred_variant_and_lists_the_other():
     cell = next(c for c in paper.TABLE5 if c.split == "val" and c.cond() == {"l2": 0.0,
                                                                                "M": 199})
-    zero = report.Measured("torque", "sub2_val", 0.0, 0, 225, {"l2": 0.0, "M": 199},
+    zero = Measured("torque", "sub2_val", 0.0, 0, 225, {"l2": 0.0, "M": 199},
                            source="a_zero.json")
-    learned = report.Measured("torque", "sub2_val", 29.33, 66, 225,
+    learned = Measured("torque", "sub2_val", 29.33, 66, 225,
                               {"l2": 0.0, "M": 199, "initial_state": "learned"},
                               source="b_learned.json")
-    small = report.Measured("torque", "sub4_val", 30.0, 24, 80, dict(learned.condition),
+    small = Measured("torque", "sub4_val", 30.0, 24, 80, dict(learned.condition),
                             source="c_learned_sub4.json")
     # without a preference the tie on grid size goes to the first source (zero state)
-    assert report.compare_cells((cell,), [zero, learned])[0].ours is zero
-    liked = report.compare_cells((cell,), [zero, learned],
+    assert verdicts.compare_cells((cell,), [zero, learned])[0].ours is zero
+    liked = verdicts.compare_cells((cell,), [zero, learned],
                                  prefer=lambda m: m.cond().get("initial_state") == "learned")
     assert liked[0].ours is learned
     sec = report._section_numeric("Table 5", [zero, learned, small], [],
@@ -230,18 +231,27 @@ def test_a_cell_run_two_ways_judges_the_preferred_variant_and_lists_the_other():
     assert "24/80" not in text  # a smaller grid of the judged variant is not another row
 
 
-def test_paper_data_agrees_with_the_results_module():
-    """experiments/results.py keeps its own copy of the paper's Tables 2, 5, 7, 8."""
-    t5 = {(c.cond()["l2"], int(c.cond()["M"])): c for c in paper.TABLE5 if c.split == "val"}
-    assert {k: v.pct for k, v in t5.items()} == {k: v[1] for k, v in
-                                                 results.PAPER_TABLE5.items()}  # fmt: skip
-    for table, ref in ((paper.TABLE5, results.PAPER_TABLE5), (paper.TABLE7, results.PAPER_TABLE7)):
-        for c in table:
-            assert ref[(c.cond()["l2"], int(c.cond()["M"]))][paper.SPLITS.index(c.split)] == c.pct
-    assert tuple(paper.selected_pct("nn+nn", s)[0] for s in paper.SPLITS) == results.PAPER_NN_NN
-    assert {c.split: c.pct for c in paper.TABLE2} == results.PAPER_CPG
+def test_paper_numbers_as_printed():
+    """Spot checks of the paper's numbers against its text (typed from the PDF, not from the
+    module), and Table 2's counts against its own percentages."""
+    assert [paper.cpg_pct(s) for s in paper.SPLITS] == [32.1, 21.67, 15.91]
+    assert paper.paper_cell("torque", 0.5, 199) == (53.06, 31.22, 33.55)
+    assert paper.paper_cell("nn+pid", 0.05, 199) == (71.69, 64.67, 55.16)
+    assert paper.paper_cell("nn+nn", None, None) == (75.4, 68.0, 55.48)
+    t10 = {(c.controller, c.split): c.pct for c in paper.TABLE10 if c.controller != "torque"}
+    assert t10[("cpg", "train")] == 26.77 and t10[("nn+pid", "val")] == 83.11
     for s, (w, n) in paper.TABLE2_COUNTS.items():  # Table 2's counts give its percentages
-        assert round(100 * w / n, 2) == pytest.approx(results.PAPER_CPG[s], abs=0.006)
+        assert round(100 * w / n, 2) == pytest.approx(paper.cpg_pct(s), abs=0.006)
+
+
+def test_every_claim_has_one_check():
+    """Each of the paper's statements has a registered check, and each check a statement."""
+    keys = [c.key for item in paper.ITEMS.values() for c in item.claims]
+    assert len(keys) == len(set(keys))
+    assert set(keys) == set(claims.CLAIMS)
+    assert claims.check({}, "no-such-claim") == (None, "no checker")
+    with pytest.raises(ValueError, match="two checks"):
+        claims.claim("t9_nn_beat_cpg")(lambda ctx: (None, ""))
 
 
 # ------------------------------------------------------------ hand-written numbers in the docs
@@ -271,7 +281,7 @@ def test_hand_written_counts_are_consistent():
 def test_hand_written_readme_numbers_match_the_result_files():
     # the hand-written results narrative (moved from the README into docs/results.md)
     text = (ROOT / "docs" / "results.md").read_text()
-    src = report.Sources(RESULTS)
+    src = Sources(RESULTS)
     # the CPG on the three grids (Table 2 section): configurations, MuJoCo and reference walks
     rows = re.findall(r"^\| (train|val|test) \[[^|]*\| (\d+) \| (\d+) \([\d.]+ %\) \| (\d+) "
                       r"\([\d.]+ %\) \|.*\| (\d+) \(([\d.]+) %\) \|$", text, re.M)  # fmt: skip
@@ -331,7 +341,7 @@ def test_hand_written_readme_numbers_match_the_result_files():
         exact = _read(RESULTS / "torque_d4" / f"{s}_exact.csv")
         walks = sum(r["success"] for r in exact)
         assert (int(w), int(n)) == (walks, len(exact))
-        cpg = src.cpg_on(s, [(r["u0"], r["ramp_deg"]) for r in exact])
+        cpg = src.cpg_on(s, exact)
         assert rest.startswith(f" {cpg[0]}/{cpg[1]} (")
         assert f"| **{walks / cpg[0]:.2f}** |" in rest
     rows = rows[:3] + rows[9:]
@@ -351,7 +361,7 @@ def test_checkpoint_readme_matches_the_selection_records():
     rows = re.findall(r"^\| `(\w+)\.pt` \|.*\| (\d+) \| ([\d.]+) / ([\d.]+) / ([\d.]+) % \| "
                       r"([\d.]+) / ([\d.]+) / ([\d.]+) % \|$", text, re.M)  # fmt: skip
     assert len(rows) == 2  # torque.pt and position.pt (pid_replacement.pt: "see below")
-    src = report.Sources(RESULTS)
+    src = Sources(RESULTS)
     for name, epoch, *rates in rows:
         rec = json.loads((ROOT / "checkpoints" / f"{name}.json").read_text())
         assert int(epoch) == rec["epoch"]
@@ -386,3 +396,13 @@ def test_table13_same_configurations_and_fig10(tmp_path):
     text, _, status = _build(res, tmp_path / "b")
     assert status["Table 13"] == "differs" and status["Fig. 10"] == "differs"
     assert "NN + NN 90 vs wide CPG 100 of 225 (sub2_val)" in text
+
+
+@pytest.mark.parametrize("name, render", [("table11_cog_zmp", "table11"),
+                                          ("table12_stability", "table12")])
+def test_committed_stability_tables_render_from_their_json(name, render):
+    """Tables 11 and 12's Markdown is what the reporting layer renders from their JSON rows."""
+    from biped_mj.reporting import markdown
+
+    doc = json.loads((RESULTS / f"{name}.json").read_text())
+    assert getattr(markdown, render)(doc) == (RESULTS / f"{name}.md").read_text()

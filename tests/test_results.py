@@ -1,4 +1,4 @@
-"""Success tables against the CPG on the same configurations (biped_mj.experiments.results)."""
+"""Success tables against the CPG on the same configurations (biped_mj.reporting.results)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,12 @@ from pathlib import Path
 import pytest
 
 from biped_mj.errors import BipedError
-from biped_mj.experiments.results import PAPER_CPG, compare, paper_cell, split_of
+from biped_mj.reporting.paper import paper_cell
+from biped_mj.reporting.sources import compare, split_of
+
+#: the paper's Table 2 (CPG) and Table 5's cell L2 0.5, M 199, as printed (train, val, test %)
+PAPER_CPG = {"train": 32.1, "val": 21.67, "test": 15.91}
+TABLE5_L2_05_M199 = (53.06, 31.22, 33.55)
 
 
 def _row(u0, ramp, ok, **kw):
@@ -66,7 +71,8 @@ def _run(tmp_path, pipeline, l2, batch_size, epoch=7):
 def test_summarise_run_against_the_cpg_and_the_paper(tmp_path) -> None:
     """A run's selected checkpoint read against the CPG's same configurations and the paper
     cell of its (L2, M): the counts, rates and ratios are computed from the files."""
-    from biped_mj.experiments.results import PAPER_TABLE5, SPLITS, summarise_run, table_markdown
+    from biped_mj.reporting.markdown import results_table
+    from biped_mj.reporting.results import summarise_run
 
     run, cpg = _run(tmp_path, "torque", 0.5, 199)
     rows = summarise_run(run, cpg)
@@ -77,14 +83,14 @@ def test_summarise_run_against_the_cpg_and_the_paper(tmp_path) -> None:
     assert v["rate"] == pytest.approx(0.75) and v["ratio"] == pytest.approx(1.5)
     assert (t["n"], t["walks"], t["cpg_walks"]) == (2, 1, 2) and t["ratio"] == 0.5
     for split, r in by.items():  # the paper's cell of (L2 0.5, M 199), per split
-        want = PAPER_TABLE5[(0.5, 199)][SPLITS.index(split)]
+        want = TABLE5_L2_05_M199[("train", "val", "test").index(split)]
         assert r["paper"] == want
         assert r["paper_ratio"] == pytest.approx(want / PAPER_CPG[split])
         assert r["epoch"] == 7 and r["arch"] == "c1" and r["pipeline"] == "torque"
     assert v["mse"] == 0.25 and t["mse"] is None
-    md = table_markdown(rows)
+    md = results_table(rows)
     assert "3/4 (75.00 %)" in md and "2/4 (50.00 %)" in md and "| 1.50 |" in md
-    assert f"{PAPER_TABLE5[(0.5, 199)][1]:.2f} %" in md
+    assert "31.22 %" in md
     # CPG results simulated for another duration are not comparable
     _csv(cpg / "cpg_mujoco_val.csv", [(7, 2, 0)], seconds=5.0)
     with pytest.raises(BipedError, match="not comparable"):
@@ -92,12 +98,12 @@ def test_summarise_run_against_the_cpg_and_the_paper(tmp_path) -> None:
 
 
 def test_paper_cell_lookup_normalises_the_training_config(tmp_path) -> None:
-    from biped_mj.experiments.results import PAPER_NN_NN, PAPER_TABLE7, summarise_run
+    from biped_mj.reporting.results import summarise_run
 
     # the checkpoint's config holds L2 and M as whatever training stored (e.g. M as a float)
-    assert paper_cell("nn+pid", 0.05, 40.0) == PAPER_TABLE7[(0.05, 40)]
+    assert paper_cell("nn+pid", 0.05, 40.0) == (68.87, 56.22, 38.39)  # Table 7, as printed
     assert paper_cell("torque", "0.5", 199) == paper_cell("torque", 0.5, 199) is not None
-    assert paper_cell("nn+nn", None, None) == PAPER_NN_NN
+    assert paper_cell("nn+nn", None, None) == (75.4, 68.0, 55.48)  # Table 8, roughness 0
     assert paper_cell("torque", None, 199) is None and paper_cell("cpg", 0.5, 199) is None
     assert paper_cell("torque", 0.0005, 40) is None  # not in the paper's Table 5
     # a run whose (L2, M) the paper has no cell for: no paper column, the rest computed
@@ -122,7 +128,7 @@ def _results_file(path, cpg_csv, flip: int | None, job: dict) -> None:
 
 
 def test_compare_files_beside_the_cpg(tmp_path):
-    from biped_mj.experiments.results import compare_files
+    from biped_mj.reporting.results import compare_files
 
     cpg = Path(__file__).resolve().parents[1] / "docs" / "results"
     same, flipped = tmp_path / "same.csv", tmp_path / "flipped.csv"
@@ -158,7 +164,7 @@ def test_results_json_table_feeds_the_report(tmp_path) -> None:
     import torch
 
     from biped_mj.cli import main
-    from biped_mj.experiments.report import Sources
+    from biped_mj.reporting.sources import Sources
 
     run, cpg = _run(tmp_path, "torque", 0.5, 40)
     torch.save({"train_config": {"l2": 0.5, "batch_size": 40}, "metadata": {"arch": "c3"},
@@ -188,7 +194,8 @@ def test_results_against_another_cpg_preset(tmp_path, capsys) -> None:
     import json
 
     from biped_mj.cli import main
-    from biped_mj.experiments.results import cpg_file, summarise_run
+    from biped_mj.reporting.results import summarise_run
+    from biped_mj.reporting.sources import cpg_file
 
     run, cpg = _run(tmp_path, "torque", 0.5, 199)
     assert cpg_file(cpg, "val").name == "cpg_mujoco_val.csv"

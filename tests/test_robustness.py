@@ -24,6 +24,8 @@ from biped_mj.physics.terrain import (
     terrain_table,
     unit_heights,
 )
+from biped_mj.reporting import robustness as summaries
+from biped_mj.reporting.paper import paper_numbers
 
 # ----------------------------------------------------------------------------- terrain readings
 
@@ -172,11 +174,11 @@ def test_table_cells_flat_level_has_one_seed():
 
 
 def _res(ctrl, seed, walks, n=10, r=0.01):
-    return rb.CellResult(ctrl, "sub4_val", {"roughness": r}, seed, walks, n)
+    return summaries.CellResult(ctrl, "sub4_val", {"roughness": r}, seed, walks, n)
 
 
 def test_summary_rows_mean_spread_and_cpg_ratio():
-    rows = rb.summary_rows([_res("cpg", 0, 2), _res("cpg", 1, 4), _res("torque", 0, 3),
+    rows = summaries.summary_rows([_res("cpg", 0, 2), _res("cpg", 1, 4), _res("torque", 0, 3),
                             _res("torque", 1, 9), _res("nn+pid", 0, 5)])  # fmt: skip
     by = {r["controller"]: r for r in rows}
     assert by["cpg"]["success_pct"] == 30.0 and by["cpg"]["spread_pct"] == pytest.approx(14.142,
@@ -209,9 +211,8 @@ def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
     exact = SweepSettings(seconds=0.05, nthread=1, physics=Physics())
     ex_cells = rb.table_cells("6_8", ["cpg"], ["sub16_val"], [0.01], [1])
     rb.run_cells(ex_cells, ctrls, exact, None, None, tmp_path / "ex", tmp_path / "parts", log=str)
-    doc = rb.summarise(root, "6_8", rb.paper_numbers("6_8"), "cmd", tmp_path / "s.json",
-                       tmp_path / "s.md", figure=tmp_path / "f.png",
-                       confirm_root=tmp_path / "ex")  # fmt: skip
+    doc = summaries.summarise(root, "6_8", "cmd", tmp_path / "s.json", tmp_path / "s.md",
+                              figure=tmp_path / "f.png", confirm_root=tmp_path / "ex")
     (conf,) = doc["confirmation"]
     assert conf["grid"] == "sub16_val" and conf["compared_with"] == "sub8_val"
     assert conf["configs"] == len(ex_cells[0].configs()) and set(conf["walks"]) == {"fast",
@@ -240,12 +241,12 @@ def test_cpg_peak_torques_and_limits():
         rb.torque_limits_doc(peaks, 0.0, "test", Physics())
 
 
-def test_paper_numbers_come_from_the_paper_module():
-    t6 = rb.paper_numbers("6_8")
+def test_paper_numbers_of_the_robustness_tables():
+    t6 = paper_numbers("6_8")
     assert t6["cpg"]["train"]["0.01"] == 17.42 and t6["nn+nn"]["test"]["0.03"] == 17.2
     assert t6["torque"]["val"]["0"] == 31.22 and "Table 8" in t6["page"]
-    t10 = rb.paper_numbers("10")
+    t10 = paper_numbers("10")
     assert t10["torque_l2-0.05"]["test"]["limit"] == 26.67
     assert t10["nn+pid_limit"]["train"]["limit"] == 92.26 and t10["cpg"]["val"]["limit"] == 18.78
     assert t10["pid_gains_limited"] == [4500, 0, 600]
-    assert "t9_nn_beat_cpg" in rb.paper_numbers("9")["claims"]
+    assert "t9_nn_beat_cpg" in paper_numbers("9")["claims"]

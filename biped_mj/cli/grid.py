@@ -71,7 +71,8 @@ def cmd_grid(args) -> int:
     """Run the success test on every configuration of a grid (or a CSV of configurations)."""
     from collections import Counter
 
-    from biped_mj.experiments.grid import cpg_factory, run_grid, success_map, write_results
+    from biped_mj.experiments.grid import cpg_factory, run_grid, write_results
+    from biped_mj.viz.maps import success_map
 
     out = check_writable(args.out, "--out")
     if out.suffix not in (".csv", ".h5", ".hdf5"):

@@ -24,8 +24,8 @@ def _args(p: argparse.ArgumentParser) -> None:
 
 def cmd_report(args) -> int:
     """Every table and figure of the paper beside ours, built from the result files alone."""
-    from biped_mj.experiments.report import check, write
     from biped_mj.files import check_writable, check_writable_dir
+    from biped_mj.reporting.report import check, write
 
     if args.check:
         stale = check(args.results, args.out, args.figures, args.readme)

@@ -7,12 +7,8 @@ import argparse
 from biped_mj.cli.registry import register
 from biped_mj.control.cpg import preset
 from biped_mj.errors import BipedError, UsageError
-from biped_mj.experiments.results import (
-    compare_files,
-    selection_table,
-    summarise_run,
-    table_markdown,
-)
+from biped_mj.reporting.markdown import results_table
+from biped_mj.reporting.results import compare_files, selection_table, summarise_run
 
 
 def _args(p: argparse.ArgumentParser) -> None:
@@ -67,7 +63,7 @@ def cmd_results(args) -> int:
         rows = []
         for run in args.runs:
             rows += summarise_run(run, args.cpg, args.maps, cache, cpg_preset=args.cpg_preset)
-        text = table_markdown(rows)
+        text = results_table(rows)
         if args.json:
             import json
 

@@ -143,7 +143,8 @@ def _controllers(args):
 @register("robustness", _args)
 def cmd_robustness(args) -> int:
     """Run the missing cells of a robustness table, then write its summary."""
-    from biped_mj.experiments.robustness import paper_numbers, run_cells, summarise, table_cells
+    from biped_mj.experiments.robustness import run_cells, table_cells
+    from biped_mj.reporting.robustness import summarise
 
     if args.chunk < 1:
         raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
@@ -188,8 +189,8 @@ def cmd_robustness(args) -> int:
     from biped_mj.files import command_line
 
     command = args.summary_command or command_line()
-    doc = summarise(args.root, args.table, paper_numbers(args.table), command, out / f"{name}.json",
-                    out / f"{name}.md", args.note, fig, args.confirm)  # fmt: skip
+    doc = summarise(args.root, args.table, command, out / f"{name}.json", out / f"{name}.md",
+                    args.note, fig, args.confirm)  # fmt: skip
     print(f"table {args.table}: {len(doc['rows'])} rows -> {out / name}.json, .md"
           + (f", {fig}" if fig else ""))
     return 0
@@ -264,8 +265,9 @@ def cmd_terrain_readings(args) -> int:
     """The CPG's success against roughness under each terrain reading, beside the paper's."""
     import json
 
-    from biped_mj.experiments.robustness import reading_curves, readings_markdown
     from biped_mj.files import atomic_write_text, check_writable, plain
+    from biped_mj.reporting.markdown import readings_table
+    from biped_mj.reporting.robustness import reading_curves
 
     out = check_writable(args.out, "--out")
     if out.suffix != ".md":
@@ -275,6 +277,6 @@ def cmd_terrain_readings(args) -> int:
             raise UsageError(f"{f}: no such results file")
     doc = reading_curves(args.files, args.flat)
     atomic_write_text(out.with_suffix(".json"), json.dumps(plain(doc), indent=1) + "\n")
-    atomic_write_text(out, readings_markdown(doc))
+    atomic_write_text(out, readings_table(doc))
     print(f"{len(doc['rows'])} runs -> {out} and {out.with_suffix('.json')}")
     return 0

@@ -218,6 +218,8 @@ def cmd_stability_table(args) -> int:
     """Table 11 or 12 (JSON and Markdown beside the paper's statements) from the results of
     ``cog-zmp`` or ``stability``; Fig. 15 with ``--plot``."""
     from biped_mj.files import read_json
+    from biped_mj.reporting import markdown
+    from biped_mj.reporting import stability as tables
 
     _suffix(args.out, ".json", "--out")
     _suffix(args.plot, ".png", "--plot")
@@ -232,9 +234,12 @@ def cmd_stability_table(args) -> int:
         if not isinstance(d, dict) or (d.get("kind") == "cog_zmp") != (want == "cog_zmp"):
             raise UsageError(f"{p}: not a {'cog-zmp' if want else 'stability'} result")
     if args.table == "11":
-        doc, md = _table11(docs, args)
+        drop = [c.strip() for c in args.no_agreement.split(",") if c.strip()]
+        doc = tables.table11(docs, args.inputs, args.note, drop)
+        md = markdown.table11(doc)
     else:
-        doc, md = _table12(docs, args)
+        doc = tables.table12(docs, args.inputs, args.note)
+        md = markdown.table12(doc)
     doc["command"] = command_line()
     doc["provenance"] = provenance()
     atomic_write_text(args.out, json.dumps(plain(doc), indent=1) + "\n")
@@ -247,149 +252,3 @@ def cmd_stability_table(args) -> int:
     print(md)
     print(f"wrote {args.out}, {md_path}" + (f", {args.plot}" if args.plot else ""))
     return 0
-
-
-PAPER_11 = {
-    "numbers": "not in the text we have (the table's body is lost in the extraction)",
-    "statements": [
-        "the NNBCs satisfy the COG criterion for a lower share of the walking time than the CPG",
-        "the position controllers slightly less than the torque controller",
-        "the ZMP criterion holds for slightly shorter durations than COG: the stance ground "
-        "forces fluctuate with high amplitude, which puts noise in the second derivatives of "
-        "the state used for the ZMP; the ZMP oscillates back and forth about the support "
-        "polygon without leaving it permanently",
-        "highest ZMP shares for the torque controller, lowest for the position controllers",
-        "support polygon redefined as the interval between the feet's horizontal "
-        "projections, independently of contact; only successful walks analysed",
-    ],
-}
-
-PAPER_12 = {
-    "numbers": "not in the text we have (the table's body is lost in the extraction)",
-    "case": "ramp 0 deg, u0 = 6.41, 'all controllers acquire successful locomotion' there",
-    "statements": [
-        "all eigenvalues inside the unit circle (locally stable limit cycles)",
-        "the CPG has the eigenvalues of lowest amplitude (fastest recovery)",
-        "among the NNBCs the torque controller has the highest eigenvalue amplitude",
-    ],
-    "section": "h = [x2, x1', x2'] at the apex: right thigh in front of the hip, hip at its "
-    "highest point in the step (eq. 27); D of eq. 30 by numerical differences",
-}
-
-
-def _table11(docs, args):
-    rows, lines = [], []
-    order = ("cpg", "torque", "nn+pid", "nn+nn")
-    docs = sorted(docs, key=lambda d: order.index(d["controller"]) if d["controller"] in order
-                  else 9)  # fmt: skip
-    drop = {c.strip() for c in args.no_agreement.split(",") if c.strip()}
-    for d in docs:
-        for r in d["rows"]:
-            row = {k: r[k] for k in ("controller", "grid", "n", "walks", "shares", "std",
-                                     "agreement")}  # fmt: skip
-            if r["controller"] in drop:
-                row["agreement"] = {k: None for k in row["agreement"]}
-            rows.append(row)
-    lines.append("# Table 11: share of walking time the COG and the ZMP lie between the feet\n")
-    lines.append("| controller | grid | walks | COG | ZMP (1e-4 s accel.) | ZMP (forces) | "
-                 "ZMP (100 Hz accel.) | COP (ground forces only) | mean abs ZMP accel. - "
-                 "forces (mm) |")  # fmt: skip
-    lines.append("|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        sh, ag = r["shares"], r["agreement"]
-        mm = ag.get("zmp_vs_forces_m")
-        lines.append(f"| {r['controller']} | {r['grid']} | {r['walks']} / {r['n']} | "
-                     f"{_pct(sh['cog'])} | {_pct(sh['zmp'])} | {_pct(sh['zmp_forces'])} | "
-                     f"{_pct(sh['zmp_100hz'])} | {_pct(sh['cop'])} | "
-                     f"{'-' if mm is None else f'{1e3 * mm:.2f}'} |")  # fmt: skip
-    phys = {json.dumps(d["physics"], sort_keys=True) for d in docs}
-    protocol = {"grids": sorted({r["grid"] for r in rows}), "physics": [json.loads(p) for p in
-                phys], "seconds": sorted({d["seconds"] for d in docs}),
-                "pipelines": {d["controller"]: d.get("pipeline") for d in docs},
-                "inputs": list(args.inputs), "note": args.note,
-                "agreement_left_out_for": sorted(drop),
-                "shares": "mean over the walking configurations of the share of physics steps "
-                          "(from t = 0 to the end) in which the point lies in [min, max] of "
-                          "the feet's x; COG projected along gravity"}  # fmt: skip
-    lines.append("")
-    lines.append(
-        f"Protocol: grids {', '.join(protocol['grids'])}; physics "
-        f"{', '.join(p['mode'] for p in protocol['physics'])}; "
-        f"{', '.join(str(s) for s in protocol['seconds'])} s per walk. {args.note}"
-    )
-    lines.append("")
-    lines.append("Paper (Section 4.6): " + "; ".join(PAPER_11["statements"]) + ". Its numbers: "
-                 + PAPER_11["numbers"] + ".")  # fmt: skip
-    doc = {"table": "11", "paper": PAPER_11, "protocol": protocol, "rows": rows}
-    return doc, "\n".join(lines) + "\n"
-
-
-def _fmt_ev(z) -> str:
-    re_, im = z
-    return f"{re_:.4f}" if abs(im) < 5e-5 else f"{re_:.4f} {'+' if im >= 0 else '-'} {abs(im):.4f}i"
-
-
-#: Table 12's rows keep every this-many-th sample of the limit cycle (Fig. 15)
-CYCLE_EVERY = 10
-
-
-def _table12(docs, args):
-    from biped_mj.experiments.stability import fit_decay, jitter
-
-    rows, lines = [], []
-    lines.append("# Table 12: eigenvalues of the apex return map's Jacobian\n")
-    lines.append("| controller | u0 | ramp | settled (strides) | residual max abs S(h*) - h* | "
-                 "eigenvalues (median delta) | moduli | largest modulus for each delta | apex "
-                 "jitter | direct simulation decay per stride |")  # fmt: skip
-    lines.append("|---|---|---|---|---|---|---|---|---|---|")
-    for d in docs:
-        c = d["config"]
-        sens = {str(p["delta"]): p["moduli"][0] for p in d["per_delta"]}
-        # the noise floor and the decay fit recomputed from the stored data, one definition
-        jit = jitter(d["settle"]["apex_h"], d["settings"]["confirm"])
-        val = d["validation"]
-        size = max(abs(v) for v in val["direction"])
-        dec = fit_decay(size, val["deviation_per_apex"], d["settings"]["tol"])
-        row = {"controller": d["controller"], "u0": c["u0"], "ramp_deg": c["ramp_deg"],
-               "settled": d["settle"]["settled"], "strides": d["settle"]["strides"],
-               "apexes": d["settle"]["apexes"], "fixed_point": d["fixed_point"],
-               "period_apexes": d["settings"].get("period", 1),
-               "section_leg": d["settings"].get("leg", "right"),
-               "fixed_point_residual_norm": d["fixed_point_residual_norm"],
-               "delta": d["delta"], "jacobian": d["jacobian"], "eigenvalues": d["eigenvalues"],
-               "moduli": d["moduli"], "largest_modulus_per_delta": sens,
-               "per_delta": d["per_delta"],
-               "jitter": jit, "validation_perturbation": size,
-               "validation_decay_per_stride": dec,
-               "validation_deviation_per_apex": d["validation"]["deviation_per_apex"],
-               "stride_period_s": d["settle"]["stride_period_s"]}  # fmt: skip
-        # Fig. 15's data, every CYCLE_EVERY-th sample, so the report can redraw the figure
-        cyc = d.get("cycle") or {}
-        row["trajectory"] = {k: list(cyc[k][::CYCLE_EVERY]) for k in ("t", "x2", "x1_dot",
-                             "x2_dot") if k in cyc}  # fmt: skip
-        rows.append(row)
-        st = f"yes ({row['strides']})" if row["settled"] else f"no ({row['apexes']} apexes)"
-        per = row["period_apexes"]
-        name = row["controller"] + (f" ({per}-apex return)" if per > 1 else "") + (
-            " (left-thigh section)" if row["section_leg"] != "right" else "")
-        lines.append(f"| {name} | {c['u0']:.3g} | {c['ramp_deg']:g} | {st} | "
-                     f"{row['fixed_point_residual_norm']:.2e} | "
-                     f"{'; '.join(_fmt_ev(z) for z in row['eigenvalues'])} | "
-                     f"{', '.join(f'{m:.4f}' for m in row['moduli'])} | "
-                     f"{', '.join(f'{k}: {v:.4f}' for k, v in sens.items())} | "
-                     f"{jit:.1e} | {row['validation_decay_per_stride']:.4f} |")  # fmt: skip
-    protocol = {"physics": [d["physics"] for d in docs][:1], "section": docs[0]["section"],
-                "settings": docs[0]["settings"], "inputs": list(args.inputs),
-                "pipelines": {d["controller"]: d.get("pipeline") for d in docs},
-                "note": args.note}  # fmt: skip
-    lines.append("")
-    lines.append(
-        f"Protocol: {docs[0]['section']['definition']}; physics "
-        f"{docs[0]['physics']['mode']}. {args.note}"
-    )
-    lines.append("")
-    lines.append("Paper (Section 4.6, " + PAPER_12["case"] + "): "
-                 + "; ".join(PAPER_12["statements"]) + ". Its numbers: " + PAPER_12["numbers"]
-                 + ".")  # fmt: skip
-    doc = {"table": "12", "paper": PAPER_12, "protocol": protocol, "rows": rows}
-    return doc, "\n".join(lines) + "\n"

@@ -285,7 +285,8 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
 
 def _write_grid_results(out: Path, split, cfgs, table, cpg_params, seconds, command) -> None:
     """The sweep's verdicts as a grid results file and map (same as ``biped-mj grid``)."""
-    from biped_mj.experiments.grid import RESULT_COLUMNS, GridResult, success_map, write_results
+    from biped_mj.experiments.grid import RESULT_COLUMNS, GridResult, write_results
+    from biped_mj.viz.maps import success_map
 
     rows = [{k: r.get(k) for k in RESULT_COLUMNS} for r in table]
     for r in rows:

@@ -350,13 +350,8 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], sweep: S
                    progress: bool = False):  # fmt: skip
     """Run (or, when ``out`` holds the same job, reuse) one evaluation; returns
     ``(rows, wall_seconds, reused)``. Writes ``out`` (and the map) atomically."""
-    from biped_mj.experiments.grid import (
-        GridResult,
-        read_results,
-        run_grid,
-        success_map,
-        write_results,
-    )
+    from biped_mj.experiments.grid import GridResult, read_results, run_grid, write_results
+    from biped_mj.viz.maps import success_map
 
     job = plain(job)
     if reuse and out.exists():
@@ -558,8 +553,10 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         "final_sets": [lb for lb, _ in final_sets], "seconds": spec.sweep.seconds,
         "criterion": "most walks summed over the selection sets; ties: earliest epoch",
         "selected_epoch": b_epoch})  # fmt: skip
-    plot_selection(plot, rows_out, labels + track_labels, [lb for lb, _ in final_sets], b_epoch,
-                    f"{run_dir.name}: success vs epoch")  # fmt: skip
+    from biped_mj.viz.maps import selection_plot
+
+    selection_plot(plot, rows_out, labels + track_labels, [lb for lb, _ in final_sets], b_epoch,
+                   f"{run_dir.name}: success vs epoch")  # fmt: skip
     src = b_net.path
     blob = src.read_bytes()  # copied and hashed from one read
     atomic_write_bytes(run_dir / "selected.pt", blob)
@@ -642,44 +639,3 @@ def read_selection_table(path: str | Path) -> list[dict[str, Any]]:
     return out
 
 
-def plot_selection(path: Path, rows, labels, final_labels, best_epoch, title: str) -> None:
-    """Success rate (%) vs epoch per selection set (the paper's Fig. 9), atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    epochs = [r["epoch"] for r in rows]
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
-    for lb in labels:
-        ax.plot(epochs, [100 * r[f"{lb}_rate"] for r in rows], marker="o", ms=3, label=lb)
-    best = next(r for r in rows if r["epoch"] == best_epoch)
-    for lb in final_labels:
-        if lb not in labels and f"{lb}_rate" in best:
-            ax.plot([best_epoch], [100 * best[f"{lb}_rate"]], marker="*", ms=10, ls="none",
-                    label=f"{lb} (selected)")  # fmt: skip
-    ax.axvline(best_epoch, color="0.5", ls="--", lw=0.8, label=f"selected: epoch {best_epoch}")
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("success rate (%)")
-    ax.set_ylim(-2, 102)
-    # the loss beside the walks (Fig. 9): a smaller loss is not a better closed-loop controller;
-    # the val loss where the data set has a val split, the training loss always
-    curves = [(k, [r.get(k) for r in rows]) for k in ("val_loss", "train_loss")]
-    curves = [(k, v) for k, v in curves if any(x is not None for x in v)]
-    if curves:
-        ax2 = ax.twinx()
-        for (k, vals), ls in zip(curves, (":", "-.")[: len(curves)], strict=True):
-            ax2.plot(epochs, [math.nan if v is None else v for v in vals], color="0.5", lw=0.9,
-                     ls=ls, label=k.replace("_", " "))  # fmt: skip
-        ax2.set_ylabel("loss (eq. 15)", color="0.4")
-        h1, l1 = ax.get_legend_handles_labels()
-        h2, l2 = ax2.get_legend_handles_labels()
-        ax2.legend(h1 + h2, l1 + l2, loc="best", fontsize=8, framealpha=0.9)
-    else:
-        ax.legend(loc="best", fontsize=8, framealpha=0.9)
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)

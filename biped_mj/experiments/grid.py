@@ -468,31 +468,6 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
-def success_map(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> None:
-    """The success map as the paper's Fig. 11: u0 x ramp, walked (filled) or failed."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    u = np.array([r["u0"] for r in rows])
-    ramp = np.array([r["ramp_deg"] for r in rows])
-    ok = np.array([bool(r["success"]) for r in rows])
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
-    ax.scatter(u[~ok], ramp[~ok], s=14, marker="x", c="0.6", linewidths=0.8, label="fails")
-    ax.scatter(u[ok], ramp[ok], s=16, marker="s", c="tab:green", label="walks")
-    ax.set_xlabel("speed excitation u0")
-    ax.set_ylabel("ramp angle (deg, + uphill)")
-    rate = 100 * ok.mean() if len(ok) else float("nan")
-    ax.set_title(f"{title}  {ok.sum()}/{len(ok)} walk ({rate:.2f} %)".strip())
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=Path(path).suffix[1:] or "png")
-    plt.close(fig)
-
-
 def describe(params: Any) -> dict[str, Any]:
     """Plain dict of a dataclass (for file headers)."""
     return dataclasses.asdict(params) if dataclasses.is_dataclass(params) else dict(params)

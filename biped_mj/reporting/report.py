@@ -25,8 +25,9 @@ Sources (under ``--results``), each optional: a missing file makes its cells "no
 
 Tolerance: a success rate is *reproduced* when it is within ``max(3 points, 2 standard
 errors)`` of the paper's, the standard error being the binomial one of our rate on our number
-of configurations (see :func:`tolerance_pts`). Tables whose bodies the paper's text lost are
-judged by the paper's statements about them (:class:`.paper.Claim`).
+of configurations (see :func:`.verdicts.tolerance_pts`). Tables whose bodies the paper's text
+lost are judged by the paper's statements about them (:class:`.paper.Claim`, checked by
+:mod:`.claims`).
 """
 
 from __future__ import annotations
@@ -41,17 +42,38 @@ from pathlib import Path
 from typing import Any
 
 from biped_mj.errors import BipedError
-from biped_mj.experiments import paper
-from biped_mj.experiments.paper import SPLITS
+from biped_mj.reporting import paper
+from biped_mj.reporting.claims import claims_status
+from biped_mj.reporting.markdown import compared_table, pct_text, rows_table
+from biped_mj.reporting.paper import SPLITS
+from biped_mj.reporting.sources import (
+    CONTROLLERS,
+    NAMES,
+    Measured,
+    Selection,
+    Sources,
+    best,
+    close,
+    config_key,
+    fmt_cond,
+    grid_csv,
+    grid_name,
+    moduli,
+    physics_text,
+    selected,
+    selections,
+)
+from biped_mj.reporting.verdicts import (
+    TOL_PTS,
+    TOL_SE,
+    compare_cells,
+    numeric_status,
+    paper_cpg,
+)
 
-#: the smallest tolerance, in percentage points
-TOL_PTS = 3.0
-#: the number of binomial standard errors of our rate that the tolerance covers at least
-TOL_SE = 2.0
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
-CONTROLLERS = ("cpg", "torque", "nn+pid", "nn+nn")
-NAMES = {"cpg": "CPG", "torque": "torque NN", "nn+pid": "NN + PID", "nn+nn": "NN + NN"}
-#: JSON result files of the other experiments, by the item they fill
+
+
 JSON_FILES = {
     "Table 3": ("table3_architectures.json",), "Table 5": ("table5_torque.json",),
     "Table 6": ("table6_8_rough.json",), "Table 8": ("table6_8_rough.json",),
@@ -60,681 +82,6 @@ JSON_FILES = {
     "Table 13": ("table13_wide.json",), "Remark 1": ("remark1_dropout.json",),
     "Fig. 12": ("table6_8_rough.json",), "Fig. 15": ("table12_stability.json",),
 }  # fmt: skip
-#: defaults of a condition that a row may leave out
-DEFAULTS = {"roughness": 0.0, "mass_scale": 1.0}
-_ALIASES = {"L2": "l2", "batch_size": "M", "mini_batch": "M", "batch": "M", "m": "M"}
-
-
-def tolerance_pts(pct: float, n: int | None) -> float:
-    """The reproduction tolerance (points) of a rate of ``pct`` % on ``n`` configurations.
-
-    3 points is about twice the binomial standard error of a rate near 30 % on a full grid
-    (1.3 points at n = 1240), and as large as the step-size noise of the verdicts measured in
-    ``docs/results/fast_mode.md`` (the exact mode at dt/2 flips up to 2.5 % of them); a
-    sub-grid of 225 configurations is a smaller sample, so its tolerance grows to two of its
-    standard errors (5.3 points at 20 %).
-    """
-    if not n:
-        return TOL_PTS
-    p = min(max(pct / 100.0, 0.0), 1.0)
-    return max(TOL_PTS, TOL_SE * 100.0 * math.sqrt(p * (1 - p) / n))
-
-
-# ------------------------------------------------------------------------------ measurements
-
-
-@dataclass
-class Measured:
-    """One success rate of ours, with where it comes from."""
-
-    controller: str
-    grid: str
-    pct: float
-    walks: int | None = None
-    configs: int | None = None
-    condition: dict[str, Any] = field(default_factory=dict)
-    cpg_walks: int | None = None  #: the CPG's walks on the same configurations
-    cpg_ratio: float | None = None
-    spread: float | None = None
-    source: str = ""
-    note: str = ""
-
-    @property
-    def split(self) -> str | None:
-        return split_of(self.grid)
-
-    def cond(self) -> dict[str, Any]:
-        out = dict(DEFAULTS)
-        out.update(self.condition)
-        return out
-
-    def count(self) -> str:
-        """'332/1240 (26.77 %)' or '26.77 %'."""
-        if self.walks is not None and self.configs:
-            return f"{self.walks}/{self.configs} ({self.pct:.2f} %)"
-        return f"{self.pct:.2f} %"
-
-
-def split_of(label: str) -> str | None:
-    """The paper split of a grid label ('sub2_val' -> 'val'), or None."""
-    hits = [s for s in SPLITS if re.search(rf"(^|[_\-.]){s}($|[_\-.])", str(label))]
-    return hits[0] if len(hits) == 1 else None
-
-
-def _close(a: Any, b: Any) -> bool:
-    try:
-        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)
-    except (TypeError, ValueError):
-        return str(a) == str(b)
-
-
-def _matches(cell: paper.Cell, m: Measured, ignore: tuple[str, ...] = ()) -> bool:
-    """Same controller and split, and every condition of the cell (but ``ignore``'s) equal."""
-    if cell.controller != m.controller or cell.split != m.split:
-        return False
-    cond = m.cond()
-    return all(k in cond and _close(cond[k], v) for k, v in cell.condition if k not in ignore)
-
-
-def _fmt_cond(cond: dict[str, Any]) -> str:
-    shown = {k: v for k, v in sorted(cond.items()) if not (k in DEFAULTS and _close(v,
-                                                                                    DEFAULTS[k]))}
-    return ", ".join(f"{k} = {v:g}" if isinstance(v, int | float) else f"{k} = {v}"
-                     for k, v in shown.items())  # fmt: skip
-
-
-# ---------------------------------------------------------------------------------- sources
-
-
-class Sources:
-    """The result files under one folder, read once; a missing file is None, a malformed one
-    a BipedError naming it."""
-
-    def __init__(self, root: str | Path, label: str | None = None) -> None:
-        self.root = Path(root)
-        self.label = Path(label if label is not None else root).as_posix()
-        if not self.root.is_dir():
-            raise BipedError(f"results folder {self.root} does not exist" if not
-                             self.root.exists() else f"{self.root} is not a folder")  # fmt: skip
-        self._cache: dict[str, Any] = {}
-
-    def rel(self, name: str) -> str:
-        """A file as the report shows it (under the folder's label, not its absolute path)."""
-        return f"{self.label}/{name}"
-
-    def csv(self, name: str) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
-        """(header, rows) of a grid results CSV, or None."""
-        from biped_mj.experiments.grid import read_header, read_results
-
-        key = "csv:" + name
-        if key not in self._cache:
-            path = self.root / name
-            if not path.is_file():
-                self._cache[key] = None
-            else:
-                try:
-                    rows = read_results(path)
-                    if rows and not {"u0", "ramp_deg", "success"} <= set(rows[0]):
-                        raise ValueError("no u0, ramp_deg and success columns")
-                    self._cache[key] = (read_header(path), rows)
-                except (ValueError, KeyError, TypeError) as e:
-                    raise BipedError(f"{path} is not a results CSV ({e})") from None
-        return self._cache[key]
-
-    def json(self, name: str, what: str = "result file") -> Any:
-        """A JSON file's content, or None when it is missing (malformed: BipedError)."""
-        from biped_mj.files import read_json
-
-        key = "json:" + name
-        if key not in self._cache:
-            path = self.root / name
-            self._cache[key] = read_json(path, f"JSON {what}") if path.is_file() else None
-        return self._cache[key]
-
-    def table(self, name: str) -> dict[str, Any] | None:
-        """A self-describing JSON table, checked for its shape; None when missing."""
-        doc = self.json(name, "table")
-        if doc is None:
-            return None
-        path = self.root / name
-        if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list):
-            raise BipedError(f"{path}: a result table needs an object with a 'rows' list")
-        for i, row in enumerate(doc["rows"]):
-            if not isinstance(row, dict):
-                raise BipedError(f"{path}: row {i} is not an object")
-            _share_pcts(row)
-        return doc
-
-    def table_rows(self, name: str) -> list[Measured]:
-        """The success rows of a JSON table as measurements (rows without a rate skipped)."""
-        doc = self.table(name)
-        if doc is None:
-            return []
-        out = []
-        path = self.root / name
-        for i, row in enumerate(doc["rows"]):
-            cond = row.get("condition") or {}
-            if not isinstance(cond, dict):
-                raise BipedError(f"{path}: row {i}: 'condition' is not an object")
-            cond = {_ALIASES.get(k, k): v for k, v in cond.items()}
-            for k in ("l2", "L2", "M", "batch_size", "dropout", "configuration",
-                      "architecture", "roughness", "mass_scale", "torque_limit"):  # fmt: skip
-                if k in row and _ALIASES.get(k, k) not in cond:
-                    cond[_ALIASES.get(k, k)] = row[k]
-            walks, configs = row.get("walks"), row.get("configs")
-            pct = row.get("success_pct")
-            try:
-                if pct is None and walks is not None and configs:
-                    pct = 100.0 * float(walks) / float(configs)
-                if pct is None:
-                    continue
-                out.append(Measured(
-                    str(row.get("controller", "?")), str(row.get("grid", "?")), float(pct),
-                    None if walks is None else int(walks),
-                    None if configs is None else int(configs), cond,
-                    spread=None if row.get("spread_pct") is None else float(row["spread_pct"]),
-                    cpg_ratio=None if row.get("cpg_ratio") is None else float(row["cpg_ratio"]),
-                    cpg_walks=None if row.get("cpg_walks") is None else int(row["cpg_walks"]),
-                    source=self.rel(name)))  # fmt: skip
-            except (TypeError, ValueError) as e:
-                raise BipedError(f"{path}: row {i}: {e}") from None
-        return out
-
-    # --------------------------------------------------------------- the CPG, same configs
-    def cpg_on(self, grid: str, points: list[tuple[float, float]] | None = None,
-               prefix: str = "cpg_mujoco") -> tuple[int, int] | None:  # fmt: skip
-        """(walks, n) of the CPG on a grid (a sub-grid or the given points), or None."""
-        split = split_of(grid)
-        if split is None:
-            return None
-        got = self.csv(f"{prefix}_{split}.csv")
-        if got is None:
-            return None
-        verdict = {_pt(r): bool(r["success"]) for r in got[1]}
-        if points is None:
-            from biped_mj.experiments.grid import grid_points, is_grid_name
-
-            if not is_grid_name(grid):
-                return None
-            points = [(float(u), float(r)) for u, r in grid_points(grid)]
-        hits = [verdict.get(_pt({"u0": u, "ramp_deg": r})) for u, r in points]
-        if any(h is None for h in hits):
-            return None
-        return sum(bool(h) for h in hits), len(hits)
-
-
-def _pt(row: dict[str, Any]) -> tuple[float, float]:
-    return (round(float(row["u0"]), 6), round(float(row["ramp_deg"]), 6))
-
-
-def _with_cpg(src: Sources, m: Measured, points=None) -> Measured:
-    """Fill the CPG's walks on the same configurations, and the ratio."""
-    if m.controller != "cpg" and m.cpg_walks is None:
-        got = src.cpg_on(m.grid, points)
-        if got is not None and (m.configs is None or got[1] == m.configs):
-            m.cpg_walks = got[0]
-            if m.cpg_ratio is None and got[0] and m.walks is not None:
-                m.cpg_ratio = m.walks / got[0]
-    return m
-
-
-def _grid_name(header: dict[str, Any], fallback: str) -> str:
-    job = header.get("job") if isinstance(header.get("job"), dict) else {}
-    g = header.get("grid") or job.get("grid") or job.get("set")
-    if isinstance(g, dict):
-        return str(g.get("name") or g.get("grid") or fallback)
-    return str(g) if g else fallback
-
-
-def _physics(header: dict[str, Any]) -> str:
-    for h in (header, header.get("job") or {}):
-        if isinstance(h, dict) and h.get("physics"):
-            p = h["physics"]
-            return p if isinstance(p, str) else json.dumps(p, sort_keys=True)
-    return "exact (not recorded: the file predates the physics field; exact is the default)"
-
-
-def _grid_csv(src: Sources, name: str, controller: str, note: str = "") -> Measured | None:
-    got = src.csv(name)
-    if got is None:
-        return None
-    header, rows = got
-    walks = sum(bool(r["success"]) for r in rows)
-    mode = ((header.get("job") or {}).get("physics") or {}).get("mode")
-    if mode and mode != "exact":  # every number says which physics made it
-        note = ", ".join(x for x in (note, f"{mode} mode") if x)
-    m = Measured(controller, _grid_name(header, split_of(name.replace("_full", "")) or name),
-                 100.0 * walks / len(rows) if rows else
-                 math.nan, walks, len(rows), source=src.rel(name), note=note)  # fmt: skip
-    if controller != "cpg":
-        _with_cpg(src, m, [(float(r["u0"]), float(r["ramp_deg"])) for r in rows])
-    return m
-
-
-# --------------------------------------------------------------------- selection records
-
-_RUN = re.compile(r"^selected_(?P<run>(?P<scen>torque|position|pid)_(?P<rest>.+))\.json$")
-
-
-@dataclass
-class Selection:
-    """One ``selected_<run>.json`` with its ``selection_<run>.csv``."""
-
-    run: str
-    scenario: str
-    controller: str
-    condition: dict[str, Any]
-    record: dict[str, Any]
-    file: str
-    curve: tuple[dict[str, Any], list[dict[str, Any]]] | None
-
-    def measured(self, src: Sources) -> list[Measured]:
-        out = []
-        for label, s in sorted((self.record.get("scores") or {}).items()):
-            try:
-                walks, n = int(s["walks"]), int(s["n"])
-            except (KeyError, TypeError, ValueError):
-                raise BipedError(f"{self.file}: score {label!r} has no walks and n") from None
-            m = Measured(self.controller, label, 100.0 * walks / n if n else math.nan, walks,
-                         n, dict(self.condition), source=self.file,
-                         note=f"run {self.run}, epoch {self.record.get('epoch')}")  # fmt: skip
-            out.append(_with_cpg(src, m))
-        return out
-
-    def epochs(self) -> int | None:
-        if self.curve is None:
-            return None
-        eps = [int(r["epoch"]) for r in self.curve[1] if r.get("epoch") not in (None, "")]
-        return max(eps) if eps else None
-
-    def val_walks(self) -> int:
-        scores = self.record.get("scores") or {}
-        return sum(int((scores.get(s) or {}).get("walks", 0))
-                   for s in self.record.get("selection_sets") or [])  # fmt: skip
-
-
-def _read_curve(path: Path) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
-    import csv
-
-    if not path.is_file():
-        return None
-    head: dict[str, Any] = {}
-    lines = []
-    for line in path.read_text().splitlines():
-        if line.startswith("# "):
-            k, _, v = line[2:].partition(": ")
-            try:
-                head[k] = json.loads(v)
-            except json.JSONDecodeError:
-                head[k] = v
-        elif line.strip():
-            lines.append(line)
-    rows = []
-    for r in csv.DictReader(lines):
-        row: dict[str, Any] = {}
-        for k, v in r.items():
-            try:
-                row[k] = float(v) if v not in ("", None) else None
-            except ValueError:
-                row[k] = v
-        rows.append(row)
-    return head, rows
-
-
-def selections(src: Sources) -> list[Selection]:
-    """Every selection record under the results folder, sorted by run name."""
-    out = []
-    for path in sorted(src.root.glob("selected_*.json")):
-        m = _RUN.match(path.name)
-        if not m:
-            continue
-        rec = src.json(path.name, "selection record")
-        if not isinstance(rec, dict) or not isinstance(rec.get("scores"), dict):
-            raise BipedError(f"{path}: a selection record needs a 'scores' object")
-        scen, rest = m["scen"], m["rest"]
-        cond: dict[str, Any] = {}
-        lm = re.fullmatch(r"l2-(?P<l2>[0-9.eE+-]+)_m(?P<m>[0-9]+)(?:_(?P<init>learned))?", rest)
-        if lm:
-            cond = {"l2": float(lm["l2"]), "M": int(lm["m"])}
-            if lm["init"]:  # trained with a learned initial LSTM state (`--initial-state`)
-                cond["initial_state"] = lm["init"]
-        else:  # a PID replacement: "<architecture>[_m<M>][_learned]" (M 199 when absent)
-            am = re.fullmatch(r"(?P<arch>.+?)(?:_m(?P<m>[0-9]+))?(?:_(?P<init>learned))?", rest)
-            cond = {"architecture": am["arch"]}
-            if am["m"]:
-                cond["M"] = int(am["m"])
-            if am["init"]:
-                cond["initial_state"] = am["init"]
-        controller = {"torque": "torque", "position": "nn+pid", "pid": "nn+nn"}[scen]
-        curve = _read_curve(src.root / f"selection_{m['run']}.csv")
-        out.append(Selection(m["run"], scen, controller, cond, rec, src.rel(path.name), curve))
-    return out
-
-
-def selected(sels: list[Selection], scenario: str) -> Selection | None:
-    """The scenario's selected run: most walks on its selection sets (ties: run name). For
-    the PID replacement only the LSTM run (``c1``) counts: the feed-forward ones are Table 4's
-    ablation."""
-    cands = [s for s in sels if s.scenario == scenario
-             and (scenario != "pid" or s.condition.get("architecture") == "c1")]  # fmt: skip
-    if not cands:
-        return None
-    return sorted(cands, key=lambda s: (-s.val_walks(), s.run))[0]
-
-
-# ------------------------------------------------------------------------------- comparing
-
-
-@dataclass
-class Compared:
-    cell: paper.Cell
-    ours: Measured | None
-
-    @property
-    def delta(self) -> float | None:
-        return None if self.ours is None else self.ours.pct - self.cell.pct
-
-    @property
-    def tol(self) -> float | None:
-        return None if self.ours is None else tolerance_pts(self.ours.pct, self.ours.configs)
-
-    @property
-    def within(self) -> bool | None:
-        return None if self.ours is None else abs(self.delta) <= self.tol + 1e-9
-
-
-def _best(ms: list[Measured]) -> Measured | None:
-    """The measurement with the most configurations (a full grid before a sub-grid)."""
-    if not ms:
-        return None
-    return sorted(ms, key=lambda m: (-(m.configs or 0), m.source, m.grid))[0]
-
-
-def compare_cells(cells: tuple[paper.Cell, ...], ms: list[Measured],
-                  ignore: tuple[str, ...] = (),
-                  prefer: Callable[[Measured], bool] | None = None) -> list[Compared]:  # fmt: skip
-    """Each paper cell with our best matching measurement (``ignore``: conditions not to
-    match, e.g. ("l2", "M") for a selected controller whose (L2, M) differs from the
-    paper's; ``prefer``: where several variants match a cell, judge one of these if there
-    is one)."""
-    out = []
-    for c in cells:
-        hits = [m for m in ms if _matches(c, m, ignore)]
-        liked = [m for m in hits if prefer(m)] if prefer is not None else []
-        out.append(Compared(c, _best(liked or hits)))
-    return out
-
-
-def numeric_status(cmp: list[Compared]) -> tuple[str, str]:
-    """(status, detail) of a list of compared cells."""
-    run = [c for c in cmp if c.ours is not None]
-    if not run:
-        return "not run", f"none of the paper's {len(cmp)} cells run"
-    out = [c for c in run if not c.within]
-    part = "" if len(run) == len(cmp) else f"; {len(run)} of {len(cmp)} cells run"
-    if not out:
-        worst = max(run, key=lambda c: abs(c.delta))
-        return "reproduced", (f"{len(run)} cells within tolerance (largest {worst.delta:+.2f} "
-                              f"pts){part}")  # fmt: skip
-    worst = max(out, key=lambda c: abs(c.delta))
-    return "differs", (f"{len(out)} of {len(run)} cells outside tolerance; largest "
-                       f"{worst.delta:+.2f} pts ({_cell_name(worst.cell)}: "
-                       f"{worst.ours.pct:.2f} vs {worst.cell.pct:g} %){part}")  # fmt: skip
-
-
-def _cell_name(c: paper.Cell) -> str:
-    cond = _fmt_cond(dict(c.condition))
-    return f"{NAMES.get(c.controller, c.controller)} {c.split}" + (f", {cond}" if cond else "")
-
-
-# ------------------------------------------------------------------------------- claims
-
-ClaimCheck = Callable[[dict[str, Any]], tuple[bool | None, str]]
-
-
-def _by(ms: list[Measured], *keys: str) -> dict[tuple, dict[str, Measured]]:
-    """{(split, condition values...): {controller: best measurement}}."""
-    groups: dict[tuple, dict[str, list[Measured]]] = {}
-    for m in ms:
-        k = (m.split,) + tuple(str(m.cond().get(x)) for x in keys)
-        groups.setdefault(k, {}).setdefault(m.controller, []).append(m)
-    return {k: {c: _best(v) for c, v in g.items()} for k, g in sorted(groups.items(),
-                                                                       key=lambda kv: str(kv[0]))}
-
-
-def _all(tests: list[tuple[bool, str]], none_msg: str) -> tuple[bool | None, str]:
-    if not tests:
-        return None, none_msg
-    bad = [t for ok, t in tests if not ok]
-    if bad:
-        return False, "; ".join(bad[:4]) + (f" (and {len(bad) - 4} more)" if len(bad) > 4
-                                             else "")  # fmt: skip
-    return True, f"holds in all {len(tests)} comparisons"
-
-
-def _nn_vs_cpg(ms: list[Measured], keys: tuple[str, ...]) -> tuple[bool | None, str]:
-    tests = []
-    for k, g in _by(ms, *keys).items():
-        if "cpg" not in g:
-            continue
-        for c in ("torque", "nn+pid", "nn+nn"):
-            if c in g:
-                tests.append((g[c].pct > g["cpg"].pct, f"{NAMES[c]} {g[c].pct:.2f} vs CPG "
-                              f"{g['cpg'].pct:.2f} % ({', '.join(map(str, k))})"))  # fmt: skip
-    return _all(tests, "needs the CPG and a network on the same grid")
-
-
-def _best_of(ms: list[Measured], keys, winner: str, splits: tuple[str, ...],
-             higher: bool = True) -> tuple[bool | None, str]:  # fmt: skip
-    tests = []
-    for k, g in _by(ms, *keys).items():
-        nns = {c: m for c, m in g.items() if c in ("torque", "nn+pid", "nn+nn")}
-        if k[0] not in splits or winner not in nns or len(nns) < 2:
-            continue
-        others = [m.pct for c, m in nns.items() if c != winner]
-        ok = nns[winner].pct >= max(others) if higher else nns[winner].pct <= min(others)
-        tests.append((ok, f"{NAMES[winner]} {nns[winner].pct:.2f} % vs others "
-                      f"{', '.join(f'{v:.2f}' for v in others)} % ({', '.join(map(str, k))})"))
-    return _all(tests, f"needs {NAMES[winner]} and another network on the same grid")
-
-
-def _ident(m: Measured) -> str:
-    c = m.cond()
-    return str(c.get("configuration", c.get("architecture", c.get("arch", "?"))))
-
-
-def _is_c1(ident: str) -> bool:
-    return re.fullmatch(r"(c|#|configuration\s*#?)?\s*1", ident.strip().lower()) is not None
-
-
-def _share_pcts(row: dict[str, Any]) -> None:
-    """In place: a COG/ZMP row written by ``biped-mj stability-table`` carries its shares as
-    fractions under ``shares``; the report reads them as ``cog_share_pct``/``zmp_share_pct``."""
-    shares = row.get("shares")
-    if isinstance(shares, dict):
-        for name in ("cog", "zmp"):
-            v = shares.get(name)
-            if f"{name}_share_pct" not in row and isinstance(v, int | float):
-                row[f"{name}_share_pct"] = 100.0 * float(v)
-
-
-def _shares(rows: list[dict[str, Any]], key: str) -> dict[tuple[str, str], float]:
-    out = {}
-    for r in rows:
-        if r.get(key) is not None and r.get("controller"):
-            out[(str(split_of(str(r.get("grid", ""))) or r.get("grid")),
-                 str(r["controller"]))] = float(r[key])  # fmt: skip
-    return out
-
-
-def _moduli(row: dict[str, Any]) -> list[float]:
-    if row.get("moduli") is not None:
-        return [float(v) for v in row["moduli"]]
-    out = []
-    for e in row.get("eigenvalues") or []:
-        if isinstance(e, list | tuple) and len(e) == 2:
-            out.append(math.hypot(float(e[0]), float(e[1])))
-        elif isinstance(e, dict):
-            out.append(math.hypot(float(e.get("re", 0)), float(e.get("im", 0))))
-        elif isinstance(e, str):
-            out.append(abs(complex(e.replace(" ", "").replace("i", "j"))))
-        else:
-            out.append(abs(float(e)))
-    return out
-
-
-def _check(ctx: dict[str, Any], key: str) -> tuple[bool | None, str]:  # noqa: C901
-    """Evaluate one of the paper's claims on our rows (``ctx``: measurements and raw rows)."""
-    ms: list[Measured] = ctx.get("measured", [])
-    raw: list[dict[str, Any]] = ctx.get("rows", [])
-    if key in ("t3_c1_best_test", "t3_c1_worst_test_mse"):
-        test = [m for m in ms if m.split == "test"]
-        if key == "t3_c1_best_test":
-            if not test or not any(_is_c1(_ident(m)) for m in test):
-                return None, "needs test-grid rows with a configuration 1"
-            best = max(test, key=lambda m: m.pct)
-            return _is_c1(_ident(best)), f"best on test: {_ident(best)} ({best.pct:.2f} %)"
-        mse = [(r.get("mse", r.get("approximation_error")), r) for r in raw
-               if split_of(str(r.get("grid", ""))) == "test"]  # fmt: skip
-        mse = [(float(v), r) for v, r in mse if v is not None]
-        if not mse:
-            return None, "needs test-grid rows with an 'mse'"
-        v, r = max(mse, key=lambda t: t[0])
-        cond = r.get("condition") or {}
-        ident = str(next((v for v in (cond.get("configuration"), cond.get("architecture"),
-                                      r.get("configuration"), r.get("architecture"))
-                          if v is not None), None))  # fmt: skip
-        return _is_c1(ident), f"largest test MSE: {ident} ({v:.3g})"
-    if key in ("t4_lstm_lowest_error", "t4_lstm_walks_most"):
-        sels = [s for s in ctx.get("selections", []) if s.scenario == "pid"]
-        if len(sels) < 2 or not any(s.condition.get("architecture") == "c1" for s in sels):
-            return None, "needs the c1 and a feed-forward replacement record"
-        # several runs of one architecture (e.g. c1 at two M): its best run speaks for it
-        if key == "t4_lstm_lowest_error":
-            if any(s.record.get("val_loss") is None for s in sels):
-                return None, "a record has no val_loss"
-            vals: dict[str, float] = {}
-            for s in sels:
-                a = s.condition["architecture"]
-                vals[a] = min(vals.get(a, math.inf), float(s.record["val_loss"]))
-            low = min(vals, key=lambda a: vals[a])
-            return low == "c1", "val loss " + ", ".join(f"{a} {v:.3g}" for a, v in
-                                                        sorted(vals.items()))  # fmt: skip
-        walks: dict[str, int] = {}
-        for s in sels:
-            a = s.condition["architecture"]
-            walks[a] = max(walks.get(a, 0), s.val_walks())
-        top = max(walks.values())
-        return walks["c1"] == top, "walks on the selection sets " + ", ".join(
-            f"{a} {w}" for a, w in sorted(walks.items()))
-    if key == "t9_nn_beat_cpg":
-        return _nn_vs_cpg(ms, ("mass_scale",))
-    if key == "t9_nnnn_best_train_val":
-        return _best_of(ms, ("mass_scale",), "nn+nn", ("train", "val"))
-    if key == "t9_nnpid_best_test":
-        return _best_of(ms, ("mass_scale",), "nn+pid", ("test",))
-    if key == "t9_torque_below_position":
-        return _best_of(ms, ("mass_scale",), "torque", SPLITS, higher=False)
-    if key.startswith("t11_"):
-        cog, zmp = _shares(raw, "cog_share_pct"), _shares(raw, "zmp_share_pct")
-        tests: list[tuple[bool, str]] = []
-        splits = sorted({s for s, _ in cog} | {s for s, _ in zmp})
-        for s in splits:
-            if key == "t11_cog_nn_below_cpg" and (s, "cpg") in cog:
-                tests += [(cog[(s, c)] < cog[(s, "cpg")], f"{s}: {NAMES[c]} {cog[(s, c)]:.1f} "
-                           f"vs CPG {cog[(s, 'cpg')]:.1f} %") for c in CONTROLLERS[1:]
-                          if (s, c) in cog]  # fmt: skip
-            if key == "t11_cog_position_below_torque" and (s, "torque") in cog:
-                tests += [(cog[(s, c)] < cog[(s, "torque")], f"{s}: {NAMES[c]} "
-                           f"{cog[(s, c)]:.1f} vs torque {cog[(s, 'torque')]:.1f} %")
-                          for c in ("nn+pid", "nn+nn") if (s, c) in cog]  # fmt: skip
-            if key == "t11_zmp_torque_highest" and (s, "torque") in zmp:
-                tests += [(zmp[(s, c)] < zmp[(s, "torque")], f"{s}: {NAMES[c]} "
-                           f"{zmp[(s, c)]:.1f} vs torque {zmp[(s, 'torque')]:.1f} %")
-                          for c in ("nn+pid", "nn+nn") if (s, c) in zmp]  # fmt: skip
-        if key == "t11_zmp_below_cog":
-            tests = [(zmp[k] < cog[k], f"{k[0]} {NAMES.get(k[1], k[1])}: ZMP {zmp[k]:.1f} vs "
-                      f"COG {cog[k]:.1f} %") for k in sorted(zmp) if k in cog]  # fmt: skip
-        return _all(tests, "needs cog_share_pct / zmp_share_pct rows of the controllers")
-    if key.startswith("t12_"):
-        mods = {str(r.get("controller")): _moduli(r) for r in raw if r.get("controller")}
-        mods = {c: v for c, v in mods.items() if v}
-        if not mods:
-            return None, "needs rows with eigenvalues or moduli"
-        top = {c: max(v) for c, v in mods.items()}
-        shown = ", ".join(f"{NAMES.get(c, c)} {v:.3f}" for c, v in sorted(top.items()))
-        if key == "t12_inside_unit_circle":
-            return all(v < 1 for v in top.values()), f"largest moduli: {shown}"
-        nns = {c: v for c, v in top.items() if c != "cpg"}
-        if key == "t12_cpg_smallest":
-            if "cpg" not in top or not nns:
-                return None, "needs the CPG and a network"
-            return top["cpg"] < min(nns.values()), f"largest moduli: {shown}"
-        if "torque" not in nns or len(nns) < 2:
-            return None, "needs the torque network and another network"
-        return top["torque"] >= max(nns.values()), f"largest moduli: {shown}"
-    if key == "f10_outer_boundary":
-        shares = {k: v.get("outer_share") for k, v in ctx.get("fig10", {}).items()}
-        shares = {k: v for k, v in shares.items() if v is not None}
-        if not shares:
-            return None, "needs per-pattern MSE with u0 and ramp"
-        return all(v > 1 for v in shares.values()), "boundary / interior mean MSE: " + ", ".join(
-            f"{k} x{v:.2f}" for k, v in shares.items())
-    if key == "t13_nn_beat_wide_cpg":
-        same = [m for m in ms if m.controller != "cpg" and m.cpg_walks is not None
-                and m.walks is not None]  # fmt: skip
-        if same:  # the CPG's walks on the network's own configurations (Table 13's rows)
-            return _all([(m.walks > m.cpg_walks, f"{NAMES.get(m.controller, m.controller)} "
-                          f"{m.walks} vs wide CPG {m.cpg_walks} of {m.configs} ({m.grid})")
-                         for m in same], "needs network rows")  # fmt: skip
-        return _nn_vs_cpg(ms, ())
-    if key == "t13_wide_beats_taga":
-        tests = []
-        for s in SPLITS:
-            w, t = ctx.get("wide", {}).get(s), ctx.get("taga", {}).get(s)
-            if w is not None and t is not None:
-                tests.append((w.pct > t.pct, f"{s}: wide {w.pct:.2f} vs Taga's {t.pct:.2f} %"))
-        return _all(tests, "needs cpg_wide_* and cpg_mujoco_*")
-    if key in ("r1_torque_no_gain", "r1_position_some_gain"):
-        ctrl = "torque" if key == "r1_torque_no_gain" else "nn+pid"
-        tests = []
-        rows = [m for m in ms if m.controller == ctrl]
-        for s in SPLITS:
-            base = [m for m in rows if m.split == s and _close(m.cond().get("dropout", 0), 0)]
-            drop = [m for m in rows if m.split == s and not _close(m.cond().get("dropout", 0), 0)]
-            if not base or not drop:
-                continue
-            b = _best(base)
-            if key == "r1_torque_no_gain":
-                tests += [(d.pct <= b.pct + tolerance_pts(b.pct, b.configs),
-                           f"{s}: dropout {d.cond().get('dropout')} {d.pct:.2f} vs none "
-                           f"{b.pct:.2f} %") for d in drop]  # fmt: skip
-            else:
-                best = max(drop, key=lambda d: d.pct)
-                tests.append((best.pct > b.pct, f"{s}: best dropout {best.pct:.2f} vs none "
-                              f"{b.pct:.2f} %"))  # fmt: skip
-        if key == "r1_position_some_gain" and tests:
-            ok = any(t for t, _ in tests)
-            return ok, "; ".join(m for _, m in tests)
-        return _all(tests, f"needs {NAMES[ctrl]} rows with and without dropout on one grid")
-    return None, "no checker"
-
-
-def claims_status(item: paper.Item, ctx: dict[str, Any]) -> tuple[str, str, list]:
-    """(status, detail, [(claim, verdict, evidence)]) of an item judged by its claims."""
-    results = [(c, *_check(ctx, c.key)) for c in item.claims]
-    checked = [r for r in results if r[1] is not None]
-    if not checked:
-        return "not compared", "our rows lack the fields the paper's statements need", results
-    bad = [r for r in checked if not r[1]]
-    if bad:
-        return "differs", (f"{len(bad)} of {len(checked)} of the paper's statements do not "
-                           f"hold: {bad[0][0].text}"), results  # fmt: skip
-    part = "" if len(checked) == len(results) else f" ({len(checked)} of {len(results)} checked)"
-    return "reproduced", f"the paper's statements hold{part}", results
-
-
-# ------------------------------------------------------------------------------ the report
 
 
 @dataclass
@@ -754,66 +101,6 @@ class Report:
 
     def status(self) -> dict[str, str]:
         return {s.item: s.status for s in self.sections}
-
-
-def _pct(v: float | None) -> str:
-    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.2f} %"
-
-
-def _compared_table(cmp: list[Compared], extra: list[Measured] = ()) -> list[str]:
-    """Rows: paper cell | ours | CPG same configs | ratio | paper ratio | delta | tol | ok."""
-    lines = ["| controller | grid | condition | ours | CPG, same configurations | ratio to CPG "
-             "| paper | paper's ratio to its CPG | difference | tolerance | within |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    for c in cmp:
-        m = c.ours
-        cond = _fmt_cond(dict(c.cell.condition))
-        pcpg = _paper_cpg(c.cell)
-        pratio = "" if c.cell.controller == "cpg" or not pcpg else f"{c.cell.pct / pcpg:.2f}"
-        if m is None:
-            lines.append(f"| {NAMES.get(c.cell.controller, c.cell.controller)} | "
-                         f"{c.cell.split} | {cond} | not run | | | {c.cell.pct:g} % | "
-                         f"{pratio} | | | |")  # fmt: skip
-            continue
-        ours_cond = _fmt_cond(m.cond())
-        differ = [k for k, v in c.cell.condition if not _close(m.cond().get(k), v)]
-        if differ:
-            ours_cond += f" (paper: {cond})"
-        lines.append(
-            f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | {ours_cond} | {m.count()}"
-            f"{'' if m.spread is None else f' (+/- {m.spread:.2f})'} | "
-            f"{_cpg_cell(m)} | {_ratio(m)} | {c.cell.pct:g} % | {pratio} | "
-            f"{c.delta:+.2f} pts | {c.tol:.2f} | {'yes' if c.within else '**no**'} |")
-    for m in extra:
-        cell = next((c.cell for c in cmp if _matches(c.cell, m)), None)
-        what = ("(no paper cell)" if cell is None else
-                f"{cell.pct:g} % (another variant of this cell; not judged)")
-        lines.append(f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | "
-                     f"{_fmt_cond(m.cond())} | {m.count()} | {_cpg_cell(m)} | {_ratio(m)} | "
-                     f"{what} | | | | |")  # fmt: skip
-    return lines
-
-
-def _cpg_cell(m: Measured) -> str:
-    if m.controller == "cpg":
-        return ""
-    if m.cpg_walks is not None and m.configs:
-        return f"{m.cpg_walks}/{m.configs} ({100 * m.cpg_walks / m.configs:.2f} %)"
-    return "not in the results"
-
-
-def _ratio(m: Measured) -> str:
-    return "" if m.cpg_ratio is None else f"{m.cpg_ratio:.2f}"
-
-
-def _paper_cpg(c: paper.Cell) -> float | None:
-    """The paper's CPG on the same split and condition (its tables' CPG column)."""
-    for cc in paper.ITEMS[c.item].cells if c.item in paper.ITEMS else ():
-        if cc.controller == "cpg" and cc.split == c.split and all(
-                k not in dict(c.condition) or _close(dict(c.condition)[k], v)
-                for k, v in cc.condition):  # fmt: skip
-            return cc.pct
-    return dict(zip(SPLITS, (x.pct for x in paper.TABLE2), strict=True)).get(c.split)
 
 
 def _protocol_json(src: Sources, name: str) -> list[str]:
@@ -837,10 +124,10 @@ def _protocol_csv(src: Sources, name: str) -> list[str]:
     h = got[0]
     ck = ((h.get("job") or {}).get("controller") or {}).get("checkpoint") if isinstance(
         h.get("job"), dict) else None  # fmt: skip
-    parts = [f"grid {_grid_name(h, name)} ({len(got[1])} configurations)",
+    parts = [f"grid {grid_name(h, name)} ({len(got[1])} configurations)",
              f"engine {h.get('engine') or (h.get('job') or {}).get('engine', 'mujoco')}",
              f"{h.get('seconds', (h.get('job') or {}).get('seconds', 10.0))} s per run",
-             f"physics {_physics(h)}"]  # fmt: skip
+             f"physics {physics_text(h)}"]  # fmt: skip
     if isinstance(ck, dict):
         parts.append(f"checkpoint {ck.get('path')} (epoch {ck.get('epoch')})")
     out = [f"- `{src.rel(name)}`: " + "; ".join(parts)]
@@ -866,7 +153,7 @@ def _protocol_sel(s: Selection) -> list[str]:
     eps = s.epochs()
     prov = r.get("provenance")
     command = prov.get("command") if isinstance(prov, dict) else None
-    return [f"- `{s.file}`: run {s.run}, {_fmt_cond(s.condition)}; "
+    return [f"- `{s.file}`: run {s.run}, {fmt_cond(s.condition)}; "
             f"{'' if eps is None else f'{eps} epochs trained, '}selected epoch {r.get('epoch')}"
             f" ({r.get('criterion', '?')}; selection sets "
             f"{', '.join(r.get('selection_sets') or [])})"
@@ -888,17 +175,17 @@ def _section_numeric(item: str, ms: list[Measured], protocol: list[str], intro: 
     cmp = compare_cells(it.cells, ms, ignore, prefer)
     if unjudged:  # one row per variant: its largest grid, unless a cell judged it
         def variant(m: Measured) -> tuple:
-            return m.controller, m.split, _fmt_cond(m.cond())
+            return m.controller, m.split, fmt_cond(m.cond())
 
         judged = {variant(c.ours) for c in cmp if c.ours is not None}
         rest: dict[tuple, list[Measured]] = {}
         for m in ms:
             if variant(m) not in judged:
                 rest.setdefault(variant(m), []).append(m)
-        extra = list(extra) + [_best(v) for _, v in sorted(rest.items(), key=lambda kv:
+        extra = list(extra) + [best(v) for _, v in sorted(rest.items(), key=lambda kv:
                                                            (str(kv[0][1]), kv[0][2]))]
     status, detail = numeric_status(cmp)
-    lines = ([intro, ""] if intro else []) + _compared_table(cmp, list(extra)) + [""] + protocol
+    lines = ([intro, ""] if intro else []) + compared_table(cmp, list(extra)) + [""] + protocol
     return Section(item, status, detail, lines)
 
 
@@ -922,17 +209,6 @@ def _section_claims(item: str, ctx: dict[str, Any], protocol: list[str], have: b
     return Section(item, status, detail, lines)
 
 
-def _rows_table(ms: list[Measured]) -> list[str]:
-    if not ms:
-        return []
-    out = ["| controller | grid | condition | success | CPG, same configurations | ratio |",
-           "|---|---|---|---|---|---|"]
-    for m in sorted(ms, key=lambda m: (m.controller, str(m.split), _fmt_cond(m.cond()))):
-        out.append(f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | "
-                   f"{_fmt_cond(m.cond())} | {m.count()} | {_cpg_cell(m)} | {_ratio(m)} |")
-    return out
-
-
 def build(results: str | Path, figures: str | Path, figures_link: str,
           label: str | None = None) -> Report:  # fmt: skip
     """Everything the report shows, from the files under ``results`` (no simulation).
@@ -950,11 +226,11 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         figs[name] = draw
         return [f"![{caption}]({figures_link}/{name})", ""]
 
-    cpg_full = {s: _grid_csv(src, f"cpg_mujoco_{s}.csv", "cpg") for s in SPLITS}
-    ref_full = {s: _grid_csv(src, f"cpg_reference_{s}.csv", "cpg", "reference engine")
+    cpg_full = {s: grid_csv(src, f"cpg_mujoco_{s}.csv", "cpg") for s in SPLITS}
+    ref_full = {s: grid_csv(src, f"cpg_reference_{s}.csv", "cpg", "reference engine")
                 for s in SPLITS}  # fmt: skip
-    wide_full = {s: _grid_csv(src, f"cpg_wide_{s}.csv", "cpg", "wide preset") for s in SPLITS}
-    full = {c: {s: _grid_csv(src, f"{c.replace('+', '_')}_{s}_full.csv", c) for s in SPLITS}
+    wide_full = {s: grid_csv(src, f"cpg_wide_{s}.csv", "cpg", "wide preset") for s in SPLITS}
+    full = {c: {s: grid_csv(src, f"{c.replace('+', '_')}_{s}_full.csv", c) for s in SPLITS}
             for c in ("torque", "nn+pid", "nn+nn")}  # fmt: skip
     # the full-grid network files name their checkpoint; tie them to the selected record
     for c, scen in (("torque", "torque"), ("nn+pid", "position"), ("nn+nn", "pid")):
@@ -984,7 +260,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     sections.append(_section_claims(
         "Table 3", {"measured": t3m, "rows": (t3 or {}).get("rows", [])},
         _protocol_json(src, "table3_architectures.json"), t3 is not None,
-        table=_rows_table(t3m)))  # fmt: skip
+        table=rows_table(t3m)))  # fmt: skip
 
     # ---------------------------------------------------------------- Table 4
     pid_sels = [s for s in sels if s.scenario == "pid"]
@@ -1027,7 +303,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     # ---------------------------------------------------------------- Tables 6 and 8
     def rough_rows(ctrls: tuple[str, ...]) -> list[Measured]:
         out = [m for m in rough if m.controller in ctrls]
-        own = {(m.controller, m.split) for m in out if _close(m.cond()["roughness"], 0.0)}
+        own = {(m.controller, m.split) for m in out if close(m.cond()["roughness"], 0.0)}
         for c in ctrls:  # the roughness-0 row from the flat-ground results, where the
             flat: list[Measured] = []  # rough-terrain file has none of its own
             if c == "cpg":
@@ -1065,7 +341,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     t9 = src.table_rows("table9_mass.json")
     sections.append(_section_claims(
         "Table 9", {"measured": t9}, _protocol_json(src, "table9_mass.json"),
-        src.table("table9_mass.json") is not None, table=_rows_table(t9)))  # fmt: skip
+        src.table("table9_mass.json") is not None, table=rows_table(t9)))  # fmt: skip
 
     # ---------------------------------------------------------------- Table 10
     t10 = src.table_rows("table10_torque_limit.json")
@@ -1084,13 +360,13 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         if item == "Table 11" and rows:
             tab = ["| controller | grid | COG satisfied | ZMP satisfied |", "|---|---|---|---|"]
             tab += [f"| {NAMES.get(str(r.get('controller')), r.get('controller'))} | "
-                    f"{r.get('grid', '')} | {_pct(r.get('cog_share_pct'))} | "
-                    f"{_pct(r.get('zmp_share_pct'))} |" for r in rows]  # fmt: skip
+                    f"{r.get('grid', '')} | {pct_text(r.get('cog_share_pct'))} | "
+                    f"{pct_text(r.get('zmp_share_pct'))} |" for r in rows]  # fmt: skip
         if item == "Table 12" and rows:
             tab = ["| controller | eigenvalues | moduli |", "|---|---|---|"]
             tab += [f"| {NAMES.get(str(r.get('controller')), r.get('controller'))} | "
                     f"{json.dumps(r.get('eigenvalues'))} | "
-                    f"{', '.join(f'{v:.4f}' for v in _moduli(r))} |" for r in rows]
+                    f"{', '.join(f'{v:.4f}' for v in moduli(r))} |" for r in rows]
             pts = _eig_points(rows)
             if pts:
                 tab += [""] + fig("table12_eigenvalues.png", lambda p, pts=pts: _unit(p, pts),
@@ -1105,7 +381,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     t13_ms = t13 + ([] if any(m.controller == "cpg" for m in t13) else list(wide.values()))
     facts = paper.ITEMS["Table 13"].facts
     ramps = _walk_ramps(src)
-    tab = _rows_table(t13_ms) + [
+    tab = rows_table(t13_ms) + [
         "", f"Walkable ramp range on the training grid (the paper: {facts['ramp_range_before']} "
         f"-> {facts['ramp_range_after']} deg, +{facts['ramp_range_increase_pct']} %): ours "
         + ", ".join(f"{k} {v}" for k, v in ramps.items())
@@ -1127,7 +403,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     r1 = src.table_rows("remark1_dropout.json")
     sections.append(_section_claims(
         "Remark 1", {"measured": r1}, _protocol_json(src, "remark1_dropout.json"),
-        src.table("remark1_dropout.json") is not None, table=_rows_table(r1)))  # fmt: skip
+        src.table("remark1_dropout.json") is not None, table=rows_table(r1)))  # fmt: skip
 
     # ---------------------------------------------------------------- Figs. 9 and 13
     for item, scen in (("Fig. 9", "torque"), ("Fig. 13", "position")):
@@ -1141,7 +417,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
             item, s.measured(src), _protocol_sel(s),
             f"Walking success of the selected run ({s.run}) at each saved checkpoint. The "
             f"paper's selected run is L2 = {facts['l2']:g}, M = {facts['M']}, selected at "
-            f"epoch {facts['selected_epoch']}; ours is {_fmt_cond(s.condition)}, selected at "
+            f"epoch {facts['selected_epoch']}; ours is {fmt_cond(s.condition)}, selected at "
             f"epoch {s.record.get('epoch')} of {s.epochs()}. The cells compare the selected "
             "checkpoint with the paper's selected one.", ignore=("l2", "M"))  # fmt: skip
         name = f"fig{int(item.split()[1]):02d}_{scen}_selection.png"
@@ -1225,7 +501,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         # a limit cycle is what the figure shows: a walk that never settled has none
         unsettled = [NAMES.get(str(r.get("controller")), str(r.get("controller")))
                      for r in traj if r.get("settled") is False]  # fmt: skip
-        stable = all(_moduli(r) and max(_moduli(r)) < 1 for r in traj)
+        stable = all(moduli(r) and max(moduli(r)) < 1 for r in traj)
         ok = stable and not unsettled
         detail = ("drawn from the stability runs: every walk settles to a limit cycle with its "
                   "moduli inside the unit circle" if ok else
@@ -1293,7 +569,7 @@ def _d4_torque(src: Sources, split: str) -> Measured | None:
         return None
     header, rows = got
     walks, n = sum(bool(r["success"]) for r in rows), len(rows)
-    cpg = src.cpg_on(f"sub2_{split}", [_pt(r) for r in rows])
+    cpg = src.cpg_on(f"sub2_{split}", rows)
     phys = ((header.get("job") or {}).get("physics") or {}).get("mode", "exact")
     return Measured("torque", f"sub2_{split}", 100.0 * walks / n if n else math.nan, walks, n,
                     cpg_walks=None if cpg is None else cpg[0],
@@ -1302,12 +578,12 @@ def _d4_torque(src: Sources, split: str) -> Measured | None:
 
 
 def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[Path], None]]:
-    best: dict[tuple[str, str], Measured | None] = {}
+    top: dict[tuple[str, str], Measured | None] = {}
     for s in SPLITS:
-        best[("cpg", s)] = cpg_full[s]
+        top[("cpg", s)] = cpg_full[s]
         for c, scen in (("torque", "torque"), ("nn+pid", "position"), ("nn+nn", "pid")):
             cands = [m for m in rough if m.controller == c and m.split == s
-                     and _close(m.cond().get("roughness", 0), 0)]  # fmt: skip
+                     and close(m.cond().get("roughness", 0), 0)]  # fmt: skip
             if chosen[scen] is not None:
                 cands += [m for m in chosen[scen].measured(src) if m.split == s]
             if full[c][s] is not None:
@@ -1315,23 +591,23 @@ def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[
             d4 = _d4_torque(src, s) if c == "torque" else None
             if d4 is not None:  # the current plant (D4) before an ungated result of its size
                 cands = [d4] + [m for m in cands if (m.configs or 0) > (d4.configs or 0)]
-            best[(c, s)] = _best(cands)
+            top[(c, s)] = best(cands)
     lines = ["| controller | " + " | ".join(f"{s}: ours | {s}: paper" for s in SPLITS) + " |",
              "|---|" + "---|---|" * len(SPLITS)]  # fmt: skip
     for c in CONTROLLERS:
         cells = []
         for s in SPLITS:
-            m = best[(c, s)]
+            m = top[(c, s)]
             p, cell = paper.selected_pct(c, s)
             ours = "not run" if m is None else (
                 f"{m.pct:.2f} % ({m.grid}{'' if m.cpg_ratio is None else f', x{m.cpg_ratio:.2f} CPG'})")  # noqa: E501
-            pc = _paper_cpg(cell)
+            pc = paper_cpg(cell)
             pr = "" if c == "cpg" or not pc else f", x{p / pc:.2f}"
             cells.append(f"{ours} | {p:g} %{pr}")
         lines.append(f"| {NAMES[c]} | " + " | ".join(cells) + " |")
     for c in CONTROLLERS:
-        notes = sorted({best[(c, s)].note for s in SPLITS if best[(c, s)] is not None
-                        and best[(c, s)].note})  # fmt: skip
+        notes = sorted({top[(c, s)].note for s in SPLITS if top[(c, s)] is not None
+                        and top[(c, s)].note})  # fmt: skip
         if notes:
             lines.append("")
             lines.append(f"{NAMES[c]}: {'; '.join(notes)}.")
@@ -1342,7 +618,7 @@ def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[
         series = []
         for c in CONTROLLERS:
             series.append({"label": f"{NAMES[c]} (ours)", "colour": COLOURS[c], "values": [
-                math.nan if best[(c, s)] is None else best[(c, s)].pct for s in SPLITS]})
+                math.nan if top[(c, s)] is None else top[(c, s)].pct for s in SPLITS]})
             series.append({"label": f"{NAMES[c]} (paper)", "colour": COLOURS[c], "hatch": "//",
                            "values": [paper.selected_pct(c, s)[0] for s in SPLITS]})
         grouped_bars(list(SPLITS), series, path, "Headline: selected controllers vs the paper "
@@ -1382,13 +658,13 @@ def _maps_fig(path: Path, src: Sources, name: str, controller: str, item: str) -
         got, cpg = src.csv(f"{name}_{s}_full.csv"), src.csv(f"cpg_mujoco_{s}.csv")
         if got is None or cpg is None:
             continue
-        verdict = {_pt(r): bool(r["success"]) for r in cpg[1]}
-        rows = [r for r in got[1] if _pt(r) in verdict]
+        verdict = {config_key(r): bool(r["success"]) for r in cpg[1]}
+        rows = [r for r in got[1] if config_key(r) in verdict]
         net = [bool(r["success"]) for r in rows]
         panels.append({"title": f"{s}: {NAMES[controller]} {sum(net)}/{len(rows)}, CPG "
-                       f"{sum(verdict[_pt(r)] for r in rows)}/{len(rows)}",
+                       f"{sum(verdict[config_key(r)] for r in rows)}/{len(rows)}",
                        "u0": [r["u0"] for r in rows], "ramp_deg": [r["ramp_deg"] for r in rows],
-                       "net": net, "cpg": [verdict[_pt(r)] for r in rows]})  # fmt: skip
+                       "net": net, "cpg": [verdict[config_key(r)] for r in rows]})  # fmt: skip
     outcome_maps(panels, path, f"{item} (paper p. {paper.ITEMS[item].page}): selected "
                  f"{NAMES[controller]} vs CPG, full grids")  # fmt: skip
 
@@ -1455,7 +731,7 @@ def markdown(rep: Report, results_label: str, figures_link: str) -> str:
         "Generated by `biped-mj report --results " + results_label + "` from the committed "
         "result files alone (no simulation); do not edit by hand. The paper: Çatalbaş & "
         "Morgül, *Two-Legged Robot Motion Control With Recurrent Neural Networks*; its numbers "
-        "are kept in `biped_mj/experiments/paper.py` with their table and page (PDF pages, "
+        "are kept in `biped_mj/reporting/paper.py` with their table and page (PDF pages, "
         "counted from 1).",
         "",
         "**Status.** *reproduced*: every cell we ran is within the tolerance of the paper's "
@@ -1600,3 +876,5 @@ def check(results: str | Path, out: str | Path, figures: str | Path | None = Non
         if replace_block(text, readme_block(rep, rlink), str(readme)) != text:
             stale.append(str(readme))
     return stale
+
+

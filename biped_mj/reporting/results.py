@@ -1,153 +1,46 @@
-"""Success tables of trained pipelines beside the CPG on the same configurations, and the paper.
+"""Trained pipelines beside the CPG on the same configurations, from their run directories.
 
 A trained pipeline's walking success means little alone: the paper always reads it against
 the CPG that produced the training data (its Tables 5, 7 and 8 mark in bold the cells that beat
-the CPG). :func:`compare` therefore matches the rows of a pipeline's evaluation with the CPG's
-rows of the SAME configurations (u0, ramp angle, roughness, mass scale, torque limit), and
+the CPG). :func:`summarise_run` therefore matches the rows of a pipeline's evaluation with the
+CPG's rows of the SAME configurations (:func:`biped_mj.reporting.sources.compare`), and
 reports both success counts, their ratio and the split of the configurations into walked by
 both / by the network only / by the CPG only / by neither. This is what makes a sub-grid
 evaluation (e.g. the quarter grids ``out/grids/sub2_*.csv``) comparable with the CPG.
 
 ``biped-mj results RUN [RUN ...] --cpg out/grids --out table.md [--maps DIR]`` reads each
 run's ``selected.json`` (written by ``biped-mj eval --select``) and its per-set results, and
-writes one Markdown table: one row per run and split with the run's success, the CPG's on the
-same configurations, the ratio, and the paper's cell and ratio where the paper has one.
-``--maps`` draws the comparison maps (the paper's Figs. 11 and 14).
+writes one Markdown table (:func:`biped_mj.reporting.markdown.results_table`): one row per run
+and split with the run's success, the CPG's on the same configurations, the ratio, and the
+paper's cell and ratio where the paper has one. ``--maps`` draws the comparison maps (the
+paper's Figs. 11 and 14, :func:`biped_mj.viz.report_plots.comparison_map`).
 """
 
 from __future__ import annotations
 
-import math
-import re
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from biped_mj.errors import BipedError
-from biped_mj.experiments import paper
-
-SPLITS = paper.SPLITS
-
-#: the paper's numbers, from their one home (:mod:`biped_mj.experiments.paper`): the CPG's
-#: success (%) in Table 2, Tables 5 and 7 by (L2, M) cell, NN + NN at roughness 0 (Table 8)
-PAPER_CPG = {c.split: c.pct for c in paper.TABLE2}
-PAPER_TABLE5 = paper.TABLE5_VALUES
-PAPER_TABLE7 = paper.TABLE7_VALUES
-PAPER_NN_NN = paper.TABLE8_NN_VALUES[0]
-
-
-def split_of(label: str) -> str | None:
-    """The paper split a set label refers to ('sub2_val' -> 'val'), or None."""
-    hits = [s for s in SPLITS if re.search(rf"(^|[_\-.]){s}($|[_\-.])", label)]
-    return hits[0] if len(hits) == 1 else None
-
-
-def _key(row: dict[str, Any]) -> tuple:
-    """The configuration of a result row; a blank (NaN) field means its default."""
-    out = []
-    for k, d in (("u0", 0.0), ("ramp_deg", 0.0), ("roughness", 0.0), ("mass_scale", 1.0),
-                 ("torque_limit", math.inf)):  # fmt: skip
-        raw = row.get(k, d)
-        if isinstance(raw, tuple | list):  # six joint torque limits
-            out.append(tuple(round(float(x), 9) for x in raw))
-            continue
-        v = float(raw)
-        out.append(d if math.isnan(v) else round(v, 9))
-    return tuple(out)
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """Walking success of a pipeline and of the CPG on one set of configurations."""
-
-    label: str
-    n: int
-    walks: int
-    cpg_walks: int
-    both: int
-    only_net: int
-    only_cpg: int
-
-    @property
-    def rate(self) -> float:
-        return self.walks / self.n if self.n else math.nan
-
-    @property
-    def cpg_rate(self) -> float:
-        return self.cpg_walks / self.n if self.n else math.nan
-
-    @property
-    def ratio(self) -> float:
-        return self.walks / self.cpg_walks if self.cpg_walks else math.inf
-
-
-def compare(rows: list[dict[str, Any]], cpg_rows: list[dict[str, Any]],
-            label: str = "") -> Comparison:  # fmt: skip
-    """Match a pipeline's result rows with the CPG's rows of the same configurations.
-
-    Raises BipedError naming the first configuration the CPG results lack.
-    """
-    cpg = {_key(r): bool(r["success"]) for r in cpg_rows}
-    both = only_net = only_cpg = walks = cw = 0
-    for r in rows:
-        k = _key(r)
-        if k not in cpg:
-            raise BipedError(f"{label or 'results'}: the CPG results have no configuration "
-                             f"u0={r['u0']:g}, ramp_deg={r['ramp_deg']:g} "
-                             f"(roughness {r.get('roughness', 0):g}); give the CPG grid that "
-                             "contains it")  # fmt: skip
-        a, b = bool(r["success"]), cpg[k]
-        walks += a
-        cw += b
-        both += a and b
-        only_net += a and not b
-        only_cpg += b and not a
-    return Comparison(label, len(rows), walks, cw, both, only_net, only_cpg)
-
-
-def comparison_map(rows, cpg_rows, path: str | Path, title: str = "") -> None:
-    """Success map of a pipeline against the CPG (the paper's Figs. 11, 14), atomically.
-
-    Markers: walked by both, by the network only, by the CPG only, by neither.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from biped_mj.files import atomic_path
-
-    cpg = {_key(r): bool(r["success"]) for r in cpg_rows}
-    u = np.array([r["u0"] for r in rows])
-    ramp = np.array([r["ramp_deg"] for r in rows])
-    a = np.array([bool(r["success"]) for r in rows])
-    b = np.array([cpg[_key(r)] for r in rows])
-    c = compare(rows, cpg_rows, title)
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
-    for mask, style, name in (
-        (~a & ~b, dict(marker="x", c="0.7", s=12, linewidths=0.7), "neither"),
-        (a & b, dict(marker="s", c="tab:green", s=16), "both"),
-        (a & ~b, dict(marker="^", c="tab:blue", s=20), "network only"),
-        (~a & b, dict(marker="v", c="tab:red", s=20), "CPG only"),
-    ):
-        ax.scatter(u[mask], ramp[mask], label=f"{name} ({int(mask.sum())})", **style)
-    ax.set_xlabel("speed excitation u0")
-    ax.set_ylabel("ramp angle (deg, + uphill)")
-    ax.set_title(f"{title}\nnetwork {c.walks}/{c.n} ({100 * c.rate:.2f} %), "
-                 f"CPG {c.cpg_walks}/{c.n} ({100 * c.cpg_rate:.2f} %)".strip(),
-                 fontsize=10)  # fmt: skip
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+from biped_mj.reporting.paper import SPLITS, cpg_pct, paper_cell
+from biped_mj.reporting.sources import compare, config_key, cpg_file, split_of
 
 
 def _note(text: str) -> None:
     print(text, file=sys.stderr)
+
+
+def comparison_map(rows: list[dict[str, Any]], cpg_rows: list[dict[str, Any]],
+                   path: str | Path, title: str = "") -> None:  # fmt: skip
+    """The map of a pipeline's rows against the CPG's on the same configurations (the paper's
+    Figs. 11 and 14), drawn by :func:`biped_mj.viz.maps.comparison_map`."""
+    from biped_mj.viz.maps import comparison_map as draw
+
+    compare(rows, cpg_rows, title)  # a configuration the CPG lacks: one clear error
+    cpg = {config_key(r): bool(r["success"]) for r in cpg_rows}
+    draw([r["u0"] for r in rows], [r["ramp_deg"] for r in rows],
+         [bool(r["success"]) for r in rows], [cpg[config_key(r)] for r in rows], path, title)
 
 
 def _run_info(run: Path, log=_note) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -190,14 +83,6 @@ def _run_info(run: Path, log=_note) -> tuple[dict[str, Any], dict[str, Any]]:
     return sel, cfg
 
 
-def cpg_file(cpg_dir: str | Path, split: str, preset: str = "taga") -> Path:
-    """The CPG's full-grid results of ``split`` in ``cpg_dir``: ``cpg_mujoco_<split>.csv`` for
-    Taga's parameters (the default preset), ``cpg_<preset>_<split>.csv`` for another preset
-    (``cpg_wide_train.csv``: Table 13's CPG)."""
-    stem = "cpg_mujoco" if preset == "taga" else f"cpg_{preset}"
-    return Path(cpg_dir) / f"{stem}_{split}.csv"
-
-
 def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float,
               preset: str = "taga") -> list[dict[str, Any]]:  # fmt: skip
     from biped_mj.experiments.grid import read_header, read_results
@@ -215,17 +100,6 @@ def _cpg_rows(cpg_dir: Path, split: str, cache: dict, seconds: float,
         raise BipedError(f"{path} was simulated for {cpg_seconds} s but the network for "
                          f"{seconds} s: the verdicts are not comparable")  # fmt: skip
     return rows
-
-
-def paper_cell(pipeline: str, l2: float | None, m: int | None) -> tuple | None:
-    """The paper's (train, val, test) % for a pipeline's (L2, M) cell, or None."""
-    if pipeline == "torque" and l2 is not None:
-        return PAPER_TABLE5.get((float(l2), int(m or 0)))
-    if pipeline == "nn+pid" and l2 is not None:
-        return PAPER_TABLE7.get((float(l2), int(m or 0)))
-    if pipeline == "nn+nn":
-        return PAPER_NN_NN
-    return None
 
 
 def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None = None,
@@ -265,7 +139,7 @@ def summarise_run(run: str | Path, cpg_dir: str | Path, maps: str | Path | None 
             "batch_size": m, "epoch": epoch, "set": label, "split": split, "n": c.n,
             "walks": c.walks, "rate": c.rate, "cpg_walks": c.cpg_walks, "cpg_rate": c.cpg_rate,
             "ratio": c.ratio, "only_net": c.only_net, "only_cpg": c.only_cpg,
-            "paper": p, "paper_ratio": None if p is None else p / PAPER_CPG[split],
+            "paper": p, "paper_ratio": None if p is None else p / cpg_pct(split),
             "mse": (sel.get("mse") or {}).get(split),
             "curriculum": (f"{cfg['horizon_start']}:{cfg['horizon_epochs']}"
                            if cfg.get("horizon_epochs") else None),
@@ -305,28 +179,6 @@ def selection_table(rows: list[dict[str, Any]], table: str, command: str) -> dic
                          "mse": "approximation MSE (scaled) of the selected network on the "
                                 "data sets it was measured on"},
             "provenance": provenance()}  # fmt: skip
-
-
-def table_markdown(rows: list[dict[str, Any]]) -> str:
-    """The rows of :func:`summarise_run` as one Markdown table."""
-    head = ("| run | L2 | M | epoch | set | walks | CPG, same configs | ratio | network only / "
-            "CPG only | MSE | paper | paper ratio |\n|---|---|---|---|---|---|---|---|---|---|"
-            "---|---|\n")  # fmt: skip
-
-    def f(v, fmt):
-        return "" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
-
-    body = "".join(
-        f"| {r['run']}{'' if not r.get('curriculum') else ' (horizon ' + r['curriculum'] + ')'}"
-        f" | {f(r['l2'], 'g')} | {f(r['batch_size'], 'd')} | {r['epoch']} | "
-        f"{r['set']} | {r['walks']}/{r['n']} ({100 * r['rate']:.2f} %) | "
-        f"{r['cpg_walks']}/{r['n']} ({100 * r['cpg_rate']:.2f} %) | {r['ratio']:.2f} | "
-        f"{r['only_net']} / {r['only_cpg']} | {f(r['mse'], '.3g')} | "
-        f"{'' if r['paper'] is None else format(r['paper'], '.2f') + ' %'} | "
-        f"{f(r['paper_ratio'], '.2f')} |\n"
-        for r in rows
-    )
-    return head + body
 
 
 def compare_files(files: list[tuple[str, str | Path]], cpg_dir: str | Path,

@@ -23,6 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from biped_mj.errors import BipedError
+
 SPLITS = ("train", "val", "test")
 
 
@@ -45,7 +47,7 @@ class Cell:
 class Claim:
     """A statement of the paper about a table whose body the text lost (or about a figure)."""
 
-    key: str  #: a name the report's checker knows (``biped_mj.experiments.report.CHECKS``)
+    key: str  #: the name of its check in :data:`biped_mj.reporting.claims.CLAIMS`
     text: str
     where: str  #: section / page
 
@@ -265,3 +267,86 @@ def selected_pct(controller: str, split: str) -> tuple[float, Cell]:
         if c.controller == controller and c.split == split and c.cond() == cond:
             return c.pct, c
     raise KeyError((controller, split))
+
+
+def cpg_pct(split: str) -> float:
+    """The paper's CPG success (%) on a split (Table 2)."""
+    return next(c.pct for c in TABLE2 if c.split == split)
+
+
+def paper_cell(pipeline: str, l2: float | None, m: int | None) -> tuple[float, ...] | None:
+    """The paper's (train, val, test) % of a pipeline's (L2, M) cell (Tables 5 and 7; NN + NN:
+    Table 8 at roughness 0, the paper's only NN + NN setting), or None."""
+    if pipeline == "torque" and l2 is not None:
+        return TABLE5_VALUES.get((float(l2), int(m or 0)))
+    if pipeline == "nn+pid" and l2 is not None:
+        return TABLE7_VALUES.get((float(l2), int(m or 0)))
+    if pipeline == "nn+nn":
+        return TABLE8_NN_VALUES[0]
+    return None
+
+
+# ------------------------------------------------------------ the robustness summaries' form
+#: the robustness tables' summary names (``biped-mj robustness --table``) and paper items
+ROBUSTNESS_ITEMS = {"6_8": ("Table 6", "Table 8"), "9": ("Table 9",), "10": ("Table 10",)}
+
+
+def paper_numbers(table: str) -> dict[str, Any]:
+    """The paper's numbers for a robustness table's summary: controller -> grid -> level ->
+    success % (full grids), with ``page``; Table 10's columns are keyed as the robustness
+    experiment's controllers (``torque_l2-<L2>`` for the retrained torque networks,
+    ``nn+pid_limit``, ``nn+nn_limit``) with level ``limit``; Table 9 (whose numbers the text
+    lost) carries the paper's claims instead."""
+    if table not in ROBUSTNESS_ITEMS:
+        raise BipedError(f"unknown robustness table {table!r} (known: "
+                         f"{', '.join(ROBUSTNESS_ITEMS)})")
+    items = ROBUSTNESS_ITEMS[table]
+    out: dict[str, Any] = {}
+    if table == "6_8":
+        for item in items:
+            for c in cells(item):
+                lv = f"{c.cond()['roughness']:g}"
+                out.setdefault(c.controller, {}).setdefault(c.split, {})[lv] = c.pct
+    elif table == "10":
+        names = {"cpg": "cpg", "nn+pid": "nn+pid_limit", "nn+nn": "nn+nn_limit"}
+        for c in cells("Table 10"):
+            name = names.get(c.controller) or f"torque_l2-{c.cond()['l2']:g}"
+            out.setdefault(name, {}).setdefault(c.split, {})["limit"] = c.pct
+        out["pid_gains_limited"] = list(ITEMS["Table 10"].facts["pid_gains_limited"])
+    else:
+        out["claims"] = {cl.key: cl.text for cl in ITEMS["Table 9"].claims}
+        out["note"] = "the text lost the body of Table 9 (its levels and numbers)"
+    out["page"] = "; ".join(f"{i} (p. {ITEMS[i].page}, {ITEMS[i].where})" for i in items)
+    return out
+
+
+# ------------------------------------------------ Tables 11 and 12, as their summaries quote them
+#: what the paper says of Table 11 (sec. 4.6), as ``biped-mj stability-table --table 11`` quotes
+#: it in its JSON and Markdown (the checks of the report are the Item's claims)
+TABLE11_TEXT = {
+    "numbers": "not in the text we have (the table's body is lost in the extraction)",
+    "statements": [
+        "the NNBCs satisfy the COG criterion for a lower share of the walking time than the CPG",
+        "the position controllers slightly less than the torque controller",
+        "the ZMP criterion holds for slightly shorter durations than COG: the stance ground "
+        "forces fluctuate with high amplitude, which puts noise in the second derivatives of "
+        "the state used for the ZMP; the ZMP oscillates back and forth about the support "
+        "polygon without leaving it permanently",
+        "highest ZMP shares for the torque controller, lowest for the position controllers",
+        "support polygon redefined as the interval between the feet's horizontal "
+        "projections, independently of contact; only successful walks analysed",
+    ],
+}
+
+#: what the paper says of Table 12 (sec. 4.6), as ``biped-mj stability-table --table 12`` quotes it
+TABLE12_TEXT = {
+    "numbers": "not in the text we have (the table's body is lost in the extraction)",
+    "case": "ramp 0 deg, u0 = 6.41, 'all controllers acquire successful locomotion' there",
+    "statements": [
+        "all eigenvalues inside the unit circle (locally stable limit cycles)",
+        "the CPG has the eigenvalues of lowest amplitude (fastest recovery)",
+        "among the NNBCs the torque controller has the highest eigenvalue amplitude",
+    ],
+    "section": "h = [x2, x1', x2'] at the apex: right thigh in front of the hip, hip at its "
+    "highest point in the step (eq. 27); D of eq. 30 by numerical differences",
+}

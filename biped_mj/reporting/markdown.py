@@ -1,0 +1,286 @@
+"""Every Markdown table of the project's results: the per-table ``.md`` files and the report's.
+
+Each renderer takes the rows of a result document (the JSON it is written beside, or the
+report's measurements) and returns text; it reads no file and runs nothing, so a table's
+``.md`` always says what its rows say:
+
+* :func:`robustness_table`: Tables 6 and 8, 9, 10 (``biped-mj robustness``'s summary);
+* :func:`results_table`: selected runs beside the CPG (``biped-mj results``);
+* :func:`readings_table`: the CPG under each terrain reading (``biped-mj terrain-readings``);
+* :func:`table11` and :func:`table12`: COG/ZMP shares and the return map's eigenvalues
+  (``biped-mj stability-table``);
+* :func:`compared_table` and :func:`rows_table`: the report's section tables.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from biped_mj.experiments.robustness import TableSpec
+from biped_mj.reporting.paper import SPLITS
+from biped_mj.reporting.sources import CONTROLLERS, NAMES, Measured, close, fmt_cond, matches
+from biped_mj.reporting.verdicts import Compared, paper_cpg
+
+#: the paper's grids, in its column order
+PAPER_GRIDS = SPLITS
+
+
+def pct_text(v: float | None) -> str:
+    """A percentage as a table cell ('' for none)."""
+    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.2f} %"
+
+
+def compared_table(cmp: list[Compared], extra: list[Measured] = ()) -> list[str]:
+    """Rows: paper cell | ours | CPG same configs | ratio | paper ratio | delta | tol | ok."""
+    lines = ["| controller | grid | condition | ours | CPG, same configurations | ratio to CPG "
+             "| paper | paper's ratio to its CPG | difference | tolerance | within |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in cmp:
+        m = c.ours
+        cond = fmt_cond(dict(c.cell.condition))
+        pcpg = paper_cpg(c.cell)
+        pratio = "" if c.cell.controller == "cpg" or not pcpg else f"{c.cell.pct / pcpg:.2f}"
+        if m is None:
+            lines.append(f"| {NAMES.get(c.cell.controller, c.cell.controller)} | "
+                         f"{c.cell.split} | {cond} | not run | | | {c.cell.pct:g} % | "
+                         f"{pratio} | | | |")  # fmt: skip
+            continue
+        ours_cond = fmt_cond(m.cond())
+        differ = [k for k, v in c.cell.condition if not close(m.cond().get(k), v)]
+        if differ:
+            ours_cond += f" (paper: {cond})"
+        lines.append(
+            f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | {ours_cond} | {m.count()}"
+            f"{'' if m.spread is None else f' (+/- {m.spread:.2f})'} | "
+            f"{cpg_cell(m)} | {ratio_text(m)} | {c.cell.pct:g} % | {pratio} | "
+            f"{c.delta:+.2f} pts | {c.tol:.2f} | {'yes' if c.within else '**no**'} |")
+    for m in extra:
+        cell = next((c.cell for c in cmp if matches(c.cell, m)), None)
+        what = ("(no paper cell)" if cell is None else
+                f"{cell.pct:g} % (another variant of this cell; not judged)")
+        lines.append(f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | "
+                     f"{fmt_cond(m.cond())} | {m.count()} | {cpg_cell(m)} | {ratio_text(m)} | "
+                     f"{what} | | | | |")  # fmt: skip
+    return lines
+
+
+def cpg_cell(m: Measured) -> str:
+    """The CPG's walks on a measurement's configurations, as a table cell."""
+    if m.controller == "cpg":
+        return ""
+    if m.cpg_walks is not None and m.configs:
+        return f"{m.cpg_walks}/{m.configs} ({100 * m.cpg_walks / m.configs:.2f} %)"
+    return "not in the results"
+
+
+def ratio_text(m: Measured) -> str:
+    """A measurement's ratio to the CPG on the same configurations, as a table cell."""
+    return "" if m.cpg_ratio is None else f"{m.cpg_ratio:.2f}"
+
+
+def rows_table(ms: list[Measured]) -> list[str]:
+    """Measurements with their CPG on the same configurations (a claims-judged table's rows)."""
+    if not ms:
+        return []
+    out = ["| controller | grid | condition | success | CPG, same configurations | ratio |",
+           "|---|---|---|---|---|---|"]
+    for m in sorted(ms, key=lambda m: (m.controller, str(m.split), fmt_cond(m.cond()))):
+        out.append(f"| {NAMES.get(m.controller, m.controller)} | {m.grid} | "
+                   f"{fmt_cond(m.cond())} | {m.count()} | {cpg_cell(m)} | {ratio_text(m)} |")
+    return out
+
+
+def results_table(rows: list[dict[str, Any]]) -> str:
+    """The rows of :func:`biped_mj.reporting.results.summarise_run` as one Markdown table."""
+    head = ("| run | L2 | M | epoch | set | walks | CPG, same configs | ratio | network only / "
+            "CPG only | MSE | paper | paper ratio |\n|---|---|---|---|---|---|---|---|---|---|"
+            "---|---|\n")  # fmt: skip
+
+    def f(v, fmt):
+        return "" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+    body = "".join(
+        f"| {r['run']}{'' if not r.get('curriculum') else ' (horizon ' + r['curriculum'] + ')'}"
+        f" | {f(r['l2'], 'g')} | {f(r['batch_size'], 'd')} | {r['epoch']} | "
+        f"{r['set']} | {r['walks']}/{r['n']} ({100 * r['rate']:.2f} %) | "
+        f"{r['cpg_walks']}/{r['n']} ({100 * r['cpg_rate']:.2f} %) | {r['ratio']:.2f} | "
+        f"{r['only_net']} / {r['only_cpg']} | {f(r['mse'], '.3g')} | "
+        f"{'' if r['paper'] is None else format(r['paper'], '.2f') + ' %'} | "
+        f"{f(r['paper_ratio'], '.2f')} |\n"
+        for r in rows
+    )
+    return head + body
+
+
+def _level_text(axis: str, cond: dict[str, Any]) -> str:
+    v = cond[axis]
+    if isinstance(v, list):
+        return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+    return f"{v:g}"
+
+
+def robustness_table(doc: dict[str, Any], spec: TableSpec,
+                     notes: Sequence[str] = ()) -> str:  # fmt: skip
+    """The table as Markdown: per level and grid, ours (mean +- spread, walks/configs) and the
+    paper's number for each controller, and each network's ratio to the CPG."""
+    rows = doc["rows"]
+    paper = doc["paper"]
+    ctrls = [c for c in CONTROLLERS if any(r["controller"] == c for r in rows)]
+    ctrls += sorted({r["controller"] for r in rows} - set(ctrls))
+    by = {(r["controller"], r["grid"], _level_text(spec.axis, r["condition"])): r for r in rows}
+    levels = sorted({_level_text(spec.axis, r["condition"]) for r in rows},
+                    key=lambda t: (len(t) if t.startswith("[") else 0, t if t.startswith("[")
+                                   else float(t)))  # fmt: skip
+    grids = sorted({r["grid"] for r in rows}, key=lambda g: [
+        i for i, b in enumerate(PAPER_GRIDS) if g.endswith(b)] or [9])  # fmt: skip
+    p = doc["protocol"]
+    out = [f"# {spec.title}", "",
+           f"Physics: {p['physics']}; {p['seconds']} s per run; grids {', '.join(p['grids'])}; "
+           f"terrain seeds {p['seeds']}. Command: `{doc['command']}`.", "",
+           "Each cell: ours, success % (mean over seeds +- sample std, walks / configurations), "
+           "then the paper's % on the full grid in brackets; `x` = ratio to the CPG on the "
+           "same configurations, condition and seeds.", ""]  # fmt: skip
+    out += [f"- {n}" for n in notes] + ([""] if notes else [])
+    head = f"| {spec.axis} | grid | " + " | ".join(ctrls) + " |"
+    out += [head, "|" + "---|" * (2 + len(ctrls))]
+    for lv in levels:
+        for g in grids:
+            if not any((c, g, lv) in by for c in ctrls):
+                continue  # a grid not run at this level (the paper's numbers are in the JSON)
+            cells = []
+            for c in ctrls:
+                r = by.get((c, g, lv))
+                base = g.rpartition("_")[2]
+                key = "limit" if spec.axis == "torque_limit" else lv
+                pv = ((paper.get(c) or {}).get(base) or {}).get(key)
+                ptxt = f" [{pv:g}]" if isinstance(pv, int | float) else ""
+                if r is None:
+                    cells.append("-" + ptxt)
+                    continue
+                sp = f" +- {r['spread_pct']:.1f}" if "spread_pct" in r else ""
+                w = r["walks"]
+                wt = f"{w:.1f}" if isinstance(w, float) and not float(w).is_integer() else f"{w:g}"
+                ratio = f", x{r['cpg_ratio']:.2f}" if r["cpg_ratio"] is not None and c != "cpg" \
+                    else ""  # fmt: skip
+                cells.append(f"{r['success_pct']:.2f}{sp} ({wt}/{r['configs']}{ratio}){ptxt}")
+            out.append(f"| {lv} | {g} | " + " | ".join(cells) + " |")
+    if spec.axis == "torque_limit":  # the paper's columns, ours or not
+        cols = [k for k, v in paper.items() if isinstance(v, dict) and "train" in v]
+        out += ["", "The paper's Table 10 (full grids, train / val / test %): " + "; ".join(
+            f"{k} " + " / ".join(f"{paper[k][g]['limit']:g}" for g in PAPER_GRIDS if g in paper[k])
+            for k in cols) + "."]  # fmt: skip
+    conf = doc.get("confirmation") or []
+    if conf:
+        out += ["", "## Confirmation in another physics mode", "",
+                "| controller | grid (cells compared) | condition | seed | configs | walks | "
+                "verdict agreement |",
+                "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for c in conf:
+            walks = ", ".join(f"{k} {v}" for k, v in c["walks"].items())
+            out.append(f"| {c['controller']} | {c['grid']} vs {c['compared_with']} | "
+                       f"{json.dumps(c['condition'])} | "
+                       f"{c['seed']} | {c['configs']} | {walks} | "
+                       f"{c['verdict_agreement_pct']:.1f} % |")  # fmt: skip
+    return "\n".join(out) + "\n"
+
+
+def readings_table(doc: dict[str, Any]) -> str:
+    """:func:`biped_mj.reporting.robustness.reading_curves` as a Markdown table: one row per
+    roughness, one column per reading (walks, ratio to flat ground, walks lost / gained), the
+    paper's ratio last."""
+    rows = doc["rows"]
+    keys = sorted({(r["reading"], r["contact"]) for r in rows})
+    levels = sorted({r["roughness"] for r in rows})
+    by = {(r["reading"], r["contact"], r["roughness"]): r for r in rows if r["seed"] == 0}
+    f = doc["flat"]
+    out = ["# The CPG on rough terrain under each terrain reading", "",
+           f"Flat ground: {f['walks']}/{f['configs']} walk ({f['file']}; physics "
+           f"{(f.get('physics') or {}).get('mode', '?')}). Each cell: walks, ratio to flat "
+           "ground, verdicts flipped against flat ground (-lost / +gained). Paper: its CPG's "
+           "training-grid success at that multiplier / its 32.1 % on level ground (Table 6).",
+           "", "| roughness (m) | " + " | ".join(f"{a} / {b}" for a, b in keys)
+           + " | paper ratio |", "|---|" + "---|" * (len(keys) + 1)]  # fmt: skip
+    for lv in levels:
+        cells = []
+        for a, b in keys:
+            r = by.get((a, b, lv))
+            cells.append("-" if r is None else f"{r['walks']} (x{r['ratio_to_flat']:.2f}; "
+                         f"-{r['lost']} +{r['gained']})")  # fmt: skip
+        pr = next((r["paper_ratio"] for r in rows if r["roughness"] == lv
+                   and r["paper_ratio"] is not None), None)  # fmt: skip
+        out.append(f"| {lv:g} | " + " | ".join(cells) + f" | {'-' if pr is None else pr} |")
+    return "\n".join(out) + "\n"
+
+
+# ------------------------------------------------------------------------- Tables 11 and 12
+
+
+def _share(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:.1f} %"
+
+
+def table11(doc: dict[str, Any]) -> str:
+    """Table 11 (:func:`biped_mj.reporting.stability.table11`'s document): per controller and
+    grid the share of walking time the COG and the ZMP (three estimates) and the COP lie
+    between the feet, with the protocol and the paper's statements."""
+    protocol, paper = doc["protocol"], doc["paper"]
+    lines = ["# Table 11: share of walking time the COG and the ZMP lie between the feet\n",
+             "| controller | grid | walks | COG | ZMP (1e-4 s accel.) | ZMP (forces) | "
+             "ZMP (100 Hz accel.) | COP (ground forces only) | mean abs ZMP accel. - "
+             "forces (mm) |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in doc["rows"]:
+        sh, ag = r["shares"], r["agreement"]
+        mm = ag.get("zmp_vs_forces_m")
+        lines.append(f"| {r['controller']} | {r['grid']} | {r['walks']} / {r['n']} | "
+                     f"{_share(sh['cog'])} | {_share(sh['zmp'])} | {_share(sh['zmp_forces'])} | "
+                     f"{_share(sh['zmp_100hz'])} | {_share(sh['cop'])} | "
+                     f"{'-' if mm is None else f'{1e3 * mm:.2f}'} |")  # fmt: skip
+    lines += ["", f"Protocol: grids {', '.join(protocol['grids'])}; physics "
+              f"{', '.join(p['mode'] for p in protocol['physics'])}; "
+              f"{', '.join(str(s) for s in protocol['seconds'])} s per walk. {protocol['note']}",
+              "", "Paper (Section 4.6): " + "; ".join(paper["statements"]) + ". Its numbers: "
+              + paper["numbers"] + "."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def _float(v: float | None) -> float:
+    """A number of a table document (JSON stores NaN as null)."""
+    return math.nan if v is None else float(v)
+
+
+def _eigenvalue(z: Sequence[float]) -> str:
+    re_, im = z
+    return f"{re_:.4f}" if abs(im) < 5e-5 else f"{re_:.4f} {'+' if im >= 0 else '-'} {abs(im):.4f}i"
+
+
+def table12(doc: dict[str, Any]) -> str:
+    """Table 12 (:func:`biped_mj.reporting.stability.table12`'s document): per controller the
+    settled limit cycle, the return map's eigenvalues and moduli, their sensitivity to the
+    finite-difference step, the apex jitter and the decay of a direct simulation."""
+    protocol, paper = doc["protocol"], doc["paper"]
+    lines = ["# Table 12: eigenvalues of the apex return map's Jacobian\n",
+             "| controller | u0 | ramp | settled (strides) | residual max abs S(h*) - h* | "
+             "eigenvalues (median delta) | moduli | largest modulus for each delta | apex "
+             "jitter | direct simulation decay per stride |",
+             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for row in doc["rows"]:
+        sens = row["largest_modulus_per_delta"]
+        st = f"yes ({row['strides']})" if row["settled"] else f"no ({row['apexes']} apexes)"
+        per = row["period_apexes"]
+        name = row["controller"] + (f" ({per}-apex return)" if per > 1 else "") + (
+            " (left-thigh section)" if row["section_leg"] != "right" else "")
+        lines.append(f"| {name} | {row['u0']:.3g} | {row['ramp_deg']:g} | {st} | "
+                     f"{row['fixed_point_residual_norm']:.2e} | "
+                     f"{'; '.join(_eigenvalue(z) for z in row['eigenvalues'])} | "
+                     f"{', '.join(f'{m:.4f}' for m in row['moduli'])} | "
+                     f"{', '.join(f'{k}: {v:.4f}' for k, v in sens.items())} | "
+                     f"{_float(row['jitter']):.1e} | "
+                     f"{_float(row['validation_decay_per_stride']):.4f} |")
+    lines += ["", f"Protocol: {protocol['section']['definition']}; physics "
+              f"{protocol['physics'][0]['mode']}. {protocol['note']}", "",
+              "Paper (Section 4.6, " + paper["case"] + "): " + "; ".join(paper["statements"])
+              + ". Its numbers: " + paper["numbers"] + "."]  # fmt: skip
+    return "\n".join(lines) + "\n"
