@@ -49,6 +49,7 @@ COMMAND_MODULES = (
     "biped_mj.cli.report",
     "biped_mj.cli.demo",
     "biped_mj.cli.robustness",
+    "biped_mj.cli.limits",
     "biped_mj.cli.stability",
     "biped_mj.cli.view",
 )

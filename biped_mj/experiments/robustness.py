@@ -368,3 +368,131 @@ def torque_limits_doc(peaks: dict[str, Any], fraction: float, source: str,
             "joints": ["Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6"], **peaks,
             "source": source, "physics": physics.to_dict(), **provenance()}  # fmt: skip
 
+
+# ----------------------------------------------------------------- readings of the limit
+
+
+#: the start-up transient left out by the "after the transient" readings (s): the CPG's first
+#: second, where its torques peak before the gait settles
+TRANSIENT_S = 1.0
+#: bin width (N m) and range of the |torque| histograms behind the percentile readings
+HIST_STEP = 1.0
+HIST_MAX = 2000.0
+#: the percentiles of the percentile readings
+PERCENTILES = (99.0, 99.9)
+
+
+@dataclass
+class TorqueStatistics:
+    """The CPG's generated torques |Tr1..Tr6| (N m) on a set of configurations, at the physics
+    rate: per configuration and joint the peak over the run and after :data:`TRANSIENT_S`, and
+    histograms (bins of :data:`HIST_STEP`) of every sample, over the run and after the
+    transient; a failed run counts up to its fall."""
+
+    configs: list
+    success: np.ndarray  #: (n,) bool
+    peak: np.ndarray  #: (n, 6)
+    peak_late: np.ndarray  #: (n, 6), after the transient
+    hist: np.ndarray  #: (n, 6, bins) int64, every sample
+    hist_late: np.ndarray  #: (n, 6, bins), after the transient
+    physics: Any
+    seconds: float
+
+
+def cpg_torque_statistics(configs: Sequence, cpg_params=None, body=None, options=None,
+                          physics=None, seconds: float = 10.0, nthread: int = 1,
+                          progress: Callable[[int], None] | None = None,
+                          ) -> TorqueStatistics:  # fmt: skip
+    """Run the CPG on ``configs`` (e.g. every configuration of the training grid) and gather
+    what every reading of Table 10's limit needs (:class:`TorqueStatistics`)."""
+    from biped_mj.control.cpg import CPG, preset
+    from biped_mj.experiments.simulate import simulate
+    from biped_mj.physics.config import Physics, make_engine
+    from biped_mj.physics.params import BodyParams, Options
+
+    configs = list(configs)
+    if not configs:
+        raise BipedError("no configurations for the CPG's torque statistics")
+    physics = physics or Physics()
+    body, options = body or BodyParams(), options or Options()
+    params = cpg_params or preset("taga")
+    n = len(configs)
+    cpg = CPG(params, n=n, u0=np.array([c.u0 for c in configs]), options=options)
+    cpg.physics_rate = True
+    eng = make_engine("mujoco", configs, body, options, dt=physics.dt,
+                      integrator=physics.integrator, nthread=nthread)  # fmt: skip
+    bins = int(round(HIST_MAX / HIST_STEP))
+    peak, late = np.zeros((n, 6)), np.zeros((n, 6))
+    hist = np.zeros((n, 6, bins), dtype=np.int64)
+    hist_late = np.zeros((n, 6, bins), dtype=np.int64)
+    joints = np.arange(6)[None, :]
+    start_late = int(round(TRANSIENT_S / physics.dt))
+
+    def observe(step: int, obs, torque: np.ndarray, engine) -> None:
+        ids = engine.ids
+        a = np.abs(np.asarray(torque, dtype=float))
+        b = np.minimum((a / HIST_STEP).astype(np.int64), bins - 1)
+        peak[ids] = np.maximum(peak[ids], a)
+        np.add.at(hist, (ids[:, None], joints, b), 1)
+        if step >= start_late:
+            late[ids] = np.maximum(late[ids], a)
+            np.add.at(hist_late, (ids[:, None], joints, b), 1)
+
+    res = simulate(eng, cpg, seconds, observer=observe, progress=progress)
+    return TorqueStatistics(configs, np.asarray(res.success.success, dtype=bool), peak, late,
+                            hist, hist_late, physics, seconds)  # fmt: skip
+
+
+def _percentile(hist: np.ndarray, q: float) -> np.ndarray:
+    """The q-th percentile (N m, the upper edge of its bin) of each joint's pooled histogram
+    (6, bins)."""
+    cum = np.cumsum(hist, axis=1)
+    total = cum[:, -1:]
+    idx = np.argmax(cum >= np.maximum(total * q / 100.0, 1), axis=1)
+    return (idx + 1) * HIST_STEP
+
+
+def limit_readings(stats: TorqueStatistics, decimated: np.ndarray | None = None,
+                   fraction: float = 0.25) -> list[dict[str, Any]]:  # fmt: skip
+    """Every reading of "25 % of the highest joint torques generated" (sec. 4.5), each a dict
+    with its name, what it reads, the six limits (``fraction`` x the statistic, N m, Tr1..Tr6)
+    and the statistic itself. The readings cross:
+
+    * the patterns: every training pattern (a failed run up to its fall) or only the successful
+      ones (the data set's);
+    * the statistic: the peak over every sample, the peak after the start-up transient
+      (:data:`TRANSIENT_S`), or a high percentile (:data:`PERCENTILES`) of every sample;
+    * the rate: the physics rate, or the decimated 100 Hz data set (``decimated``: its torque
+      targets, (P, T, 6) in N m; successful patterns only);
+    * one limit per joint, or one for all joints (the largest of the six).
+    """
+    if not (0 < fraction <= 1):
+        raise BipedError(f"fraction must be in (0, 1], got {fraction!r}")
+    stat: dict[tuple[str, str, str], np.ndarray] = {}
+    for pats, mask in (("all", np.ones(len(stats.success), bool)), ("successful", stats.success)):
+        if not mask.any():
+            continue
+        stat[("physics", pats, "peak")] = stats.peak[mask].max(axis=0)
+        stat[("physics", pats, "peak_after_transient")] = stats.peak_late[mask].max(axis=0)
+        pooled = stats.hist[mask].sum(axis=0)
+        for q in PERCENTILES:
+            stat[("physics", pats, f"p{q:g}")] = _percentile(pooled, q)
+    if decimated is not None and len(decimated):
+        a = np.abs(np.asarray(decimated, dtype=float)).reshape(-1, decimated.shape[-1])
+        steps = decimated.shape[1]
+        skip = int(round(TRANSIENT_S * steps / stats.seconds))
+        stat[("decimated", "successful", "peak")] = a.max(axis=0)
+        stat[("decimated", "successful", "peak_after_transient")] = np.abs(
+            decimated[:, skip:]).reshape(-1, decimated.shape[-1]).max(axis=0)
+        for q in PERCENTILES:
+            stat[("decimated", "successful", f"p{q:g}")] = np.percentile(a, q, axis=0)
+    out = []
+    for (rate, pats, what), v in stat.items():
+        for joints in ("per_joint", "one"):
+            vals = v if joints == "per_joint" else np.full(6, v.max())
+            out.append({"name": f"{rate}-{pats}-{what}-{joints}", "rate": rate,
+                        "patterns": pats, "statistic": what, "joints": joints,
+                        "fraction": fraction, "statistic_nm": [round(float(x), 6) for x in vals],
+                        "limits": [round(float(fraction * x), 6) for x in vals]})  # fmt: skip
+    return out
+

@@ -1,0 +1,87 @@
+"""``biped-mj limit-readings``: every reading of Table 10's "25 % of the highest joint torques".
+
+Runs the CPG on a grid (by default every configuration of the training grid, in the exact
+mode, the data set's physics) once, gathers the peaks and histograms of its generated torques
+(:func:`biped_mj.experiments.robustness.cpg_torque_statistics`) and writes every reading's
+six limits (:func:`~biped_mj.experiments.robustness.limit_readings`) to one JSON, each ready
+for ``biped-mj robustness --table 10 --levels``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from biped_mj.cli.common import (
+    add_model_args,
+    add_physics_args,
+    build_model_params,
+    grid_name,
+    physics_from_args,
+    positive_float,
+    progress_bar,
+)
+from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
+
+
+def _args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--grid", type=grid_name, default="train",
+                   help="the configurations whose CPG torques are read (default: the training "
+                        "grid, every pattern of the data set's generation)")  # fmt: skip
+    p.add_argument("--data", default=None,
+                   help="the torque data set (.h5) for the decimated readings (its train "
+                        "split's Tr1..Tr6); none: physics-rate readings only")  # fmt: skip
+    p.add_argument("--fraction", type=positive_float, default=0.25,
+                   help="limit = fraction x the statistic (the paper: 0.25)")
+    p.add_argument("--seconds", type=positive_float, default=10.0)
+    p.add_argument("--threads", type=int, default=1, help="MuJoCo threads (0 = all cores)")
+    p.add_argument("--out", "-o", required=True, help="readings JSON")
+    add_physics_args(p)
+    add_model_args(p)
+
+
+@register("limit-readings", _args)
+def cmd_limit_readings(args) -> int:
+    """Every reading of Table 10's torque limit, from one run of the CPG on a grid."""
+    from pathlib import Path
+
+    from biped_mj.experiments.grid import grid_configs
+    from biped_mj.experiments.robustness import cpg_torque_statistics, limit_readings
+    from biped_mj.files import atomic_write_text, check_writable, plain, provenance
+
+    if args.threads < 0:
+        raise UsageError(f"--threads must be >= 0, got {args.threads}")
+    if args.fraction > 1:
+        raise UsageError(f"--fraction must be in (0, 1], got {args.fraction}")
+    out = check_writable(args.out, "--out")
+    if out.suffix != ".json":
+        raise UsageError(f"--out must end in .json, got {args.out!r}")
+    decimated = None
+    if args.data is not None:
+        from biped_mj.learning.dataset_files import read_dataset
+
+        if not Path(args.data).is_file():
+            raise UsageError(f"--data {args.data}: no such data set file")
+        ds = read_dataset(args.data)
+        if ds.scenario != "torque":
+            raise UsageError(f"--data {args.data} is the {ds.scenario!r} data set, not the "
+                             "torque one")  # fmt: skip
+        decimated = ds.physical("train")[1]
+    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
+    phys = physics_from_args(args)
+    cfgs = grid_configs(args.grid)
+    bar = progress_bar(int(round(args.seconds / phys.dt)), f"CPG torques on {args.grid}")
+    stats = cpg_torque_statistics(cfgs, cpg, body, opts, phys, args.seconds, args.threads,
+                                  progress=bar.update)  # fmt: skip
+    bar.close()
+    readings = limit_readings(stats, decimated, args.fraction)
+    doc = {"grid": args.grid, "configs": len(cfgs), "walks": int(stats.success.sum()),
+           "seconds": args.seconds, "physics": phys.to_dict(), "data": args.data,
+           "readings": readings, **provenance(physics=phys.to_dict())}  # fmt: skip
+    atomic_write_text(out, json.dumps(plain(doc), indent=1) + "\n")
+    for r in readings:
+        print(f"{r['name']}: " + ", ".join(f"{v:.1f}" for v in r["limits"]))
+    print(f"{len(readings)} readings from {len(cfgs)} configurations ({doc['walks']} walk); "
+          f"wrote {out}")
+    return 0
