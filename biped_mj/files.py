@@ -198,6 +198,30 @@ def git_commit() -> str:
         return "unknown"
 
 
+def repository_root() -> Path | None:
+    """The source checkout this package runs from (the folder holding ``pyproject.toml``,
+    ``biped_mj/`` and ``models/``), or None when it runs from an installed wheel."""
+    here = Path(__file__).resolve().parent.parent
+    if (here / "pyproject.toml").is_file() and (here / "models").is_dir():
+        return here
+    return None
+
+
+def shown_path(path: str | os.PathLike[str]) -> str:
+    """A path as committed files and reports name it: relative to the repository root when it
+    lies inside the checkout, else relative to the working folder when inside it, else as
+    given. No absolute path of the machine that made a file gets into the file this way."""
+    p = Path(path)
+    resolved = p.resolve()
+    for base in (repository_root(), Path.cwd().resolve()):
+        if base is not None:
+            try:
+                return resolved.relative_to(base).as_posix()
+            except ValueError:
+                pass
+    return p.as_posix()
+
+
 def command_line(argv: list[str] | None = None) -> str:
     """The ``biped-mj ...`` command of this process, shell-quoted ("" when not run from one)."""
     argv = sys.argv if argv is None else argv

@@ -16,7 +16,8 @@ from biped_mj.reporting.sources import Measured, Sources
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
-STATUSES = {"reproduced", "differs", "not run", "not compared"}
+STATUSES = {"reproduced", "exceeds", "short", "differs", "holds", "does not hold", "not run",
+            "not compared"}
 
 
 def _build(res: Path, tmp: Path) -> tuple[str, dict[str, bytes], dict[str, str]]:
@@ -49,15 +50,19 @@ def test_builds_deterministically(tmp_path):
     assert a[1] == b[1] and len(a[1]) >= 4
     text, _, status = a
     assert set(status) == set(paper.ORDER)
-    assert set(status.values()) <= STATUSES
+    assert {v for s in status.values() for v in s.split(", ")} <= STATUSES
     assert "Today:" in text and "Tolerance" in text
     for item in paper.ORDER:  # every item in the top table, with a status that is not blank
-        assert re.search(rf"\| \[{re.escape(item)}\]\(#[^)]*\) \|.*\| \*\*[a-z ]+\*\* \|", text)
+        assert re.search(rf"\| \[{re.escape(item)}\]\(#[^)]*\) \|.*\| \*\*[a-z ,]+\*\* \|", text)
     # today's statuses of the committed results
-    assert status["Table 2"] == "differs" and status["Table 4"] == "reproduced"
-    assert status["Table 3"] == "differs" and status["Fig. 14"] == "differs"
-    assert status["Remark 1"] == "differs" and status["Table 13"] == "differs"
-    assert status["Fig. 10"] == "reproduced"
+    assert status["Table 2"] == "differs" and status["Table 4"] == "holds"
+    assert status["Table 3"] == "does not hold" and status["Fig. 14"] == "exceeds"
+    assert status["Remark 1"] == "does not hold" and status["Table 13"] == "does not hold"
+    assert status["Fig. 10"] == "holds"
+    # the summary line counts every verdict: cells and statements
+    assert re.search(r"Today: cells: \d+ reproduced, \d+ exceeds, \d+ short, \d+ differs; "
+                     r"the paper's statements: \d+ hold, \d+ do not hold; items: 0 not run",
+                     text)
 
 
 def test_missing_results_show_as_not_run(tmp_path):
@@ -146,17 +151,17 @@ def test_fixture_tables_of_the_new_shape(tmp_path):
         {"controller": "torque", "grid": "test", "configuration": 2, "success_pct": 20,
          "mse": 0.005}])
     text, figs, status = _build(res, tmp_path / "o")
-    assert status["Table 10"] == "differs"
+    assert status["Table 10"] == "short"  # a network below the paper's, the CPG within
     assert "-28.39 pts" in text  # NN + PID test: 40 vs 68.39 %
     assert status["Table 6"] == "reproduced" and status["Table 8"] == "reproduced"
     assert status["Fig. 12"] == "reproduced" and "fig12_roughness.png" in figs
-    assert status["Table 9"] == "differs" and "does not hold" in text
-    assert status["Table 11"] == "reproduced"
-    assert status["Table 12"] == "reproduced" and "table12_eigenvalues.png" in figs
-    assert status["Fig. 15"] == "reproduced" and "fig15_limit_cycles.png" in figs
-    assert status["Table 13"] == "reproduced"
-    assert status["Remark 1"] == "reproduced"
-    assert status["Table 3"] == "reproduced"
+    assert status["Table 9"] == "does not hold" and "does not hold" in text
+    assert status["Table 11"] == "holds"
+    assert status["Table 12"] == "holds" and "table12_eigenvalues.png" in figs
+    assert status["Fig. 15"] == "holds" and "fig15_limit_cycles.png" in figs
+    assert status["Table 13"] == "holds"
+    assert status["Remark 1"] == "holds"
+    assert status["Table 3"] == "holds"
     assert "biped-mj make table10_torque_limit.json" in text  # the command
     assert '"physics": "exact"' in text  # the protocol
 
@@ -387,14 +392,14 @@ def test_table13_same_configurations_and_fig10(tmp_path):
                                   "boundary": [True, False, True], "outer_share": 1.5}}}
     (res / "fig10_torque_mse.json").write_text(json.dumps(fig10))
     text, figs, status = _build(res, tmp_path / "a")
-    assert status["Table 13"] == "reproduced" and "holds in all 2 comparisons" in text
-    assert status["Fig. 10"] == "reproduced" and "fig10_torque_mse.png" in figs
+    assert status["Table 13"] == "holds" and "holds in all 2 comparisons" in text
+    assert status["Fig. 10"] == "holds" and "fig10_torque_mse.png" in figs
     assert "train x1.50" in text
     _table(res, "table13_wide.json", [dict(row, controller="nn+nn", grid="sub2_val", walks=90)])
     fig10["splits"]["train"]["outer_share"] = 0.8
     (res / "fig10_torque_mse.json").write_text(json.dumps(fig10))
     text, _, status = _build(res, tmp_path / "b")
-    assert status["Table 13"] == "differs" and status["Fig. 10"] == "differs"
+    assert status["Table 13"] == "does not hold" and status["Fig. 10"] == "does not hold"
     assert "NN + NN 90 vs wide CPG 100 of 225 (sub2_val)" in text
 
 

@@ -31,7 +31,7 @@ from biped_mj.reporting.sources import (
     moduli,
     split_of,
 )
-from biped_mj.reporting.verdicts import tolerance_pts
+from biped_mj.reporting.verdicts import DOES_NOT_HOLD, HOLDS, NOT_COMPARED, tolerance_pts
 
 Verdict = tuple[bool | None, str]
 ClaimCheck = Callable[[dict[str, Any]], Verdict]
@@ -61,17 +61,18 @@ def check(ctx: dict[str, Any], key: str) -> Verdict:
 
 
 def claims_status(item: paper.Item, ctx: dict[str, Any]) -> tuple[str, str, list]:
-    """(status, detail, [(claim, verdict, evidence)]) of an item judged by its claims."""
+    """(status, detail, [(claim, verdict, evidence)]) of an item judged by its claims: *holds*
+    when every statement we could check holds, *does not hold* when one does not."""
     results = [(c, *check(ctx, c.key)) for c in item.claims]
     checked = [r for r in results if r[1] is not None]
     if not checked:
-        return "not compared", "our rows lack the fields the paper's statements need", results
+        return NOT_COMPARED, "our rows lack the fields the paper's statements need", results
     bad = [r for r in checked if not r[1]]
-    if bad:
-        return "differs", (f"{len(bad)} of {len(checked)} of the paper's statements do not "
-                           f"hold: {bad[0][0].text}"), results  # fmt: skip
     part = "" if len(checked) == len(results) else f" ({len(checked)} of {len(results)} checked)"
-    return "reproduced", f"the paper's statements hold{part}", results
+    if bad:
+        return DOES_NOT_HOLD, (f"{len(bad)} of {len(checked)} of the paper's statements do not "
+                               f"hold{part}: {bad[0][0].text}"), results  # fmt: skip
+    return HOLDS, f"the paper's statements hold{part}", results
 
 
 # ------------------------------------------------------------------------------ helpers

@@ -64,9 +64,15 @@ from biped_mj.reporting.sources import (
     selections,
 )
 from biped_mj.reporting.verdicts import (
+    CELL_VERDICTS,
+    DOES_NOT_HOLD,
+    HOLDS,
+    NOT_COMPARED,
+    NOT_RUN,
     TOL_PTS,
     TOL_SE,
     compare_cells,
+    counts,
     numeric_status,
     paper_cpg,
 )
@@ -86,11 +92,15 @@ JSON_FILES = {
 
 @dataclass
 class Section:
+    """One table or figure of the paper: its status, the detail behind it and its text;
+    ``tally``: how many cells have each verdict, or statements hold / do not hold."""
+
     item: str
     status: str
     detail: str
     lines: list[str]
     sources: list[str] = field(default_factory=list)
+    tally: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -186,15 +196,15 @@ def _section_numeric(item: str, ms: list[Measured], protocol: list[str], intro: 
                                                            (str(kv[0][1]), kv[0][2]))]
     status, detail = numeric_status(cmp)
     lines = ([intro, ""] if intro else []) + compared_table(cmp, list(extra)) + [""] + protocol
-    return Section(item, status, detail, lines)
+    return Section(item, status, detail, lines, tally=counts(cmp))
 
 
 def _section_claims(item: str, ctx: dict[str, Any], protocol: list[str], have: bool,
                     intro: str = "", table: list[str] = ()) -> Section:  # fmt: skip
     it = paper.ITEMS[item]
     if not have:
-        status, detail, results = "not run", "no result file", [(c, None, "") for c in
-                                                                 it.claims]  # fmt: skip
+        status, detail, results = NOT_RUN, "no result file", [(c, None, "") for c in
+                                                              it.claims]  # fmt: skip
     else:
         status, detail, results = claims_status(it, ctx)
     lines = [intro, ""] if intro else []
@@ -202,11 +212,13 @@ def _section_claims(item: str, ctx: dict[str, Any], protocol: list[str], have: b
               "paper's statements about it:", "", "| the paper says | where | ours |",
               "|---|---|---|"]  # fmt: skip
     for c, verdict, evidence in results:
-        v = "not run" if not have else {True: "holds", False: "**does not hold**",
-                                        None: "not checked"}[verdict]  # fmt: skip
+        v = NOT_RUN if not have else {True: HOLDS, False: f"**{DOES_NOT_HOLD}**",
+                                      None: "not checked"}[verdict]  # fmt: skip
         lines.append(f"| {c.text} | {c.where} | {v}{': ' + evidence if evidence else ''} |")
     lines += [""] + list(table) + ([""] if table else []) + protocol
-    return Section(item, status, detail, lines)
+    tally = {HOLDS: sum(r[1] is True for r in results),
+             DOES_NOT_HOLD: sum(r[1] is False for r in results)} if have else {}
+    return Section(item, status, detail, lines, tally=tally)
 
 
 def build(results: str | Path, figures: str | Path, figures_link: str,
@@ -344,12 +356,14 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         src.table("table9_mass.json") is not None, table=rows_table(t9)))  # fmt: skip
 
     # ---------------------------------------------------------------- Table 10
-    t10 = src.table_rows("table10_torque_limit.json")
-    sections.append(_section_numeric("Table 10", t10,
-                                     _protocol_json(src, "table10_torque_limit.json"),
-                                     "Joint torques limited to 25 % of the CPG's largest "
-                                     "training torque; networks retrained on the truncated "
-                                     "data."))  # fmt: skip
+    t10 = [_table10_column(m) for m in src.table_rows("table10_torque_limit.json")]
+    sections.append(_section_numeric(
+        "Table 10", t10, _protocol_json(src, "table10_torque_limit.json"),
+        "Joint torques limited to 25 % of the CPG's largest training torque; the paper's "
+        "columns are the CPG and the networks retrained (the torque networks on the clipped "
+        "data, the PID's gains searched again, the replacement on the PID's data) under the "
+        "limit. The unchanged networks are listed below the judged cells.",
+        unjudged=True))  # fmt: skip
 
     # ---------------------------------------------------------------- Table 11, 12
     for item, name in (("Table 11", "table11_cog_zmp.json"),
@@ -393,9 +407,9 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         bool(t13) or bool(wide),
         "Remark 2: a retuned CPG (ours: `--cpg-preset wide`, CMA-ES) and networks trained on "
         "its data.", tab)  # fmt: skip
-    if not t13 and sec.status in ("reproduced", "differs"):
+    if not t13 and sec.status in (HOLDS, DOES_NOT_HOLD):
         sec.detail += "; the networks on the wide CPG's data are not run"
-        sec.status = sec.status if sec.status == "differs" else "not run"
+        sec.status = sec.status if sec.status == DOES_NOT_HOLD else NOT_RUN
         sec.detail = "CPG part only: " + sec.detail
     sections.append(sec)
 
@@ -409,7 +423,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     for item, scen in (("Fig. 9", "torque"), ("Fig. 13", "position")):
         s = chosen[scen]
         if s is None or s.curve is None:
-            sections.append(Section(item, "not run", "no selection record with its curve",
+            sections.append(Section(item, NOT_RUN, "no selection record with its curve",
                                     ["No `selection_<run>.csv` of a selected run."]))
             continue
         facts = paper.ITEMS[item].facts
@@ -432,7 +446,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         raise BipedError(f"{src.root / 'fig10_torque_mse.json'}: a per-pattern MSE record "
                          "needs an object with a 'splits' object")  # fmt: skip
     if f10 is None:
-        sections.append(Section("Fig. 10", "not run", "no `fig10_torque_mse.json`", [
+        sections.append(Section("Fig. 10", NOT_RUN, "no `fig10_torque_mse.json`", [
             "The per-pattern MSE between the CPG's and the selected network's torques is not "
             "in the results (`biped-mj mse checkpoints/torque.pt --out "
             "docs/results/fig10_torque_mse.json`)."]))  # fmt: skip
@@ -462,7 +476,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     for item, c, cpg_name in (("Fig. 11", "torque", "torque"), ("Fig. 14", "nn+pid", "nn_pid")):
         have = {s: m for s, m in full[c].items() if m}
         if not have:
-            sections.append(Section(item, "not run", f"no `{cpg_name}_<grid>_full.csv`", [
+            sections.append(Section(item, NOT_RUN, f"no `{cpg_name}_<grid>_full.csv`", [
                 f"The map needs the selected {NAMES[c]}'s verdict on every configuration of a "
                 f"full grid (`{cpg_name}_{{train,val,test}}_full.csv`); not in the results."]))
             continue
@@ -480,7 +494,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     # ---------------------------------------------------------------- Fig. 12
     t6 = [m for m in rough if m.controller in ("cpg", "torque")]
     if not t6:
-        sections.append(Section("Fig. 12", "not run", "no `table6_8_rough.json`", [
+        sections.append(Section("Fig. 12", NOT_RUN, "no `table6_8_rough.json`", [
             "Success against the roughness multiplier needs the rough-terrain runs."]))
     else:
         sec = _section_numeric("Fig. 12", t6, _protocol_json(src, "table6_8_rough.json"),
@@ -493,7 +507,7 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     doc = src.table("table12_stability.json")
     traj = [r for r in (doc or {}).get("rows", []) if isinstance(r.get("trajectory"), dict)]
     if not traj:
-        sections.append(Section("Fig. 15", "not run", "no limit-cycle trajectories", [
+        sections.append(Section("Fig. 15", NOT_RUN, "no limit-cycle trajectories", [
             "Needs `table12_stability.json` rows with a `trajectory` "
             "(`{\"x2\": [...], \"x1_dot\": [...], \"x2_dot\": [...]}`)."]))
     else:
@@ -508,13 +522,35 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
                   "drawn from the stability runs; " + (f"no settled limit cycle: "
                   f"{', '.join(unsettled)}" if unsettled else "a modulus outside the unit "
                   "circle"))  # fmt: skip
-        sections.append(Section("Fig. 15", "reproduced" if ok else "differs", detail,
-                                lines + _protocol_json(src, "table12_stability.json")))
+        # the figure's statement: each controller walks on a stable limit cycle
+        sections.append(Section("Fig. 15", HOLDS if ok else DOES_NOT_HOLD, detail,
+                                lines + _protocol_json(src, "table12_stability.json"),
+                                tally={HOLDS: int(ok), DOES_NOT_HOLD: int(not ok)}))
 
     sections.sort(key=lambda s: paper.ORDER.index(s.item))
     headline, head_fig = _headline(src, cpg_full, full, chosen, rough)
     figs["headline.png"] = head_fig
     return Report(sections, headline, figs)
+
+
+#: Table 10's retrained columns (``biped-mj robustness --table 10``'s controller names) as the
+#: paper's cells: controller and the L2 of the paper's column
+_TABLE10_COLUMNS = {"nn+pid_limit": ("nn+pid", 0.05), "nn+nn_limit": ("nn+nn", 0.0)}
+
+
+def _table10_column(m: Measured) -> Measured:
+    """A Table 10 row named as its paper cell: ``torque_l2-<L2>`` the torque network
+    retrained at that L2, ``nn+pid_limit`` / ``nn+nn_limit`` the retuned PID and the retrained
+    replacement; the column's name stays in the condition."""
+    name = m.controller
+    if name.startswith("torque_l2-"):
+        m.controller, l2 = "torque", float(name[len("torque_l2-"):])
+    elif name in _TABLE10_COLUMNS:
+        m.controller, l2 = _TABLE10_COLUMNS[name]
+    else:
+        return m
+    m.condition = {**m.condition, "l2": l2, "column": name}
+    return m
 
 
 def _eig_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -721,24 +757,27 @@ def _cycles_fig(path: Path, rows: list[dict[str, Any]]) -> None:
 # ----------------------------------------------------------------------------- rendering
 
 
-def markdown(rep: Report, results_label: str, figures_link: str) -> str:
+def markdown(rep: Report, command: str, figures_link: str) -> str:
     """The report as Markdown (no time stamps: the same files give the same bytes)."""
-    counts = {k: sum(s.status == k for s in rep.sections) for k in
-              ("reproduced", "differs", "not compared", "not run")}  # fmt: skip
     out = [
         "# The paper's tables and figures beside ours",
         "",
-        "Generated by `biped-mj report --results " + results_label + "` from the committed "
+        f"Generated by `{command}`"
+        + (" (OUT: a folder outside the repository)" if "--out OUT" in command else "")
+        + " from the committed "
         "result files alone (no simulation); do not edit by hand. The paper: Çatalbaş & "
         "Morgül, *Two-Legged Robot Motion Control With Recurrent Neural Networks*; its numbers "
         "are kept in `biped_mj/reporting/paper.py` with their table and page (PDF pages, "
         "counted from 1).",
         "",
-        "**Status.** *reproduced*: every cell we ran is within the tolerance of the paper's "
-        "(or, for a table whose body the paper's extracted text lost, every statement the "
-        "paper makes about it holds on our rows); *differs*: at least one cell is outside the "
-        "tolerance (by how much is shown) or a statement does not hold; *not run*: no result "
-        "file; *not compared*: a result exists but lacks the fields a comparison needs.",
+        "**Status.** A table with the paper's numbers is judged cell by cell: *reproduced*: "
+        "within the tolerance of the paper's; *exceeds* / *short*: a network's success above / "
+        "below the paper's by more than the tolerance (its ratio to the CPG on the same "
+        "configurations is shown beside it); *differs*: a CPG cell outside the tolerance (the "
+        "CPG is the model, not a result to beat). A table's status lists the verdicts of its "
+        "cells. A table whose body the paper's extracted text lost is judged by what the paper "
+        "says about it: *holds* / *does not hold*, statement by statement. *not run*: no "
+        "result file; *not compared*: a result exists but lacks the fields a comparison needs.",
         "",
         f"**Tolerance.** A success rate is reproduced when |ours - paper| <= max({TOL_PTS:g} "
         f"points, {TOL_SE:g} x the binomial standard error of our rate on our number of "
@@ -750,8 +789,7 @@ def markdown(rep: Report, results_label: str, figures_link: str) -> str:
         "same configurations; the paper's ratio is to its own CPG (Table 2 or the table's CPG "
         "column).",
         "",
-        f"Today: {counts['reproduced']} reproduced, {counts['differs']} differ, "
-        f"{counts['not compared']} not compared, {counts['not run']} not run.",
+        "Today: " + summary_line(rep) + ".",
         "",
         "| paper | what | page | status | detail |",
         "|---|---|---|---|---|",
@@ -778,6 +816,17 @@ def markdown(rep: Report, results_label: str, figures_link: str) -> str:
         out.append("")
     text = "\n".join(out)
     return re.sub(r"\n{3,}", "\n\n", text).rstrip("\n") + "\n"
+
+
+def summary_line(rep: Report) -> str:
+    """How many cells have each verdict, statements hold or not, and items are not run."""
+    cells = {v: sum(s.tally.get(v, 0) for s in rep.sections) for v in CELL_VERDICTS}
+    stmts = {v: sum(s.tally.get(v, 0) for s in rep.sections) for v in (HOLDS, DOES_NOT_HOLD)}
+    items = {v: sum(s.status == v for s in rep.sections) for v in (NOT_RUN, NOT_COMPARED)}
+    parts = [f"cells: {', '.join(f'{n} {v}' for v, n in cells.items())}",
+             f"the paper's statements: {stmts[HOLDS]} hold, {stmts[DOES_NOT_HOLD]} do not hold",
+             f"items: {items[NOT_RUN]} not run, {items[NOT_COMPARED]} not compared"]
+    return "; ".join(parts)
 
 
 def readme_block(rep: Report, report_link: str) -> str:
@@ -808,10 +857,19 @@ def replace_block(text: str, block: str, name: str = "README") -> str:
     return text[:i] + block + text[j + len(END):]
 
 
-def _label(results: str | Path, out: Path) -> str:
-    """The results folder relative to the folder above the report's (the repository root for
-    ``docs/report.md``), so the report reads the same wherever it is built from."""
-    return Path(os.path.relpath(Path(results).resolve(), out.resolve().parent.parent)).as_posix()
+def _command(results: str | Path, out: Path) -> str:
+    """The command that rebuilds the report, from the repository root: the results folder and
+    the report as :func:`biped_mj.files.shown_path` names them (``--out`` when it is not the
+    default ``docs/report.md``; ``OUT`` when the report lies outside the repository)."""
+    from biped_mj.files import repository_root, shown_path
+
+    cmd = f"biped-mj report --results {shown_path(results)}"
+    root = repository_root()
+    inside = root is not None and Path(out).resolve().is_relative_to(root)
+    shown_out = shown_path(out) if inside else "OUT"
+    if shown_out == "docs/report.md":
+        return cmd
+    return f"{cmd} --out {shown_out}"
 
 
 def write(results: str | Path, out: str | Path, figures: str | Path | None = None,
@@ -825,9 +883,10 @@ def write(results: str | Path, out: str | Path, figures: str | Path | None = Non
     out = Path(out)
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
-    label = _label(results, out)
-    rep = build(results, figures, link, label)
-    text = markdown(rep, label, link)
+    from biped_mj.files import shown_path
+
+    rep = build(results, figures, link, shown_path(results))
+    text = markdown(rep, _command(results, out), link)
     new_readme = None
     if readme is not None:
         readme = Path(readme)
@@ -857,9 +916,10 @@ def check(results: str | Path, out: str | Path, figures: str | Path | None = Non
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
     stale = []
-    label = _label(results, out)
-    rep = build(results, figures, link, label)
-    if not out.is_file() or out.read_text() != markdown(rep, label, link):
+    from biped_mj.files import shown_path
+
+    rep = build(results, figures, link, shown_path(results))
+    if not out.is_file() or out.read_text() != markdown(rep, _command(results, out), link):
         stale.append(str(out))
     with tempfile.TemporaryDirectory() as tmp:
         for name, draw in sorted(rep.figures.items()):

@@ -1,9 +1,12 @@
 """How a measured success rate is judged against the paper's: the tolerance and the statuses.
 
 A success rate is *reproduced* when it lies within :func:`tolerance_pts` of the paper's cell
-(``max(3 points, 2 binomial standard errors of our rate)``); :func:`compare_cells` pairs each
-of the paper's cells with our best matching measurement and :func:`numeric_status` turns a
-list of pairs into a table's status.
+(``max(3 points, 2 binomial standard errors of our rate)``). Outside it, a network *exceeds*
+or falls *short* of the paper's, and the CPG *differs* (:attr:`Compared.verdict`).
+:func:`compare_cells` pairs each of the paper's cells with our best matching measurement and
+:func:`numeric_status` turns a list of pairs into a table's status; a table judged by the
+paper's statements gets *holds* / *does not hold* per statement
+(:func:`biped_mj.reporting.claims.claims_status`).
 """
 
 from __future__ import annotations
@@ -15,6 +18,14 @@ from dataclasses import dataclass
 from biped_mj.reporting import paper
 from biped_mj.reporting.paper import SPLITS
 from biped_mj.reporting.sources import NAMES, Measured, best, close, fmt_cond, matches
+
+#: a cell's verdicts: within the tolerance; a network above / below the paper's; the CPG outside
+REPRODUCED, EXCEEDS, SHORT, DIFFERS = "reproduced", "exceeds", "short", "differs"
+CELL_VERDICTS = (REPRODUCED, EXCEEDS, SHORT, DIFFERS)
+#: a statement's verdicts (tables whose body the paper's text lost are judged by them)
+HOLDS, DOES_NOT_HOLD = "holds", "does not hold"
+#: an item with no result file, or whose rows lack what a comparison needs
+NOT_RUN, NOT_COMPARED = "not run", "not compared"
 
 #: the smallest tolerance, in percentage points
 TOL_PTS = 3.0
@@ -56,6 +67,19 @@ class Compared:
     def within(self) -> bool | None:
         return None if self.ours is None else abs(self.delta) <= self.tol + 1e-9
 
+    @property
+    def verdict(self) -> str | None:
+        """:data:`REPRODUCED` within the tolerance; outside it :data:`EXCEEDS` or :data:`SHORT`
+        for a network (above or below the paper's) and :data:`DIFFERS` for the CPG, whose
+        success is a property of the model, not a result to beat; None when not run."""
+        if self.ours is None:
+            return None
+        if self.within:
+            return REPRODUCED
+        if self.cell.controller == "cpg":
+            return DIFFERS
+        return EXCEEDS if self.delta > 0 else SHORT
+
 
 def compare_cells(cells: tuple[paper.Cell, ...], ms: list[Measured],
                   ignore: tuple[str, ...] = (),
@@ -73,20 +97,33 @@ def compare_cells(cells: tuple[paper.Cell, ...], ms: list[Measured],
 
 
 def numeric_status(cmp: list[Compared]) -> tuple[str, str]:
-    """(status, detail) of a list of compared cells."""
+    """(status, detail) of a list of compared cells: the verdicts present, in
+    :data:`CELL_VERDICTS` order (e.g. "exceeds, short"), and the largest difference of each."""
     run = [c for c in cmp if c.ours is not None]
     if not run:
-        return "not run", f"none of the paper's {len(cmp)} cells run"
-    out = [c for c in run if not c.within]
+        return NOT_RUN, f"none of the paper's {len(cmp)} cells run"
     part = "" if len(run) == len(cmp) else f"; {len(run)} of {len(cmp)} cells run"
-    if not out:
+    by = {v: [c for c in run if c.verdict == v] for v in CELL_VERDICTS}
+    if not any(by[v] for v in CELL_VERDICTS if v != REPRODUCED):
         worst = max(run, key=lambda c: abs(c.delta))
-        return "reproduced", (f"{len(run)} cells within tolerance (largest {worst.delta:+.2f} "
-                              f"pts){part}")  # fmt: skip
-    worst = max(out, key=lambda c: abs(c.delta))
-    return "differs", (f"{len(out)} of {len(run)} cells outside tolerance; largest "
-                       f"{worst.delta:+.2f} pts ({cell_name(worst.cell)}: "
-                       f"{worst.ours.pct:.2f} vs {worst.cell.pct:g} %){part}")  # fmt: skip
+        return REPRODUCED, (f"{len(run)} cells within tolerance (largest {worst.delta:+.2f} "
+                            f"pts){part}")  # fmt: skip
+    status = ", ".join(v for v in CELL_VERDICTS if by[v] and v != REPRODUCED)
+    details = []
+    for v in CELL_VERDICTS:
+        if by[v] and v != REPRODUCED:
+            worst = max(by[v], key=lambda c: abs(c.delta))
+            details.append(f"{len(by[v])} {v} (largest {worst.delta:+.2f} pts, "
+                           f"{cell_name(worst.cell)}: {worst.ours.pct:.2f} vs "
+                           f"{worst.cell.pct:g} %)")  # fmt: skip
+    if by[REPRODUCED]:
+        details.append(f"{len(by[REPRODUCED])} within tolerance")
+    return status, f"of {len(run)} cells: " + "; ".join(details) + part
+
+
+def counts(cmp: list[Compared]) -> dict[str, int]:
+    """How many cells have each verdict."""
+    return {v: sum(c.verdict == v for c in cmp) for v in CELL_VERDICTS}
 
 
 def cell_name(c: paper.Cell) -> str:
