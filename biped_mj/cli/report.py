@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from biped_mj.cli.registry import register
+from biped_mj.errors import UsageError
 
 
 def _args(p: argparse.ArgumentParser) -> None:
@@ -49,3 +50,38 @@ def cmd_report(args) -> int:
 
 
 register("report", _args)(cmd_report)
+
+
+def _seeds_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--results", default="docs/results",
+                   help="folder of the result files (default: docs/results)")
+    p.add_argument("--seeds", default=None,
+                   help="folder of the seeds' files (default: <results>/seeds)")
+    p.add_argument("--checkpoints", default="checkpoints",
+                   help="folder of the shipped networks' selection records (seed 0)")
+    p.add_argument("--out", "-o", default="docs/results/seeds.md",
+                   help="the table, Markdown; the JSON goes beside it (default: "
+                        "docs/results/seeds.md)")
+
+
+def cmd_seeds(args) -> int:
+    """Each shipped network beside its protocol's other training seeds (train/seeds.sh)."""
+    from pathlib import Path
+
+    from biped_mj.files import check_writable
+    from biped_mj.reporting.seeds import write
+
+    out = check_writable(args.out, "--out")
+    if out.suffix != ".md":
+        raise UsageError(f"--out must end in .md, got {args.out!r}")
+    check_writable(out.with_suffix(".json"), "the JSON beside --out")
+    doc = write(args.results, out, args.checkpoints, args.seeds)
+    for name, net in doc["networks"].items():
+        seeds = [str(x["seed"]) for x in net["seeds"] if x["grids"]]
+        print(f"{name}: seeds {', '.join(seeds) or 'none'} on the full grids"
+              + "".join(f"; {w}" for w in net["warnings"]))
+    print(f"wrote {out} and {Path(out).with_suffix('.json')}")
+    return 0
+
+
+register("seeds", _seeds_args)(cmd_seeds)

@@ -284,3 +284,89 @@ def table12(doc: dict[str, Any]) -> str:
               "Paper (Section 4.6, " + paper["case"] + "): " + "; ".join(paper["statements"])
               + ". Its numbers: " + paper["numbers"] + "."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------- training seeds
+
+
+def _seed_cell(g: dict[str, Any] | None) -> str:
+    if g is None:
+        return "-"
+    ratio = "" if g.get("ratio") is None else f", x{g['ratio']:.2f}"
+    return f"{g['walks']}/{g['n']} ({g['pct']:.2f} %{ratio})"
+
+
+def _spread(st: dict[str, Any], what: str) -> str:
+    sd = st.get(f"sd_{what}")
+    unit = " %" if what == "pct" else ""
+    prefix = "" if what == "pct" else "x"
+    mean = st.get(f"mean_{what}")
+    if mean is None:
+        return "-"
+    return f"{prefix}{mean:.2f}{'' if sd is None else f' +- {sd:.2f}'}{unit}"
+
+
+def seeds_table(doc: dict[str, Any]) -> str:
+    """:func:`biped_mj.reporting.seeds.summarise`'s document: per shipped network its seeds on
+    the full grids (fast mode), their mean +- sample standard deviation and range, the paper's
+    number and whether it lies below the seed minimum; warnings; continued runs."""
+    modes = sorted({g.get("cpg_physics") for net in doc["networks"].values()
+                    for x in net["seeds"] for g in x["grids"].values() if g.get("cpg_physics")})
+    cpg_mode = " and ".join(f"the {m} mode" for m in modes) or "none found"
+    out = ["# Training seeds: each shipped network beside the same protocol's other seeds", "",
+           "Each shipped network is seed 0 of its protocol; the other seeds were trained with the "
+           "same command and protocol (`train/seeds.sh`), selected the same way (most walks on "
+           "`sub2_val`, fast mode), and every selected network was evaluated on the three full "
+           "grids in the fast mode. Cells: walks / configurations (success, xN = ratio to the "
+           f"CPG on the same configurations; the CPG's verdicts: {cpg_mode}). The paper's number "
+           "is its selected controller's (Tables 5, 7, 8).", ""]  # fmt: skip
+    for name, net in doc["networks"].items():
+        ctrl = net["controller"]
+        out += [f"## {NAMES.get(ctrl, ctrl)} (`checkpoints/{name}.pt`)", "",
+                f"Protocol: {net['protocol']}.", "",
+                "| seed | selected epoch | sub2_val walks | " + " | ".join(SPLITS) + " |",
+                "|---|---|---|" + "---|" * len(SPLITS)]  # fmt: skip
+        for x in net["seeds"]:
+            sel = x["selection"]
+            walks = ("-" if sel.get("sub2_val_walks") is None else
+                     f"{sel['sub2_val_walks']}/{sel['sub2_val_n']}")
+            label = f"{x['seed']} (shipped)" if x["shipped"] else str(x["seed"])
+            out.append(f"| {label} | {sel.get('epoch', '-')} | {walks} | "
+                       + " | ".join(_seed_cell(x["grids"].get(s)) for s in SPLITS) + " |")
+        st = net["stats"]
+        if st:
+            out.append("| mean +- sd | | | " + " | ".join(
+                "-" if s not in st else f"{_spread(st[s], 'pct')}, {_spread(st[s], 'ratio')}"
+                for s in SPLITS) + " |")
+            out.append("| min - max | | | " + " | ".join(
+                "-" if s not in st else f"{st[s]['min_pct']:.2f} - {st[s]['max_pct']:.2f} %"
+                + ("" if st[s].get("min_ratio") is None else
+                   f", x{st[s]['min_ratio']:.2f} - {st[s]['max_ratio']:.2f}")
+                for s in SPLITS) + " |")  # fmt: skip
+            out.append("| paper | | | " + " | ".join(
+                "-" if s not in st else f"{st[s]['paper_pct']:g} %, x{st[s]['paper_ratio']:.2f}"
+                for s in SPLITS) + " |")  # fmt: skip
+            out.append("| paper below the seed minimum | | | " + " | ".join(
+                "-" if s not in st else
+                f"{'yes' if st[s]['paper_below_min_pct'] else '**no**'} (success), "
+                + ({True: "yes", False: "**no**", None: "-"}[st[s].get("paper_below_min_ratio")])
+                + " (ratio)" for s in SPLITS) + " |")  # fmt: skip
+        out.append("")
+        if net["warnings"]:
+            out += [f"- {w}." for w in net["warnings"]] + [""]
+    if doc.get("continued"):
+        out += ["## Longer training", "",
+                "A seed's run continued to the paper's 4000 epochs and selected the same way over "
+                "all its checkpoints (its first 2600 epochs are the seed's run).", "",
+                "| run | selected epoch | sub2_val walks | " + " | ".join(SPLITS) + " |",
+                "|---|---|---|" + "---|" * len(SPLITS)]  # fmt: skip
+        for c in doc["continued"]:
+            sel = c["selection"]
+            walks = ("-" if sel.get("sub2_val_walks") is None else
+                     f"{sel['sub2_val_walks']}/{sel['sub2_val_n']}")
+            out.append(f"| position seed {c['seed']}, {c['epochs']} epochs | "
+                       f"{sel.get('epoch', '-')} | {walks} | "
+                       + " | ".join(_seed_cell(c["grids"].get(s)) for s in SPLITS) + " |")
+        out.append("")
+    out.append(f"Command: `{doc.get('command', '')}`.")
+    return "\n".join(out) + "\n"

@@ -613,6 +613,46 @@ def _d4_torque(src: Sources, split: str) -> Measured | None:
                     source=name, note=f"plant ankle gate D4, {phys} mode")  # fmt: skip
 
 
+def _seed_spread(src: Sources) -> list[str]:
+    """The headline's seed table: each network's training seeds on the full grids (fast
+    mode), mean +- sample std [min - max] of the success and of the ratio to the CPG, and
+    whether the paper's number lies below every seed (``seeds.json``, ``biped-mj seeds``)."""
+    doc = src.json("seeds.json", "seeds summary")
+    if not isinstance(doc, dict) or not doc.get("networks"):
+        return []
+    out = ["", f"Training seeds (`{src.rel('seeds.md')}`): the shipped network (seed 0) and the "
+           "same protocol's other seeds, each selected the same way, on the full grids in the "
+           "fast mode; mean +- sample std [min - max] of the success, then of the ratio to the "
+           "CPG; *paper below*: the paper's number lies below every seed's.", "",
+           "| network | seeds | " + " | ".join(SPLITS) + " |", "|---|---|" + "---|" * len(SPLITS)]
+    for name, net in doc["networks"].items():
+        st = net.get("stats") or {}
+        if not st:
+            continue
+        n = max(v["seeds"] for v in st.values())
+        cells = []
+        for s in SPLITS:
+            v = st.get(s)
+            if v is None:
+                cells.append("-")
+                continue
+            sd = "" if v.get("sd_pct") is None else f" +- {v['sd_pct']:.2f}"
+            text = f"{v['mean_pct']:.2f}{sd} % [{v['min_pct']:.2f} - {v['max_pct']:.2f}]"
+            if v.get("mean_ratio") is not None:
+                rsd = "" if v.get("sd_ratio") is None else f" +- {v['sd_ratio']:.2f}"
+                text += (f", x{v['mean_ratio']:.2f}{rsd} [{v['min_ratio']:.2f} - "
+                         f"{v['max_ratio']:.2f}]")  # fmt: skip
+            below = v["paper_below_min_pct"]
+            text += (f"; paper {v['paper_pct']:g} %: {'below' if below else '**not below**'}"
+                     " every seed")  # fmt: skip
+            cells.append(text)
+        ctrl = net.get("controller", name)
+        out.append(f"| {NAMES.get(ctrl, ctrl)} (`{name}.pt`) | {n} | " + " | ".join(cells) + " |")
+    for net in doc["networks"].values():
+        out += [f"- {w}." for w in net.get("warnings") or []]
+    return out
+
+
 def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[Path], None]]:
     top: dict[tuple[str, str], Measured | None] = {}
     for s in SPLITS:
@@ -647,6 +687,7 @@ def _headline(src, cpg_full, full, chosen, rough) -> tuple[list[str], Callable[[
         if notes:
             lines.append("")
             lines.append(f"{NAMES[c]}: {'; '.join(notes)}.")
+    lines += _seed_spread(src)
 
     def draw(path: Path) -> None:
         from biped_mj.viz.report_plots import COLOURS, grouped_bars

@@ -53,6 +53,7 @@ class Measured:
     spread: float | None = None
     source: str = ""
     note: str = ""
+    physics: str = "exact"  #: the physics mode that made it (exact unless a file says other)
 
     @property
     def split(self) -> str | None:
@@ -166,6 +167,8 @@ class Sources:
             return []
         out = []
         path = self.root / name
+        proto = doc.get("protocol") if isinstance(doc.get("protocol"), dict) else {}
+        mode = proto.get("physics") if isinstance(proto.get("physics"), str) else "exact"
         for i, row in enumerate(doc["rows"]):
             cond = row.get("condition") or {}
             if not isinstance(cond, dict):
@@ -189,7 +192,7 @@ class Sources:
                     spread=None if row.get("spread_pct") is None else float(row["spread_pct"]),
                     cpg_ratio=None if row.get("cpg_ratio") is None else float(row["cpg_ratio"]),
                     cpg_walks=None if row.get("cpg_walks") is None else int(row["cpg_walks"]),
-                    source=self.rel(name)))  # fmt: skip
+                    source=self.rel(name), physics=str(row.get("physics", mode))))  # fmt: skip
             except (TypeError, ValueError) as e:
                 raise BipedError(f"{path}: row {i}: {e}") from None
         return out
@@ -259,7 +262,8 @@ def grid_csv(src: Sources, name: str, controller: str, note: str = "") -> Measur
         note = ", ".join(x for x in (note, f"{mode} mode") if x)
     m = Measured(controller, grid_name(header, split_of(name.replace("_full", "")) or name),
                  100.0 * walks / len(rows) if rows else
-                 math.nan, walks, len(rows), source=src.rel(name), note=note)  # fmt: skip
+                 math.nan, walks, len(rows), source=src.rel(name), note=note,
+                 physics=mode or "exact")  # fmt: skip
     if controller != "cpg":
         with_cpg(src, m, rows)
     return m
@@ -282,6 +286,7 @@ class Selection:
 
     def measured(self, src: Sources) -> list[Measured]:
         out = []
+        scan = (self.record.get("physics") or {}).get("mode", "exact")
         for label, s in sorted((self.record.get("scores") or {}).items()):
             try:
                 walks, n = int(s["walks"]), int(s["n"])
@@ -289,7 +294,8 @@ class Selection:
                 raise BipedError(f"{self.file}: score {label!r} has no walks and n") from None
             m = Measured(self.controller, label, 100.0 * walks / n if n else math.nan, walks,
                          n, dict(self.condition), source=self.file,
-                         note=f"run {self.run}, epoch {self.record.get('epoch')}")  # fmt: skip
+                         note=f"run {self.run}, epoch {self.record.get('epoch')}",
+                         physics=str(s.get("physics", scan)))  # fmt: skip
             out.append(with_cpg(src, m))
         return out
 
@@ -375,10 +381,12 @@ def selected(sels: list[Selection], scenario: str) -> Selection | None:
 
 
 def best(ms: list[Measured]) -> Measured | None:
-    """The measurement with the most configurations (a full grid before a sub-grid)."""
+    """The measurement with the most configurations (a full grid before a sub-grid), the exact
+    mode's before another mode's of the same size."""
     if not ms:
         return None
-    return sorted(ms, key=lambda m: (-(m.configs or 0), m.source, m.grid))[0]
+    return sorted(ms, key=lambda m: (-(m.configs or 0), m.physics != "exact", m.source,
+                                     m.grid))[0]  # fmt: skip
 
 
 def share_pcts(row: dict[str, Any]) -> None:
