@@ -260,11 +260,13 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     for m in extra:
         m.grid = f"{m.grid} (reference engine)"
     prot = [line for s in SPLITS for line in _protocol_csv(src, f"cpg_mujoco_{s}.csv")]
-    sections.append(_section_numeric(
+    sec = _section_numeric(
         "Table 2", ms, prot, "The CPG with Taga's parameters on the paper's three grids, 10 s "
         "per configuration, the paper's success test. The reference engine (an independent "
         "implementation of the same equations) is shown below for comparison, not judged.",
-        extra=extra))  # fmt: skip
+        extra=extra)  # fmt: skip
+    sec.lines += _table2_train(src)
+    sections.append(sec)
 
     # ---------------------------------------------------------------- Table 3
     t3 = src.table("table3_architectures.json")
@@ -531,6 +533,70 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     headline, head_fig = _headline(src, cpg_full, full, chosen, rough)
     figs["headline.png"] = head_fig
     return Report(sections, headline, figs)
+
+
+def _table2_train(src: Sources) -> list[str]:
+    """Why our CPG's train cell is short of the paper's while val and test agree: the grid's
+    points against the paper's stated ranges and counts; our success inside and outside the
+    training ranges on the other grids, and the paper's outside rate that its own numbers
+    imply; the dt sensitivity of the training grid's map boundary (``table2_train/``)."""
+    from biped_mj.experiments.grid import grid_points
+
+    got = {s: src.csv(f"cpg_mujoco_{s}.csv") for s in SPLITS}
+    if any(v is None for v in got.values()):
+        return []
+    pts = grid_points("train")
+    u, r = sorted({float(x) for x in pts[:, 0]}), sorted({float(x) for x in pts[:, 1]})
+    rows = got["train"][1]
+    ours_train = 100.0 * sum(bool(x["success"]) for x in rows) / len(rows)
+    paper_train = paper.cpg_pct("train")
+    out = ["", "### The training cell", "",
+           f"Our CPG walks {ours_train:.2f} % of the training grid, "
+           f"{ours_train - paper_train:+.2f} points from the paper's {paper_train:g} %, while val "
+           "and test agree. What we checked:", "",
+           f"- **The grid.** {len(u)} u0 values evenly spaced over [{u[0]:g}, {u[-1]:g}] (step "
+           f"{u[1] - u[0]:.4f}) and {len(r)} ramps over [{r[0]:g}, {r[-1]:g}] deg (step "
+           f"{r[1] - r[0]:.4f}): {len(pts)} configurations, as the paper states (40 values in "
+           "[3 10], 31 in [-7, 7], 1240 combinations)."]  # fmt: skip
+    inside = lambda x: 3 <= x["u0"] <= 10 and -7 <= x["ramp_deg"] <= 7  # noqa: E731
+    parts, wider = [], []
+    for s in ("val", "test"):
+        g = got[s][1]
+        ins, outs = [x for x in g if inside(x)], [x for x in g if not inside(x)]
+        rate_in = 100.0 * sum(bool(x["success"]) for x in ins) / len(ins)
+        rate_out = 100.0 * sum(bool(x["success"]) for x in outs) / len(outs)
+        implied = (paper.cpg_pct(s) * len(g) - paper_train * len(ins)) / len(outs)
+        wider.append(implied < rate_out)
+        parts.append(f"{s}: {rate_in:.2f} % of its {len(ins)} configurations inside the training "
+                     f"ranges and {rate_out:.2f} % of the {len(outs)} outside; had the paper's "
+                     f"CPG walked {paper_train:g} % inside as on its training grid, its {s} total "
+                     f"of {paper.cpg_pct(s):g} % would leave {implied:.2f} % outside")  # fmt: skip
+    verdict = (" So the paper's walking region is more concentrated inside the training ranges "
+               "than ours, and ours reaches further out: the two maps differ in shape, which the "
+               "grids cannot change." if all(wider) else "")
+    out.append("- **Inside and outside the training ranges.** Our CPG on the other grids: "
+               + "; ".join(parts) + "." + verdict)
+    base = {config_key(x): bool(x["success"]) for x in rows}
+    dts = []
+    for name in sorted(src.root.glob("table2_train/boundary_exact_dt*.csv")):
+        b = src.csv(f"table2_train/{name.name}")
+        if b is None:
+            continue
+        dt = float(name.stem.rpartition("dt")[2])
+        walks = sum(bool(x["success"]) for x in b[1])
+        flips = sum(bool(x["success"]) != base.get(config_key(x)) for x in b[1])
+        ref = sum(base.get(config_key(x), False) for x in b[1])
+        dts.append((dt, walks, flips, len(b[1]), ref))
+    if dts:
+        n, ref = dts[0][3], dts[0][4]
+        need = round(paper_train * len(rows) / 100) - sum(base.values())
+        out.append(
+            f"- **The step size.** The {n} configurations on the boundary of the training map "
+            f"(a walk beside a fall) walk {ref} times at the exact mode's 1e-4 s; run again in "
+            "the exact mode (RK4) at other steps: " + "; ".join(
+                f"{dt:g} s: {w} walks, {f} verdicts flipped" for dt, w, f, _, _ in sorted(dts))
+            + f". Reaching the paper's count would take {need} more walks.")
+    return out
 
 
 #: Table 10's retrained columns (``biped-mj robustness --table 10``'s controller names) as the
