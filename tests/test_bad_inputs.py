@@ -231,21 +231,79 @@ def test_robustness_options_refused(w, capsys, case):
     refused(argv, w, capsys, *fragments)
 
 
-# ----------------------------------------------------------------------------- 6. --threads
+# ----------------------------------------------------------------------------- 6. shared options
 
 
-THREADS_CASES = {
-    "grid": ["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv", "--threads", "-1"],
+#: one valid command line for every command taking a shared option (--seconds, --threads,
+#: --chunk), the option left out: the shared validators must refuse its bad values on each
+SHARED_OPTION_CASES = {
+    "grid": ["grid", "--configs", "cfg.csv", "--out", "o.csv"],
     "eval": ["eval", "--pipeline", "torque", "--checkpoint", "ck.pt", "--configs", "cfg.csv",
-             *TINY, "--out", "o.csv", "--threads", "-1"],
-    "tune-cpg": ["tune-cpg", "--out", "o.json", "--seconds", "0.01", "--generations", "1",
-                 "--popsize", "2", "--u0", "4.5", "--ramps=0", "--threads", "-1"],
+             "--out", "o.csv"],
+    "robustness": ["robustness", "--table", "9", "--controllers", "cpg", "--list"],
+    "torque-limits": ["torque-limits", "--grid", "sub8_val", "--out", "l.json"],
+    "cog-zmp": ["cog-zmp", "--grids", "sub8_val", "--out", "c.json"],
+    "tune-cpg": ["tune-cpg", "--out", "o.json", "--generations", "1", "--popsize", "2",
+                 "--u0", "4.5", "--ramps=0"],
+    "tune-pid": ["tune-pid", "--data", "data.h5", "--out", "p.json"],
+    "datasets build": ["datasets", "build", "--out", "dd", "--configs-train", "cfg.csv",
+                       "--configs-val", "cfg.csv", "--configs-test", "cfg.csv"],
+    "train": ["train", "--scenario", "torque", "--data", "data.h5", "--out", "run"],
+    "rollout": ["rollout", "--out", "x.npz"],
+    "video": ["video", "--out", "x.mp4"],
+    "demo": ["demo", "--out", "demo"],
+    "view": ["view"],
 }  # fmt: skip
+#: the commands of each shared option
+TAKES = {
+    "--seconds": [c for c in SHARED_OPTION_CASES if c != "train"],
+    "--threads": ["grid", "eval", "robustness", "torque-limits", "cog-zmp", "tune-cpg", "train"],
+    "--chunk": ["grid", "eval", "robustness", "datasets build"],
+}
+BAD_VALUES = {
+    "--seconds": [("-1", "must be > 0"), ("0", "must be > 0"), ("nan", "must be finite"),
+                  ("inf", "must be finite"), ("ten", "not a number")],
+    "--threads": [("-1", "must be >= 0"), ("1.5", "not an integer"), ("all", "not an integer")],
+    "--chunk": [("0", "must be >= 1"), ("-3", "must be >= 1"), ("2.5", "not an integer")],
+}  # fmt: skip
+SHARED_BAD = [(opt, cmd, value, why) for opt, cmds in TAKES.items() for cmd in cmds
+              for value, why in BAD_VALUES[opt]]  # fmt: skip
 
 
-@pytest.mark.parametrize("case", THREADS_CASES)
-def test_negative_threads_refused(w, capsys, case):
-    refused(THREADS_CASES[case], w, capsys, "threads", "-1")
+@pytest.mark.parametrize(("option", "command", "value", "why"), SHARED_BAD,
+                         ids=[f"{c} {o} {v}" for o, c, v, _ in SHARED_BAD])  # fmt: skip
+def test_shared_option_bad_value_refused(w, capsys, option, command, value, why):
+    argv = SHARED_OPTION_CASES[command]
+    refused([*argv, f"{option}={value}"], w, capsys, option, repr(value), why)
+
+
+def test_every_shared_option_declared_once_with_its_validator():
+    """Each command's --seconds, --threads and --chunk: the shared validator, one --threads
+    default, and every command that takes the option is tested above."""
+    from biped_mj.cli.common import THREADS_DEFAULT, nonneg_int, positive_float, positive_int
+
+    types = {"--seconds": positive_float, "--threads": nonneg_int, "--chunk": positive_int}
+    seen: dict[str, list[str]] = {o: [] for o in types}
+    sub = next(a for a in make_parser()._actions if a.dest == "command")
+    parsers = dict(sub.choices)
+    parsers.update({f"datasets {k}": v for k, v in next(
+        a for a in parsers.pop("datasets")._actions if a.dest == "action").choices.items()})
+    for name, parser in parsers.items():
+        for action in parser._actions:
+            for opt in set(action.option_strings) & set(types):
+                assert action.type is types[opt], (name, opt, action.type)
+                if opt == "--threads":
+                    assert action.default == THREADS_DEFAULT == 0, (name, action.default)
+                seen[opt].append(name)
+    assert {o: sorted(c) for o, c in seen.items()} == {o: sorted(c) for o, c in TAKES.items()}
+
+
+def test_task_size_and_terrain_seed_refused(w, capsys):
+    argv = SHARED_OPTION_CASES["grid"]
+    refused([*argv, "--task-size", "0"], w, capsys, "--task-size", "'0'", "must be >= 1")
+    refused([*argv, "--terrain-seed", "1.5"], w, capsys, "--terrain-seed", "not an integer")
+    refused(["rollout", "--terrain-seed", "-2", "-o", "x.npz"], w, capsys, "--terrain-seed",
+            "'-2'", "must be >= 0")  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- 7. JSON files

@@ -82,8 +82,12 @@ def test_self_describing_and_rebuild_replaces(built, capsys):
 
 
 def test_bad_arguments(tmp_path):
-    assert main(["datasets", "build", "--out", str(tmp_path), "--seconds", "0",
-                 "--configs-train", "nope.csv"]) == 2  # fmt: skip
+    with pytest.raises(SystemExit) as exc:  # refused while parsing, by --seconds' validator
+        main(["datasets", "build", "--out", str(tmp_path), "--seconds", "0",
+              "--configs-train", "nope.csv"])  # fmt: skip
+    assert exc.value.code == 2
+    assert main(["datasets", "build", "--out", str(tmp_path), "--configs-train",
+                 "nope.csv"]) == 2  # fmt: skip
     assert main(["datasets", "build", "--out", str(tmp_path), "--pid-gains", "1,2"]) == 2
     assert not (tmp_path / "torque.h5").exists()
 

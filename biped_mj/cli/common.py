@@ -17,32 +17,48 @@ from typing import Any
 from biped_mj.errors import BipedError, UsageError
 
 
-def finite_float(text: str) -> float:
+def number(text: str, kind: type = float, lo: float | None = None, lo_open: bool = False,
+           hi: float | None = None, hi_open: bool = False) -> Any:  # fmt: skip
+    """``text`` as a finite ``kind`` (float or int) within the bounds (``lo_open``: ``> lo``,
+    else ``>= lo``; likewise ``hi``); argparse.ArgumentTypeError naming it otherwise. The one
+    validator under every numeric option type (:func:`positive_float`, :func:`nonneg_int`...)."""
     try:
-        v = float(text)
+        v = kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(v):
+        what = "an integer" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"not {what}: {text!r}") from None
+    if kind is float and not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise argparse.ArgumentTypeError(f"must be {'>' if lo_open else '>='} {lo:g}, got {text!r}")
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise argparse.ArgumentTypeError(f"must be {'<' if hi_open else '<='} {hi:g}, got {text!r}")
     return v
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number."""
+    return number(text)
 
 
 def positive_float(text: str) -> float:
-    v = finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return v
+    """argparse type: a finite number > 0 (a duration, a rate, a scale)."""
+    return number(text, lo=0.0, lo_open=True)
+
+
+def nonneg_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    return number(text, lo=0.0)
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (a count: epochs, simulations in lockstep)."""
+    return number(text, int, lo=1)
 
 
 def nonneg_int(text: str) -> int:
-    """argparse type: an integer >= 0 (a terrain seed)."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return v
+    """argparse type: an integer >= 0 (a terrain seed, a thread count with 0 = all)."""
+    return number(text, int, lo=0)
 
 
 def parse_torque_limits(text: str, flag: str = "--torque-limit") -> float | tuple[float, ...]:
@@ -153,12 +169,72 @@ def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "t
     return body, opts, cpg
 
 
-def add_model_args(p: argparse.ArgumentParser) -> None:
+def add_model_args(p: argparse.ArgumentParser, preset_help: str = "CPG parameter set (taga, "
+                   "wide, ...)") -> None:  # fmt: skip
+    """``--set``, ``--option`` and ``--cpg-preset`` (read by :func:`build_model_params`)."""
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a model or CPG parameter by its name on the docs/model.md")
     p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                    help="pick a Decision's alternative, e.g. knee=printed")
-    p.add_argument("--cpg-preset", default="taga", help="CPG parameter set (taga, wide, ...)")
+    add_cpg_preset_arg(p, preset_help)
+
+
+def add_cpg_preset_arg(p: argparse.ArgumentParser,
+                       help: str = "CPG parameter set (taga, wide, ...)") -> None:  # fmt: skip
+    p.add_argument("--cpg-preset", default="taga", help=help)
+
+
+# ----------------------------------------------------------------------------- shared options
+#
+# Every option that several commands take is declared once, here, with its one validator (the
+# argparse types above): a bad value is refused while parsing, in one line naming it, exit
+# status 2. A command adds an option with its add_* helper; where its purpose differs, it may
+# pick its own default (``--seconds``: a 3 s video, a 60 s viewer episode) and help, never its
+# own type. The translation into the library's typed values is here too: the physics group
+# -> :class:`~biped_mj.physics.config.Physics` (:func:`physics_from_args`), the sweep options
+# -> :class:`~biped_mj.experiments.grid.SweepSettings` (:func:`sweep_settings`).
+
+#: the default of every ``--threads``: 0, all cores (MuJoCo; for ``train``, torch's default).
+#: The physics gives the same bits on any number of threads (tests/test_fused_step.py), so it
+#: changes the wall time only.
+THREADS_DEFAULT = 0
+
+
+def add_seconds_arg(p: argparse.ArgumentParser, default: float = 10.0,
+                    help: str = "simulated time per configuration (s; the paper: 10)",
+                    ) -> None:  # fmt: skip
+    p.add_argument("--seconds", type=positive_float, default=default, help=help)
+
+
+def add_threads_arg(p: argparse.ArgumentParser,
+                    help: str = "MuJoCo threads (0 = all cores)") -> None:  # fmt: skip
+    p.add_argument("--threads", type=nonneg_int, default=THREADS_DEFAULT, help=help)
+
+
+def add_chunk_arg(p: argparse.ArgumentParser, default: int = 640,
+                  help: str = "simulations stepped in lockstep") -> None:  # fmt: skip
+    p.add_argument("--chunk", type=positive_int, default=default, help=help)
+
+
+def add_out_arg(p: argparse.ArgumentParser, help: str, default: str | None = None,
+                required: bool = False) -> None:  # fmt: skip
+    """``--out`` / ``-o``, the command's output file or folder (the command checks it with
+    :func:`biped_mj.files.check_writable` or ``check_writable_dir`` before any work)."""
+    p.add_argument("--out", "-o", default=default, required=required, help=help)
+
+
+def add_engine_arg(p: argparse.ArgumentParser,
+                   engines: tuple[str, ...] = ("mujoco", "reference")) -> None:  # fmt: skip
+    p.add_argument("--engine", choices=engines, default="mujoco",
+                   help="mujoco, or the reference engine (the exact mode only)"
+                   if "reference" in engines else None)  # fmt: skip
+
+
+RESUME_HELP = "ignore the finished pieces of an earlier run"
+
+
+def add_resume_arg(p: argparse.ArgumentParser, help: str = RESUME_HELP) -> None:
+    p.add_argument("--no-resume", action="store_true", help=help)
 
 
 def add_physics_args(p: argparse.ArgumentParser) -> None:
@@ -182,8 +258,23 @@ def add_backend_args(p: argparse.ArgumentParser) -> None:
                    help="local: this process; ray: tasks of --task-size configurations on Ray")
     g.add_argument("--ray-address", default=None,
                    help="Ray cluster (HOST:PORT, auto); default: start a local Ray")
-    g.add_argument("--task-size", type=int, default=None,
+    g.add_argument("--task-size", type=positive_int, default=None,
                    help="configurations per task (default: all locally, 4 x --chunk on Ray)")
+
+
+def add_sweep_args(p: argparse.ArgumentParser,
+                   engines: tuple[str, ...] = ("mujoco", "reference"),
+                   resume_help: str = RESUME_HELP) -> None:  # fmt: skip
+    """The options of a sweep, read by :func:`sweep_settings` and :func:`physics_from_args`:
+    ``--engine``, ``--seconds``, ``--chunk``, ``--threads``, ``--no-resume``, the physics mode
+    and the backend."""
+    add_engine_arg(p, engines)
+    add_seconds_arg(p)
+    add_chunk_arg(p)
+    add_threads_arg(p)
+    add_resume_arg(p, resume_help)
+    add_physics_args(p)
+    add_backend_args(p)
 
 
 def physics_from_args(args):
@@ -199,14 +290,41 @@ def physics_from_args(args):
     return phys
 
 
+def sweep_settings(args):
+    """The :class:`~biped_mj.experiments.evaluation.SweepSettings` of :func:`add_sweep_args`'
+    options."""
+    from biped_mj.experiments.evaluation import SweepSettings
+
+    return SweepSettings(engine=args.engine, seconds=args.seconds, chunk=args.chunk,
+                         nthread=args.threads, resume=not args.no_resume,
+                         physics=physics_from_args(args), backend=args.backend,
+                         ray_address=args.ray_address, task_size=args.task_size)  # fmt: skip
+
+
 def add_config_args(p: argparse.ArgumentParser) -> None:
+    """The one configuration of a single run (read by :func:`run_config`)."""
     p.add_argument("--u0", type=finite_float, default=4.5,
                    help="speed excitation (4.5 walks on the level)")
     p.add_argument("--ramp", type=finite_float, default=0.0, help="ramp angle (deg, + uphill)")
-    p.add_argument("--roughness", type=finite_float, default=0.0, help="terrain multiplier (m)")
-    p.add_argument("--terrain-seed", type=int, default=0)
-    p.add_argument("--mass-scale", type=positive_float, default=1.0)
-    p.add_argument("--torque-limit", type=torque_limit_arg, default=math.inf, help="N m per joint")
+    add_condition_args(p)
+
+
+def add_condition_args(p: argparse.ArgumentParser, every: bool = False) -> None:
+    """``--roughness``, ``--terrain-seed``, ``--mass-scale`` and ``--torque-limit``: of the one
+    run (level ground, seed 0, the paper's masses, no limit), or with ``every`` the settings
+    applied to every configuration of a grid or CSV (default: each configuration's own; read
+    by :func:`fixed_settings`)."""
+    every_one = " for every configuration" if every else ""
+    defaults = dict.fromkeys(("roughness", "seed", "mass", "limit")) if every else {
+        "roughness": 0.0, "seed": 0, "mass": 1.0, "limit": math.inf}  # fmt: skip
+    p.add_argument("--roughness", type=finite_float, default=defaults["roughness"],
+                   help=f"terrain multiplier (m){every_one}")
+    p.add_argument("--terrain-seed", type=nonneg_int, default=defaults["seed"],
+                   help=f"terrain draw{every_one} (default 0)")
+    p.add_argument("--mass-scale", type=positive_float, default=defaults["mass"],
+                   help=f"factor on every mass{every_one}")
+    p.add_argument("--torque-limit", type=torque_limit_arg, default=defaults["limit"],
+                   help=f"joint torque limit (N m; one number or six, Tr1..Tr6){every_one}")
 
 
 def run_config(args):
@@ -370,12 +488,3 @@ def fixed_settings(args) -> dict[str, Any]:
             fixed[name] = v
     return fixed
 
-
-def sweep_settings(args):
-    """The :class:`~biped_mj.experiments.evaluation.SweepSettings` of the sweep options."""
-    from biped_mj.experiments.evaluation import SweepSettings
-
-    return SweepSettings(engine=args.engine, seconds=args.seconds, chunk=args.chunk,
-                         nthread=args.threads, resume=not args.no_resume,
-                         physics=physics_from_args(args), backend=args.backend,
-                         ray_address=args.ray_address, task_size=args.task_size)  # fmt: skip

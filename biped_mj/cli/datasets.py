@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 from biped_mj.cli.common import (
+    add_chunk_arg,
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
     build_model_params,
     limit_option,
     physics_from_args,
+    positive_float,
     read_limits_file,
     read_pid_json,
     torque_limit_arg,
@@ -28,15 +31,15 @@ from biped_mj.files import check_writable, check_writable_dir, command_line
 def _args(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="action", required=True)
     b = sub.add_parser("build", help="build torque.h5, position.h5 and pid.h5")
-    b.add_argument("--out", "-o", default="data", help="output directory")
+    add_out_arg(b, "output directory", default="data")
     for split in ("train", "val", "test"):
         b.add_argument(f"--configs-{split}", default=None,
                        help=f"CSV of configurations instead of the paper's {split} grid")
     b.add_argument("--splits", default="train,val,test",
                    help="the splits to record and write, e.g. train (train first: the networks "
                    "need only it; a later full build reuses its finished chunks)")
-    b.add_argument("--seconds", type=float, default=10.0)
-    b.add_argument("--chunk", type=int, default=64, help="simulations per chunk (memory)")
+    add_seconds_arg(b, help="simulated time per pattern (s)")
+    add_chunk_arg(b, default=64, help="simulations per chunk (memory)")
     b.add_argument("--no-pid", action="store_true", help="skip pid.h5")
     b.add_argument("--only", default=None, metavar="SETS",
                    help="write only these data sets, comma-separated torque, position, pid "
@@ -49,7 +52,8 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="PID settings JSON (DEFAULT_PID keys, a tune-pid report or a selection "
                         "record: gains, rate, reference, sign, torque limit); the --pid-* "
                         "options below override it")  # fmt: skip
-    g.add_argument("--pid-rate", type=float, default=None, help="PID rate (Hz); default: tuned")
+    g.add_argument("--pid-rate", type=positive_float, default=None,
+                   help="PID rate (Hz); default: tuned")
     g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
     g.add_argument("--pid-gains", default=None, help="KP,KI,KD (default: the paper's)")
     g.add_argument("--pid-torque-limit", type=torque_limit_arg, default=None,
@@ -70,7 +74,7 @@ def _args(p: argparse.ArgumentParser) -> None:
     c.add_argument("path", help="the data set to copy (torque.h5 or pid.h5)")
     c.add_argument("--limits", required=True,
                    help="a limits JSON from `biped-mj torque-limits` (Tr1..Tr6, N m)")
-    c.add_argument("--out", "-o", required=True, help="the clipped copy (.h5)")
+    add_out_arg(c, "the clipped copy (.h5)", required=True)
 
 
 def cmd_datasets(args) -> int:
@@ -97,10 +101,6 @@ def cmd_datasets(args) -> int:
                 raise UsageError(f"--out-pid must end in .h5, got {args.out_pid!r}")
     if args.grid_results:
         check_writable_dir(args.grid_results, "--grid-results")
-    if args.chunk < 1:
-        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
-    if not (math.isfinite(args.seconds) and args.seconds > 0):
-        raise UsageError(f"--seconds must be > 0, got {args.seconds}")
     if not physics_from_args(args).is_exact:
         raise UsageError("the data sets are recorded in the exact mode (RK4 at 1e-4 s: the "
                          "decimation filter is designed for 10 kHz); drop --physics, "

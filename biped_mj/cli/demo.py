@@ -13,7 +13,9 @@ import time
 from biped_mj.cli.common import (
     add_config_args,
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
     build_model_params,
     physics_from_args,
     positive_float,
@@ -28,8 +30,8 @@ from biped_mj.viz.rerun_log import save_rrd
 
 def _args(p: argparse.ArgumentParser) -> None:
     add_config_args(p)
-    p.add_argument("--seconds", type=positive_float, default=10.0)
-    p.add_argument("--out", "-o", default="out", help="output directory")
+    add_seconds_arg(p, help="simulated time (s)")
+    add_out_arg(p, "output directory", default="out")
     p.add_argument("--fps", type=positive_float, default=30.0)
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=360)

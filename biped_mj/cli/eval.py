@@ -27,18 +27,16 @@ from pathlib import Path
 from typing import Any
 
 from biped_mj.cli.common import (
-    add_backend_args,
+    add_condition_args,
     add_model_args,
-    add_physics_args,
+    add_out_arg,
     add_pid_args,
+    add_sweep_args,
     build_model_params,
     fixed_settings,
     grid_name,
-    nonneg_int,
     pid_from_args,
-    positive_float,
     sweep_settings,
-    torque_limit_arg,
 )
 from biped_mj.cli.registry import register
 from biped_mj.control.pipelines import PIPELINES, LoadedNet, make_factory
@@ -69,26 +67,15 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     src.add_argument("--grid", type=grid_name, metavar="GRID",
                      help="one of the paper's grids (train, val, test) or a sub-grid (sub2_val)")
     src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, ...]")
-    p.add_argument("--seconds", type=positive_float, default=10.0)
-    p.add_argument("--roughness", type=float, default=None, help="for every configuration (m)")
-    p.add_argument("--terrain-seed", type=nonneg_int, default=None,
-                   help="terrain draw for every configuration (default 0)")
-    p.add_argument("--mass-scale", type=positive_float, default=None)
-    p.add_argument("--torque-limit", type=torque_limit_arg, default=None, help="N m per joint")
-    p.add_argument("--out", "-o", default=None,
-                   help="results .csv/.h5 (with --select: the selection table .csv)")
+    add_condition_args(p, every=True)
+    add_out_arg(p, "results .csv/.h5 (with --select: the selection table .csv)")
     p.add_argument("--map", default=None, help="success map PNG (one evaluation)")
     p.add_argument("--mse", action="store_true",
                    help="also print the approximation MSE per split of the checkpoint")
     p.add_argument("--data", default=None,
                    help="data set for the MSE (default: the one the checkpoint was trained on)")
-    p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
-    p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
-    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
-    p.add_argument("--no-resume", action="store_true", help="ignore partial/earlier results")
     add_pid_args(p)
-    add_physics_args(p)
-    add_backend_args(p)
+    add_sweep_args(p, resume_help="ignore partial/earlier results")
     s = p.add_argument_group("checkpoint selection")
     s.add_argument("--select", nargs="?", const="checkpoint", choices=["checkpoint", "replacement"],
                    default=None, help="evaluate every checkpoint of the run directory given as "
@@ -111,10 +98,6 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
 
 
 def _check_common(args) -> None:
-    if args.chunk < 1:
-        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
     if args.pipeline == "nn+nn" and not args.replacement:
         raise UsageError("--pipeline nn+nn needs --replacement (the PID-replacement network)")
     if args.replacement and args.pipeline != "nn+nn":

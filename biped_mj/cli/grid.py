@@ -8,16 +8,14 @@ import time
 from pathlib import Path
 
 from biped_mj.cli.common import (
-    add_backend_args,
+    add_condition_args,
     add_model_args,
-    add_physics_args,
+    add_out_arg,
+    add_sweep_args,
     build_model_params,
     fixed_settings,
     grid_name,
-    nonneg_int,
-    positive_float,
     sweep_settings,
-    torque_limit_arg,
 )
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
@@ -31,21 +29,10 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
     src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, terrain_seed, "
                      "mass_scale, torque_limit]")  # fmt: skip
     p.add_argument("--controller", choices=["cpg"], default="cpg")
-    p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
-    p.add_argument("--roughness", type=float, default=None, help="for every grid point (m)")
-    p.add_argument("--terrain-seed", type=nonneg_int, default=None,
-                   help="terrain draw for every configuration (default 0)")
-    p.add_argument("--mass-scale", type=positive_float, default=None)
-    p.add_argument("--torque-limit", type=torque_limit_arg, default=None)
-    p.add_argument("--seconds", type=positive_float, default=10.0,
-                   help="shorter runs for quick looks")
-    p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
-    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
-    p.add_argument("--out", "-o", required=True, help="results .csv or .h5")
+    add_condition_args(p, every=True)
+    add_out_arg(p, "results .csv or .h5", required=True)
     p.add_argument("--map", default=None, help="success map PNG (u0 x ramp, as Fig. 11)")
-    p.add_argument("--no-resume", action="store_true", help="ignore finished chunks in <out>.parts")
-    add_physics_args(p)
-    add_backend_args(p)
+    add_sweep_args(p, resume_help="ignore finished chunks in <out>.parts")
     add_model_args(p)
 
 

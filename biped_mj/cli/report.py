@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from biped_mj.cli.common import add_out_arg
 from biped_mj.cli.registry import register
 
 
 def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--results", default="docs/results",
                    help="folder of the result files (default: docs/results)")
-    p.add_argument("--out", "-o", default="docs/report.md",
-                   help="the report, Markdown (default: docs/report.md)")
+    add_out_arg(p, "the report, Markdown (default: docs/report.md)", default="docs/report.md")
     p.add_argument("--figures", default=None,
                    help="folder for the report's figures (default: figures/report beside --out)")
     p.add_argument("--readme", default=None,

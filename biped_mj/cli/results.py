@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from biped_mj.cli.common import add_out_arg
 from biped_mj.cli.registry import register
 from biped_mj.control.cpg import preset
 from biped_mj.errors import BipedError, UsageError
@@ -26,7 +27,7 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpg-preset", default="taga", metavar="NAME",
                    help="compare with this CPG preset's results (e.g. wide: Table 13, "
                         "networks trained on the wide CPG's data); default taga")
-    p.add_argument("--out", "-o", default=None, help="Markdown table (default: print only)")
+    add_out_arg(p, "Markdown table (default: print only)")
     p.add_argument("--maps", default=None, help="folder for the comparison maps (PNG)")
     p.add_argument("--json", default=None, metavar="FILE",
                    help="also write the runs' rows as a self-describing JSON table (with "
@@ -91,8 +92,7 @@ def _mse_args(p: argparse.ArgumentParser) -> None:
                    help="data set file (.h5); default the one recorded in the checkpoint")
     p.add_argument("--splits", default=None,
                    help="splits to score, comma-separated (default: all of the file's)")
-    p.add_argument("--out", "-o", required=True,
-                   help="JSON record, e.g. docs/results/fig10_torque_mse.json")
+    add_out_arg(p, "JSON record, e.g. docs/results/fig10_torque_mse.json", required=True)
     p.add_argument("--plot", default=None, help="also draw the per-pattern maps (PNG)")
 
 

@@ -17,12 +17,16 @@ import math
 from pathlib import Path
 
 from biped_mj.cli.common import (
-    add_backend_args,
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
+    add_sweep_args,
+    add_threads_arg,
     build_model_params,
     grid_name,
     parse_torque_limits,
+    physics_from_args,
     positive_float,
     read_limits_file,
     sweep_settings,
@@ -68,13 +72,7 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--note", action="append", default=[], help="a line for the Markdown")
     p.add_argument("--report-only", action="store_true", help="only write the summary")
     p.add_argument("--list", action="store_true", help="print the cells to run, run nothing")
-    p.add_argument("--seconds", type=positive_float, default=10.0)
-    p.add_argument("--engine", choices=["mujoco"], default="mujoco")
-    p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
-    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
-    p.add_argument("--no-resume", action="store_true", help="ignore partial sweeps")
-    add_physics_args(p)
-    add_backend_args(p)
+    add_sweep_args(p, engines=("mujoco",), resume_help="ignore partial sweeps")
     add_model_args(p)
 
 
@@ -145,10 +143,6 @@ def cmd_robustness(args) -> int:
     """Run the missing cells of a robustness table, then write its summary."""
     from biped_mj.experiments.robustness import paper_numbers, run_cells, summarise, table_cells
 
-    if args.chunk < 1:
-        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
     grids = [g.strip() for g in args.grids.split(",") if g.strip()]
     for g in grids:
         try:
@@ -204,9 +198,9 @@ def _limits_args(p: argparse.ArgumentParser) -> None:
                           "(default: the committed training-grid CPG run)")  # fmt: skip
     p.add_argument("--fraction", type=positive_float, default=0.25,
                    help="limit = fraction x the largest |torque| per joint (the paper: 0.25)")
-    p.add_argument("--seconds", type=positive_float, default=10.0)
-    p.add_argument("--threads", type=int, default=1, help="MuJoCo threads (0 = all cores)")
-    p.add_argument("--out", "-o", required=True, help="limits JSON")
+    add_seconds_arg(p)
+    add_threads_arg(p)
+    add_out_arg(p, "limits JSON", required=True)
     add_physics_args(p)
     add_model_args(p)
 
@@ -221,8 +215,6 @@ def cmd_torque_limits(args) -> int:
     from biped_mj.files import atomic_write_text, check_writable, plain
     from biped_mj.physics.config import RunConfig
 
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
     if args.fraction > 1:
         raise UsageError(f"--fraction must be in (0, 1], got {args.fraction}")
     out = check_writable(args.out, "--out")
@@ -240,8 +232,6 @@ def cmd_torque_limits(args) -> int:
             raise UsageError(f"--grid-results {path}: no configuration walked")
         source = f"the {len(cfgs)} configurations that walked in {path}"
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
-    from biped_mj.cli.common import physics_from_args
-
     phys = physics_from_args(args)
     peaks = cpg_peak_torques(cfgs, cpg, body, opts, phys, args.seconds, args.threads)
     doc = torque_limits_doc(peaks, args.fraction, source, phys)
@@ -256,7 +246,7 @@ def _readings_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="+", help="CPG grid results on rough terrain (one reading, "
                    "roughness and seed each, from `biped-mj grid --option terrain=...`)")
     p.add_argument("--flat", required=True, help="the same grid's CPG results on level ground")
-    p.add_argument("--out", "-o", required=True, help="Markdown (the JSON goes beside it)")
+    add_out_arg(p, "Markdown (the JSON goes beside it)", required=True)
 
 
 @register("terrain-readings", _readings_args)

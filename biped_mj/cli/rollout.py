@@ -8,13 +8,15 @@ from pathlib import Path
 from biped_mj.cli.common import (
     add_config_args,
     add_controller_args,
+    add_engine_arg,
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
     build_model_params,
     controller_fields,
     physics_from_args,
     pipeline_line,
-    positive_float,
     progress_bar,
     run_config,
 )
@@ -24,12 +26,12 @@ from biped_mj.files import check_writable
 
 
 def _rollout_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
+    add_engine_arg(p)
     add_controller_args(p)
     add_config_args(p)
-    p.add_argument("--seconds", type=positive_float, default=3.0)
+    add_seconds_arg(p, default=3.0, help="simulated time (s)")
     p.add_argument("--every", type=int, default=10, help="record every N physics steps")
-    p.add_argument("--out", "-o", default="traj.npz")
+    add_out_arg(p, "trajectory .npz", default="traj.npz")
     p.add_argument("--plot", default=None, help="also draw the gait (hip, feet, angles) to a PNG")
     add_physics_args(p)
     add_model_args(p)

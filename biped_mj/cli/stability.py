@@ -18,7 +18,10 @@ from biped_mj.cli.common import (
     add_config_args,
     add_controller_args,
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
+    add_threads_arg,
     build_model_params,
     controller_fields,
     grid_name,
@@ -86,7 +89,7 @@ def _stability_args(p: argparse.ArgumentParser) -> None:
                         "apexes all come with the left thigh in front)")  # fmt: skip
     p.add_argument("--validate-delta", type=positive_float, default=3e-2,
                    help="size (max norm) of its perturbation along the dominant eigenvector")
-    p.add_argument("--out", "-o", required=True, help="result JSON")
+    add_out_arg(p, "result JSON", required=True)
     p.add_argument("--plot", default=None, help="also draw the limit cycle (PNG)")
     add_physics_args(p)
     add_model_args(p)
@@ -140,9 +143,9 @@ def _cog_zmp_args(p: argparse.ArgumentParser) -> None:
         default="sub2_train,sub2_val,sub2_test",
         help="comma-separated grids (train, val, test or sub<K>_<grid>)",
     )
-    p.add_argument("--seconds", type=positive_float, default=10.0)
-    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: all cores)")
-    p.add_argument("--out", "-o", required=True, help="result JSON")
+    add_seconds_arg(p)
+    add_threads_arg(p)
+    add_out_arg(p, "result JSON", required=True)
     add_physics_args(p)
     add_model_args(p)
 
@@ -205,7 +208,7 @@ def _pct(v) -> str:
 def _table_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--table", choices=("11", "12"), required=True)
     p.add_argument("inputs", nargs="+", help="cog-zmp (11) or stability (12) result JSONs")
-    p.add_argument("--out", "-o", required=True, help="table JSON (the .md is written beside)")
+    add_out_arg(p, "table JSON (the .md is written beside)", required=True)
     p.add_argument("--plot", default=None, help="Table 12: Fig. 15, the limit cycles (PNG)")
     p.add_argument("--note", default="", help="a sentence added to the protocol")
     p.add_argument("--no-agreement", default="", metavar="CONTROLLERS",

@@ -42,12 +42,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from biped_mj.cli.common import (
+    add_out_arg,
+    add_threads_arg,
+    nonneg_float,
+    number,
+    positive_float,
+    positive_int,
+)
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
 from biped_mj.files import check_writable_dir, provenance
@@ -56,44 +63,16 @@ from biped_mj.learning.names import ARCHITECTURE_NAMES, INITIAL_STATES, INITS, S
 ARCH_NAMES = ARCHITECTURE_NAMES
 
 
-def _num(text: str, kind=float, lo: float | None = None, lo_open: bool = False,
-         hi: float | None = None, hi_open: bool = False) -> Any:  # fmt: skip
-    try:
-        v = kind(text)
-    except ValueError:
-        what = "an integer" if kind is int else "a number"
-        raise argparse.ArgumentTypeError(f"not {what}: {text!r}") from None
-    if kind is float and not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    if lo is not None and (v < lo or (lo_open and v == lo)):
-        raise argparse.ArgumentTypeError(f"must be {'>' if lo_open else '>='} {lo:g}, got {text!r}")
-    if hi is not None and (v > hi or (hi_open and v == hi)):
-        raise argparse.ArgumentTypeError(f"must be {'<' if hi_open else '<='} {hi:g}, got {text!r}")
-    return v
-
-
-def _pos_int(text: str) -> int:
-    return _num(text, int, lo=1)
-
-
-def _nonneg_float(text: str) -> float:
-    return _num(text, float, lo=0.0)
-
-
-def positive_float(text: str) -> float:
-    return _num(text, float, lo=0.0, lo_open=True)
-
-
 def _dropout(text: str) -> float:
-    return _num(text, float, lo=0.0, hi=1.0, hi_open=True)
+    return number(text, float, lo=0.0, hi=1.0, hi_open=True)
 
 
 def _unit(text: str) -> float:
-    return _num(text, float, lo=0.0, hi=1.0)
+    return number(text, float, lo=0.0, hi=1.0)
 
 
 def _decay(text: str) -> float:
-    return _num(text, float, lo=0.0, lo_open=True, hi=1.0)
+    return number(text, float, lo=0.0, lo_open=True, hi=1.0)
 
 
 #: the aggregation options and their defaults (given without --aggregate: a usage error)
@@ -109,10 +88,11 @@ def _train_args(p: argparse.ArgumentParser) -> None:
                    help="which network: torque (32 -> 6), position (3 -> 4), pid (8 -> 6)")
     p.add_argument("--data", default=None, help="data set file (default data/<scenario>.h5)")
     p.add_argument("--arch", choices=ARCH_NAMES, default="c1", help="network (Tables 3 and 4)")
-    p.add_argument("--l2", type=_nonneg_float, default=0.0, help="L2 constant (paper: 0 .. 0.5)")
-    p.add_argument("--batch-size", type=_pos_int, default=1, help="patterns per update")
-    p.add_argument("--epochs", type=_pos_int, default=100, help="total epochs (a resume continues)")
-    p.add_argument("--save-every", type=_pos_int, default=1, help="checkpoint period (epochs)")
+    p.add_argument("--l2", type=nonneg_float, default=0.0, help="L2 constant (paper: 0 .. 0.5)")
+    p.add_argument("--batch-size", type=positive_int, default=1, help="patterns per update")
+    p.add_argument("--epochs", type=positive_int, default=100,
+                   help="total epochs (a resume continues)")
+    p.add_argument("--save-every", type=positive_int, default=1, help="checkpoint period (epochs)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lr", type=positive_float, default=1e-3, help="Adam learning rate")
     p.add_argument("--dropout", type=_dropout, default=0.0, help="LSTM-output dropout, [0, 1)")
@@ -129,13 +109,13 @@ def _train_args(p: argparse.ArgumentParser) -> None:
                    help="warm start: a new run starts from this checkpoint's weights and Adam "
                         "state (same network options), at epoch 0")
     p.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
-    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
+    add_threads_arg(p, help="torch CPU threads (0 = torch's default)")
     p.add_argument("--no-val", action="store_true", help="do not evaluate the val split")
-    p.add_argument("--out", "-o", default=None, help="run directory (checkpoints, log.csv)")
+    add_out_arg(p, "run directory (checkpoints, log.csv)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     g = p.add_argument_group(
         "aggregation (torque only; DAgger and noise injection, biped_mj.experiments.aggregation)")
-    g.add_argument("--aggregate", type=_pos_int, default=None, metavar="N",
+    g.add_argument("--aggregate", type=positive_int, default=None, metavar="N",
                    help="after round 0 (the plain training), N rounds of: closed-loop rollouts of "
                         "the last network with the CPG in shadow mode labelling the states, "
                         "added to the training data, retraining; resumable round by round")
@@ -144,21 +124,21 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--aggregate-configs", default="patterns", metavar="SET",
                    help="where the rollouts run: patterns (the train split's configurations, "
                         "where the CPG walks; default), a grid name or a .csv")
-    g.add_argument("--aggregate-stride", type=_pos_int, default=1, metavar="K",
+    g.add_argument("--aggregate-stride", type=positive_int, default=1, metavar="K",
                    help="every K-th configuration of the set only")
     g.add_argument("--beta", type=_unit, default=0.0,
                    help="applied torque = beta CPG + (1 - beta) network in round 1 (0: the "
                         "network drives; 1: the CPG drives, for noise injection)")
     g.add_argument("--beta-decay", type=_decay, default=1.0,
                    help="beta of round r = beta * decay^(r-1) (DAgger's schedule; default 1)")
-    g.add_argument("--noise", type=_nonneg_float, default=0.0, metavar="NM",
+    g.add_argument("--noise", type=nonneg_float, default=0.0, metavar="NM",
                    help="std (N m) of seeded Gaussian noise added to the applied torques, one "
                         "draw per joint and 10 ms; the clean CPG torques are recorded")
     g.add_argument("--rollout-seconds", type=positive_float, default=None,
                    help="simulated time per rollout (default: the data set's pattern length)")
-    g.add_argument("--fall-margin", type=_nonneg_float, default=0.2, metavar="S",
+    g.add_argument("--fall-margin", type=nonneg_float, default=0.2, metavar="S",
                    help="a fallen rollout is kept up to this long before its fall (s)")
-    g.add_argument("--round-epochs", type=_pos_int, default=None,
+    g.add_argument("--round-epochs", type=positive_int, default=None,
                    help="epochs of each retraining (default --epochs)")
     g.add_argument("--from-scratch", action="store_true",
                    help="retrain every round from a fresh network (default: warm start from "
@@ -166,7 +146,7 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--aggregate-select", default=None, metavar="SETS",
                    help="select each round's checkpoint by walking success on these sets "
                         "(grid names or CSVs, fast physics); default: its last checkpoint")
-    g.add_argument("--rollout-chunk", type=_pos_int, default=32,
+    g.add_argument("--rollout-chunk", type=positive_int, default=32,
                    help="rollouts simulated in lockstep (14.4 MB each for 10 s)")
 
 
@@ -266,8 +246,6 @@ def cmd_train(args) -> int:
                                 "`biped-mj datasets build`)")  # fmt: skip
     if not re_device(args.device):
         raise UsageError(f"--device must be auto, cpu, cuda or cuda:N, got {args.device!r}")
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
     out = check_writable_dir(args.out if args.out else default_out(args), "--out")
     if args.init_from is not None and not Path(args.init_from).is_file():
         raise FileNotFoundError(f"--init-from {args.init_from}: no such checkpoint file")
@@ -339,8 +317,6 @@ def cmd_aggregate(args) -> int:
                          f"{args.scenario!r}")  # fmt: skip
     if not re_device(args.device):
         raise UsageError(f"--device must be auto, cpu, cuda or cuda:N, got {args.device!r}")
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
     if args.beta == 1.0 and args.noise == 0.0:
         raise UsageError("--beta 1 without --noise only replays the CPG (the data set's own "
                          "patterns); give --noise or a beta < 1")  # fmt: skip

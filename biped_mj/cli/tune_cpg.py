@@ -8,7 +8,12 @@ import math
 from pathlib import Path
 
 from biped_mj.cli.common import (
+    add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_resume_arg,
+    add_seconds_arg,
+    add_threads_arg,
     build_model_params,
     physics_from_args,
     positive_float,
@@ -20,20 +25,18 @@ from biped_mj.files import check_writable
 
 
 def _args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", "-o", required=True, help="preset JSON to write")
+    add_out_arg(p, "preset JSON to write", required=True)
     p.add_argument("--generations", type=int, default=12)
     p.add_argument("--popsize", type=int, default=10)
     p.add_argument("--sigma0", type=positive_float, default=0.15)
-    p.add_argument("--seconds", type=positive_float, default=5.0, help="run length per evaluation")
+    add_seconds_arg(p, default=5.0, help="run length per evaluation (s)")
     p.add_argument("--u0", default="3,4.75,6.5,8.25,10", help="sub-grid speed excitations")
     p.add_argument("--ramps", default=None,
                    help="sub-grid ramps (deg), e.g. --ramps=-7,0,7; default 8 in [-7, 7]")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--threads", type=int, default=0)
-    p.add_argument("--no-resume", action="store_true")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--cpg-preset", default="taga", help="starting point")
+    add_threads_arg(p)
+    add_resume_arg(p, "start afresh, ignoring <out>.state.pkl")
+    add_model_args(p, preset_help="the CPG parameter set the search starts from")
     add_physics_args(p)
 
 
@@ -55,8 +58,6 @@ def cmd_tune(args) -> int:
     if args.generations < 1 or args.popsize < 2:
         raise UsageError(f"--generations must be >= 1 and --popsize >= 2, got "
                          f"{args.generations} and {args.popsize}")  # fmt: skip
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
     check_writable(out, "--out")  # and its resume state beside it, before any simulation
     body, opts, base = build_model_params(args.set, args.option, args.cpg_preset)
     settings = TuneSettings(

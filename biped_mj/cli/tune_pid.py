@@ -17,7 +17,9 @@ import numpy as np
 
 from biped_mj.cli.common import (
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
     build_model_params,
     limit_option,
     physics_from_args,
@@ -32,8 +34,8 @@ from biped_mj.files import provenance
 
 def _tune_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default="data/position.h5", help="position data set (train split)")
-    p.add_argument("--out", "-o", default="pid_tuning.json")
-    p.add_argument("--seconds", type=float, default=10.0)
+    add_out_arg(p, "the report JSON", default="pid_tuning.json")
+    add_seconds_arg(p, help="simulated time per pattern (s)")
     p.add_argument("--patterns", type=int, default=None,
                    help="use N evenly spaced training patterns (default: all)")
     p.add_argument("--rates", default="100,1000,10000", help="PID rates to compare (Hz)")

@@ -8,9 +8,10 @@ import os
 from biped_mj.cli.common import (
     add_config_args,
     add_controller_args,
+    add_cpg_preset_arg,
+    add_seconds_arg,
     controller_fields,
     pipeline_line,
-    positive_float,
     run_config,
 )
 from biped_mj.cli.registry import register
@@ -23,11 +24,10 @@ def _view_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--native", action="store_true",
                    help="MuJoCo's own viewer (mujoco.viewer, the physics loop MuJoCo's, the "
                         "controller a control callback) instead of dm_control's")  # fmt: skip
-    p.add_argument("--seconds", type=positive_float, default=60.0,
-                   help="episode length in dm_control's viewer (s)")  # fmt: skip
+    add_seconds_arg(p, default=60.0, help="episode length in dm_control's viewer (s)")
     p.add_argument("--camera", default=None,
                    help="camera to open on (default: the one following the robot)")
-    p.add_argument("--cpg-preset", default="taga", help="CPG parameter set (taga, wide, ...)")
+    add_cpg_preset_arg(p)
 
 
 def view_setup(args) -> tuple[dict, object, str | None]:

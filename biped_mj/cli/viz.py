@@ -10,7 +10,9 @@ from biped_mj.cli.common import (
     add_config_args,
     add_controller_args,
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
     build_model_params,
     controller_fields,
     physics_from_args,
@@ -28,11 +30,11 @@ from biped_mj.viz.video import check_size
 def _video_args(p: argparse.ArgumentParser) -> None:
     add_controller_args(p)
     add_config_args(p)
-    p.add_argument("--seconds", type=positive_float, default=3.0, help="simulated (= video) time")
+    add_seconds_arg(p, default=3.0, help="simulated (= video) time (s)")
     p.add_argument("--fps", type=positive_float, default=30.0)
     p.add_argument("--width", type=int, default=640, help="pixels (even)")
     p.add_argument("--height", type=int, default=360, help="pixels (even)")
-    p.add_argument("--out", "-o", default="biped.mp4", help="output .mp4")
+    add_out_arg(p, "output .mp4", default="biped.mp4")
     add_physics_args(p)
     add_model_args(p)
 
@@ -66,7 +68,7 @@ def _rerun_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("traj", nargs="+",
                    help="traj.npz file(s) written by `biped-mj rollout`; several go side "
                         "by side in one recording (e.g. the CPG and nn+pid)")  # fmt: skip
-    p.add_argument("-o", "--out", default=None, help="write a .rrd file")
+    add_out_arg(p, "write a .rrd file")
     p.add_argument("--spawn", action="store_true", help="open a live Rerun viewer")
     p.add_argument("--label", action="append", default=None,
                    help="display name of each rollout, in order (default: its controller)")
