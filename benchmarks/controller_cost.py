@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from biped_mj.control.pipelines import make_factory
-from biped_mj.experiments.grid import cpg_factory, grid_points, run_grid
-from biped_mj.physics.config import RunConfig
+from biped_mj.experiments.grid import SweepSettings, cpg_factory, grid_points, run_grid
+from biped_mj.physics.config import Physics, RunConfig
 
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
@@ -64,8 +64,8 @@ def main() -> None:
     for name, make in pipelines:
         factory = make()
         t0 = time.perf_counter()
-        res = run_grid(cfgs, factory, seconds=args.seconds, nthread=args.threads,
-                       progress=False, desc=name)  # fmt: skip
+        res = run_grid(cfgs, factory, SweepSettings(seconds=args.seconds, nthread=args.threads),
+                       Physics(), progress=False, desc=name)  # fmt: skip
         wall = time.perf_counter() - t0
         rate = res.sim_steps / wall
         base = rate if base is None else base

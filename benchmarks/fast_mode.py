@@ -81,6 +81,7 @@ from biped_mj.errors import BipedError
 from biped_mj.experiments.grid import (
     SUBGRID,
     GridResult,
+    SweepSettings,
     cpg_factory,
     grid_configs,
     is_grid_name,
@@ -229,9 +230,8 @@ def run_cell(ctrls: Controllers, cache: Path, controller: str, grid: str, mode: 
         f"configurations x {SECONDS:g} s, {phys.integrator} at {phys.dt:g} s, {threads} "
         f"thread(s), load {loadavg()}")  # fmt: skip
     l0 = loadavg()
-    res: GridResult = run_grid(cfgs, ctrls.factory(controller), seconds=SECONDS, dt=phys.dt,
-                               integrator=phys.integrator, nthread=threads, chunk=chunk,
-                               progress=False)  # fmt: skip
+    sweep = SweepSettings(seconds=SECONDS, chunk=chunk, nthread=threads)
+    res: GridResult = run_grid(cfgs, ctrls.factory(controller), sweep, phys, progress=False)
     l1 = loadavg()
     meta = {**provenance(), "cell": desc, "physics": phys.to_dict(),
             "wall_seconds": round(res.wall_seconds, 2), "sim_steps": int(res.sim_steps),

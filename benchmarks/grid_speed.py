@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 from biped_mj.control.pipelines import make_factory
-from biped_mj.experiments.grid import cpg_factory, grid_configs, run_grid
+from biped_mj.experiments.grid import SweepSettings, cpg_factory, grid_configs, run_grid
 from biped_mj.files import atomic_write_text, provenance
 from biped_mj.physics.config import Physics
 from biped_mj.physics.fused_step import stage_timers_off
@@ -125,9 +125,8 @@ def main() -> None:
             before_d, _ = raw_rate(slots, phys, args.threads, timers=True)
             c0 = time.process_time()
             with StepClock() as clock:
-                res = run_grid(cfgs, fac, seconds=args.seconds, chunk=slots,
-                               nthread=args.threads, progress=False, dt=phys.dt,
-                               integrator=phys.integrator)  # fmt: skip
+                sweep = SweepSettings(seconds=args.seconds, chunk=slots, nthread=args.threads)
+                res = run_grid(cfgs, fac, sweep, phys, progress=False)
             cpu = time.process_time() - c0
             after, after_cpu = raw_rate(slots, phys, args.threads)
             after_d, _ = raw_rate(slots, phys, args.threads, timers=True)

@@ -25,6 +25,7 @@ from biped_mj.experiments.grid import (
     RESULT_COLUMNS,
     GridResult,
     GridSpec,
+    SweepSettings,
     cpg_factory,
     grid_configs,
     grid_points,
@@ -34,7 +35,7 @@ from biped_mj.experiments.grid import (
     write_results,
 )
 from biped_mj.experiments.success import SuccessCriteria
-from biped_mj.physics.config import CONFIG_COLUMNS, RunConfig, make_engine
+from biped_mj.physics.config import CONFIG_COLUMNS, Physics, RunConfig, make_engine
 
 CONFIGS = [RunConfig(u0=4.0, ramp_deg=0.0), RunConfig(u0=6.0, ramp_deg=2.0),
            RunConfig(u0=8.0, ramp_deg=-3.0), RunConfig(u0=3.0, ramp_deg=7.0)]  # fmt: skip
@@ -60,9 +61,16 @@ def _assert_rows_equal(r1, r2, tol: float = 0.0) -> None:
         assert not bad, bad
 
 
+EXACT = Physics()
+
+
+def _sweep(**kw) -> SweepSettings:
+    return SweepSettings(**{"seconds": SECONDS, "chunk": 2, **kw})
+
+
 @pytest.fixture(scope="module")
 def tiny() -> GridResult:
-    return run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, progress=False)
+    return run_grid(CONFIGS, cpg_factory(), _sweep(), EXACT, progress=False)
 
 
 # --------------------------------------------------------------------------- grids
@@ -151,14 +159,14 @@ def test_run_grid_rows(tiny):
 
 
 def test_run_grid_deterministic(tiny):
-    again = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, progress=False)
+    again = run_grid(CONFIGS, cpg_factory(), _sweep(), EXACT, progress=False)
     _assert_rows_equal(tiny.rows, again.rows)
 
 
 def test_run_grid_independent_of_batch_composition(tiny):
     """Chunk 1 (each simulation alone) and 4 (all together) give the chunk-2 results."""
     for chunk in (1, 4):
-        other = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=chunk, progress=False)
+        other = run_grid(CONFIGS, cpg_factory(), _sweep(chunk=chunk), EXACT, progress=False)
         for a, b in zip(tiny.rows, other.rows, strict=True):
             assert a["success"] == b["success"] and a["reason"] == b["reason"]
             for k in METRICS:
@@ -167,7 +175,7 @@ def test_run_grid_independent_of_batch_composition(tiny):
 
 def test_early_exit_counts_only_simulated_steps():
     crit = SuccessCriteria(min_hip_height=1.03)  # every one of them sinks below it by ~0.2 s
-    res = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=4, criteria=crit,
+    res = run_grid(CONFIGS, cpg_factory(), _sweep(chunk=4), EXACT, criteria=crit,
                    progress=False)  # fmt: skip
     nsteps = round(SECONDS / 1e-4)
     expect = 0
@@ -181,7 +189,7 @@ def test_early_exit_counts_only_simulated_steps():
 
 
 def test_run_grid_reference_engine():
-    res = run_grid(CONFIGS[:2], cpg_factory(), engine="reference", seconds=0.03, chunk=2,
+    res = run_grid(CONFIGS[:2], cpg_factory(), _sweep(engine="reference", seconds=0.03), EXACT,
                    progress=False)  # fmt: skip
     assert len(res.rows) == 2
     assert res.sim_steps == 2 * 300
@@ -191,9 +199,21 @@ def test_run_grid_reference_engine():
 
 def test_run_grid_argument_errors():
     with pytest.raises(ValueError, match="no configurations"):
-        run_grid([], cpg_factory(), seconds=0.1, progress=False)
-    with pytest.raises(ValueError, match="chunk"):
-        run_grid(CONFIGS, cpg_factory(), seconds=0.1, chunk=0, progress=False)
+        run_grid([], cpg_factory(), _sweep(), EXACT, progress=False)
+    for bad, what in (({"chunk": 0}, "chunk"), ({"nthread": -1}, "threads"),
+                      ({"seconds": math.nan}, "seconds"), ({"task_size": 0}, "task size"),
+                      ({"backend": "mpi"}, "backend"), ({"engine": "ode"}, "engine"),
+                      ({"engine": "reference", "backend": "ray"}, "locally")):  # fmt: skip
+        with pytest.raises(ValueError, match=what):
+            _sweep(**bad)
+    with pytest.raises(ValueError, match="exact mode"):
+        run_grid(CONFIGS, cpg_factory(), _sweep(engine="reference"), Physics.named("fast"),
+                 progress=False)  # fmt: skip
+
+
+def test_sweep_settings_parts_dir():
+    assert _sweep().parts_dir("out/r.csv") == Path("out/r.csv.parts")
+    assert _sweep(resume=False).parts_dir("out/r.csv") is None
 
 
 # --------------------------------------------------------------------------- divergence
@@ -264,8 +284,7 @@ def test_diverging_simulation_is_isolated(iso_clean, spoil, reason):
 # --------------------------------------------------------------------------- resume
 def test_resume_skips_finished_configurations(tmp_path, monkeypatch, tiny):
     parts = tmp_path / "out.csv.parts"
-    first = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, parts_dir=parts,
-                     progress=False)  # fmt: skip
+    first = run_grid(CONFIGS, cpg_factory(), _sweep(), EXACT, parts_dir=parts, progress=False)
     _assert_rows_equal(first.rows, tiny.rows)
     done = sorted(p.name for p in parts.glob("done_*.json"))
     assert done and (parts / "manifest.json").exists()
@@ -284,42 +303,43 @@ def test_resume_skips_finished_configurations(tmp_path, monkeypatch, tiny):
         return real(cfgs, *a, **k)
 
     monkeypatch.setattr(grid_mod, "_sweep_configs", counting)
-    again = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, parts_dir=parts,
-                     progress=False)  # fmt: skip
+    again = run_grid(CONFIGS, cpg_factory(), _sweep(), EXACT, parts_dir=parts, progress=False)
     assert calls == [len(lost)]  # only the configurations of the deleted file ran again
     _assert_rows_equal(again.rows, first.rows)
     assert 0 < again.sim_steps <= len(lost) * round(SECONDS / 1e-4)  # only what ran now
     calls.clear()
-    third = run_grid(CONFIGS, cpg_factory(), seconds=SECONDS, chunk=2, parts_dir=parts,
-                     progress=False)  # fmt: skip
+    third = run_grid(CONFIGS, cpg_factory(), _sweep(), EXACT, parts_dir=parts, progress=False)
     assert calls == [] and third.sim_steps == 0
     _assert_rows_equal(third.rows, first.rows)
 
 
 def test_resume_refuses_parts_of_another_job(tmp_path, monkeypatch):
     parts = tmp_path / "parts"
-    run_grid(CONFIGS[:2], cpg_factory(), seconds=0.05, chunk=2, parts_dir=parts, progress=False)
+    run_grid(CONFIGS[:2], cpg_factory(), _sweep(seconds=0.05), EXACT, parts_dir=parts,
+             progress=False)  # fmt: skip
     monkeypatch.setattr(grid_mod, "simulate", lambda *a, **k: pytest.fail("simulated"))
     monkeypatch.setattr(grid_mod, "_sweep_configs", lambda *a, **k: pytest.fail("simulated"))
     for kw in ({"seconds": 0.06}, {"chunk": 1}, {"configs": CONFIGS[:3]},
                {"configs": [CONFIGS[1], CONFIGS[0]]}, {"engine": "reference"}):  # fmt: skip
         args = {"configs": CONFIGS[:2], "seconds": 0.05, "chunk": 2, **kw}
         with pytest.raises(ValueError, match="different job"):
-            run_grid(args.pop("configs"), cpg_factory(), parts_dir=parts, progress=False,
-                     **args)  # fmt: skip
+            run_grid(args.pop("configs"), cpg_factory(), _sweep(**args), EXACT, parts_dir=parts,
+                     progress=False)  # fmt: skip
     described = cpg_factory()
     described.description = {"controller": "cpg", "p_af": 10.0}
     with pytest.raises(ValueError, match="different job"):
-        run_grid(CONFIGS[:2], described, seconds=0.05, chunk=2, parts_dir=parts, progress=False)
+        run_grid(CONFIGS[:2], described, _sweep(seconds=0.05), EXACT, parts_dir=parts,
+                 progress=False)  # fmt: skip
 
 
 def test_resume_refuses_parts_of_other_cpg_params(tmp_path, monkeypatch):
     parts = tmp_path / "parts"
-    run_grid(CONFIGS[:2], cpg_factory(), seconds=0.05, chunk=2, parts_dir=parts, progress=False)
+    run_grid(CONFIGS[:2], cpg_factory(), _sweep(seconds=0.05), EXACT, parts_dir=parts,
+             progress=False)  # fmt: skip
     monkeypatch.setattr(grid_mod, "simulate", lambda *a, **k: pytest.fail("simulated"))
     monkeypatch.setattr(grid_mod, "_sweep_configs", lambda *a, **k: pytest.fail("simulated"))
     with pytest.raises(ValueError, match="different job"):
-        run_grid(CONFIGS[:2], cpg_factory(CPGParams(p_af=10.0)), seconds=0.05, chunk=2,
+        run_grid(CONFIGS[:2], cpg_factory(CPGParams(p_af=10.0)), _sweep(seconds=0.05), EXACT,
                  parts_dir=parts, progress=False)  # fmt: skip
 
 

@@ -188,27 +188,28 @@ def test_summary_rows_mean_spread_and_cpg_ratio():
 
 
 def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
-    from biped_mj.experiments.evaluation import SweepSettings
+    from biped_mj.experiments.grid import SweepSettings
     from biped_mj.physics.config import Physics
 
-    sweep = SweepSettings(seconds=0.05, nthread=1, physics=Physics.named("fast"))
+    sweep, fast = SweepSettings(seconds=0.05, nthread=1), Physics.named("fast")
     ctrls = {"cpg": rb.ControllerSpec("cpg", "cpg")}
     cells = rb.table_cells("6_8", ["cpg"], ["sub8_val", "sub8_test"], [0.0, 0.01], [0, 1])
     root = tmp_path / "res"
-    ran = rb.run_cells(cells, ctrls, sweep, None, None, root, tmp_path / "parts", log=str)
+    ran = rb.run_cells(cells, ctrls, sweep, fast, None, None, root, tmp_path / "parts", log=str)
     assert len(ran) == len(cells) == 6
-    again = rb.run_cells(cells, ctrls, sweep, None, None, root, tmp_path / "parts", log=str)
+    again = rb.run_cells(cells, ctrls, sweep, fast, None, None, root, tmp_path / "parts",
+                         log=str)  # fmt: skip
     assert again == []
     cells[1].path(root).unlink()  # one cell lost: only it runs again
-    assert rb.run_cells(cells, ctrls, sweep, None, None, root, tmp_path / "parts",
+    assert rb.run_cells(cells, ctrls, sweep, fast, None, None, root, tmp_path / "parts",
                         log=str) == [cells[1]]  # fmt: skip
-    other = SweepSettings(seconds=0.06, nthread=1, physics=Physics.named("fast"))
-    assert len(rb.run_cells(cells[:1], ctrls, other, None, None, root, tmp_path / "parts",
+    other = SweepSettings(seconds=0.06, nthread=1)
+    assert len(rb.run_cells(cells[:1], ctrls, other, fast, None, None, root, tmp_path / "parts",
                             log=str)) == 1  # another job: not complete  # fmt: skip
-    rb.run_cells(cells, ctrls, sweep, None, None, root, tmp_path / "parts", log=str)
-    exact = SweepSettings(seconds=0.05, nthread=1, physics=Physics())
+    rb.run_cells(cells, ctrls, sweep, fast, None, None, root, tmp_path / "parts", log=str)
     ex_cells = rb.table_cells("6_8", ["cpg"], ["sub16_val"], [0.01], [1])
-    rb.run_cells(ex_cells, ctrls, exact, None, None, tmp_path / "ex", tmp_path / "parts", log=str)
+    rb.run_cells(ex_cells, ctrls, sweep, Physics(), None, None, tmp_path / "ex",
+                 tmp_path / "parts", log=str)  # fmt: skip
     doc = rb.summarise(root, "6_8", rb.paper_numbers("6_8"), "cmd", tmp_path / "s.json",
                        tmp_path / "s.md", figure=tmp_path / "f.png",
                        confirm_root=tmp_path / "ex")  # fmt: skip

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from biped_mj.experiments.grid import cpg_factory, run_grid
+from biped_mj.experiments.grid import SweepSettings, cpg_factory, run_grid
 from biped_mj.experiments.simulate import ConstantController, simulate
 from biped_mj.experiments.sweep import ControllerGroups, sweep
 from biped_mj.physics.config import Physics, RunConfig, make_engine
@@ -139,9 +139,10 @@ def test_torque_groups_share_one_network_step():
 
 def test_run_grid_results_do_not_depend_on_slots_or_task_size(tmp_path):
     cfgs = MIXED[:6]
-    a = run_grid(cfgs, cpg_factory(), seconds=0.6, chunk=6, progress=False).rows
-    b = run_grid(cfgs, cpg_factory(), seconds=0.6, chunk=2, task_size=4, progress=False,
-                 parts_dir=tmp_path / "p").rows  # fmt: skip
+    a = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=0.6, chunk=6), Physics(),
+                 progress=False).rows  # fmt: skip
+    b = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=0.6, chunk=2, task_size=4), Physics(),
+                 progress=False, parts_dir=tmp_path / "p").rows  # fmt: skip
     for x, y in zip(a, b, strict=True):
         assert x["success"] == y["success"] and x["reason"] == y["reason"]
         assert abs(x["mean_speed"] - y["mean_speed"]) <= 1e-12

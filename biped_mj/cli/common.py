@@ -291,14 +291,14 @@ def physics_from_args(args):
 
 
 def sweep_settings(args):
-    """The :class:`~biped_mj.experiments.evaluation.SweepSettings` of :func:`add_sweep_args`'
-    options."""
-    from biped_mj.experiments.evaluation import SweepSettings
+    """The :class:`~biped_mj.experiments.grid.SweepSettings` of :func:`add_sweep_args`'
+    options (the physics mode beside it: :func:`physics_from_args`)."""
+    from biped_mj.experiments.grid import SweepSettings
 
     return SweepSettings(engine=args.engine, seconds=args.seconds, chunk=args.chunk,
                          nthread=args.threads, resume=not args.no_resume,
-                         physics=physics_from_args(args), backend=args.backend,
-                         ray_address=args.ray_address, task_size=args.task_size)  # fmt: skip
+                         backend=args.backend, ray_address=args.ray_address,
+                         task_size=args.task_size)  # fmt: skip
 
 
 def add_config_args(p: argparse.ArgumentParser) -> None:

@@ -35,6 +35,7 @@ from biped_mj.cli.common import (
     build_model_params,
     fixed_settings,
     grid_name,
+    physics_from_args,
     pid_from_args,
     sweep_settings,
 )
@@ -164,7 +165,8 @@ def _cmd_select(args, pid, body, opts) -> int:
         other = args.replacement if which == "checkpoint" else args.checkpoint
     spec = SelectionSpec(
         pipeline=args.pipeline, run_dir=run_dir, which=which, other=other, pid=pid, body=body,
-        options=opts, sweep=sweep_settings(args), selection_sets=config_sets(sel_text, fixed),
+        options=opts, sweep=sweep_settings(args), physics=physics_from_args(args),
+        selection_sets=config_sets(sel_text, fixed),
         track_sets=config_sets(args.track, fixed), final_sets=config_sets(args.final, fixed),
         table=table, plot=Path(args.plot) if args.plot else None,
         eval_dir=Path(args.eval_dir) if args.eval_dir else None,
@@ -194,18 +196,18 @@ def cmd_eval(args) -> int:
     if out.suffix not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
     check_writable(out, "--out")
-    sweep = sweep_settings(args)
+    sweep, physics = sweep_settings(args), physics_from_args(args)
     label, cfgs = config_set(args.grid or args.configs, fixed_settings(args))
     net = LoadedNet.load(args.checkpoint)
     rep = LoadedNet.load(args.replacement) if args.replacement else None
     factory = make_factory(args.pipeline, net, rep, pid, body)
-    job = job_description(args.pipeline, factory, label, cfgs, sweep, body, opts)
+    job = job_description(args.pipeline, factory, label, cfgs, sweep, physics, body, opts)
     _note_options(net, opts)
     print(f"{args.pipeline}: {net.path} (epoch {net.epoch})"
           + (f" + {rep.path} (epoch {rep.epoch})" if rep else "")
           + (f" + PID {pid}" if pid else "") + f" on {label} ({len(cfgs)} configurations, "
           f"{args.seconds:g} s)", flush=True)  # fmt: skip
-    rows, wall, _ = run_evaluation(factory, cfgs, out, job, sweep, body, opts,
+    rows, wall, _ = run_evaluation(factory, cfgs, out, job, sweep, physics, body, opts,
                                    f"{args.pipeline} {label}",
                                    Path(args.map) if args.map else None,
                                    reuse=False, progress=sys.stderr.isatty())  # fmt: skip

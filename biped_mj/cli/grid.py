@@ -15,6 +15,7 @@ from biped_mj.cli.common import (
     build_model_params,
     fixed_settings,
     grid_name,
+    physics_from_args,
     sweep_settings,
 )
 from biped_mj.cli.registry import register
@@ -67,24 +68,20 @@ def cmd_grid(args) -> int:
         if Path(args.map).suffix != ".png":
             raise UsageError(f"--map must end in .png, got {args.map!r}")
         check_writable(args.map, "--map")
-    sweep = sweep_settings(args)
+    sweep, physics = sweep_settings(args), physics_from_args(args)
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfgs, desc = grid_configs_from_args(args)
     factory = cpg_factory(cpg, opts)
     factory.description = {"controller": "cpg", "preset": args.cpg_preset, **cpg.to_dict()}
-    parts = out.with_name(out.name + ".parts") if sweep.resume else None
+    parts = sweep.parts_dir(out)
     t0 = time.time()
-    res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
-                   options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
-                   dt=sweep.physics.dt, integrator=sweep.physics.integrator,
-                   backend=sweep.backend, ray_address=sweep.ray_address,
-                   task_size=sweep.task_size,
+    res = run_grid(cfgs, factory, sweep, physics, body=body, options=opts, parts_dir=parts,
                    progress=sys.stderr.isatty(),
                    desc=f"{args.engine} {args.grid or 'configs'}")  # fmt: skip
     meta = {
         **provenance(),
         "engine": args.engine,
-        "physics": sweep.physics.to_dict(),
+        "physics": physics.to_dict(),
         "seconds": args.seconds,
         "grid": desc,
         "cpg": factory.description,

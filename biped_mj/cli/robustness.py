@@ -168,9 +168,9 @@ def cmd_robustness(args) -> int:
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     if not args.report_only:
         names, specs = _controllers(args)
-        sweep = sweep_settings(args)
+        sweep, physics = sweep_settings(args), physics_from_args(args)
         cells = table_cells(args.table, names, grids, levels, seeds)
-        ran = run_cells(cells, specs, sweep, body, opts, args.root, args.parts, cpg,
+        ran = run_cells(cells, specs, sweep, physics, body, opts, args.root, args.parts, cpg,
                         log=lambda t: print(t, flush=True), dry_run=args.list)  # fmt: skip
         print(f"{len(ran)} cell(s) {'to run' if args.list else 'run'}, "
               f"{len(cells) - len(ran)} already complete")  # fmt: skip

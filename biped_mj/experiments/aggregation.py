@@ -553,17 +553,13 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
     def finish(r: int, rdir: Path) -> Path:
         """The round's network: selected on the selection sets, else its last checkpoint."""
         if plan.select_sets:
-            from biped_mj.experiments.evaluation import (
-                SelectionSpec,
-                SweepSettings,
-                select_checkpoint,
-            )
+            from biped_mj.experiments.evaluation import SelectionSpec, select_checkpoint
+            from biped_mj.experiments.grid import SweepSettings
             from biped_mj.physics.config import Physics
 
-            phys = plan.select_physics or Physics.named("fast")
             spec = SelectionSpec(pipeline="torque", run_dir=rdir, body=body, options=options,
-                                 sweep=SweepSettings(seconds=10.0, physics=phys,
-                                                     nthread=plan.nthread),
+                                 sweep=SweepSettings(seconds=10.0, nthread=plan.nthread),
+                                 physics=plan.select_physics or Physics.named("fast"),
                                  selection_sets=plan.select_sets, final_sets=[], mse=False)
             select_checkpoint(spec, log=log)
             return rdir / "selected.pt"

@@ -59,7 +59,7 @@ import numpy as np
 
 from biped_mj.control.pipelines import PIPELINES
 from biped_mj.errors import BipedError
-from biped_mj.experiments.grid import read_header
+from biped_mj.experiments.grid import SweepSettings, read_header
 from biped_mj.files import (
     atomic_path,
     atomic_write_bytes,
@@ -284,51 +284,8 @@ def _config_digest(cfgs: list) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
-@dataclass(frozen=True)
-class SweepSettings:
-    """How a set of configurations is simulated.
-
-    Attributes:
-        engine: ``"mujoco"`` or ``"reference"``.
-        seconds: simulated time per configuration (s; the paper: 10).
-        chunk: simulations stepped in lockstep (one batch).
-        nthread: MuJoCo threads (0 = all cores).
-        resume: reuse finished chunks (``<out>.parts``) and finished results of the same job.
-        physics: the integrator and physics step (:class:`~biped_mj.physics.config.Physics`).
-        backend: ``"local"`` or ``"ray"`` (tasks of ``task_size`` configurations sent to the
-            Ray cluster at ``ray_address``; None starts a local Ray).
-    """
-
-    engine: str = "mujoco"
-    seconds: float = 10.0
-    chunk: int = 640
-    nthread: int = 0
-    resume: bool = True
-    physics: Physics = field(default_factory=Physics)
-    backend: str = "local"
-    ray_address: str | None = None
-    task_size: int | None = None
-
-    def __post_init__(self) -> None:
-        if self.engine not in ("mujoco", "reference"):
-            raise BipedError(f"engine must be mujoco or reference, got {self.engine!r}")
-        if not (math.isfinite(self.seconds) and self.seconds > 0):
-            raise BipedError(f"seconds must be > 0, got {self.seconds!r}")
-        if int(self.chunk) != self.chunk or self.chunk < 1:
-            raise BipedError(f"chunk must be an integer >= 1, got {self.chunk!r}")
-        if int(self.nthread) != self.nthread or self.nthread < 0:
-            raise BipedError(f"threads must be an integer >= 0, got {self.nthread!r}")
-        if self.engine == "reference" and not self.physics.is_exact:
-            raise BipedError("the reference engine integrates the exact mode only")
-        if self.backend not in ("local", "ray"):
-            raise BipedError(f"backend must be local or ray, got {self.backend!r}")
-        if self.task_size is not None and (int(self.task_size) != self.task_size
-                                           or self.task_size < 1):  # fmt: skip
-            raise BipedError(f"task size must be an integer >= 1, got {self.task_size!r}")
-
-
 def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: SweepSettings,
-                    body, opts) -> dict[str, Any]:  # fmt: skip
+                    physics: Physics, body, opts) -> dict[str, Any]:  # fmt: skip
     """What identifies one evaluation (stored in its results header; a rerun of the same job
     reuses the file)."""
     return {
@@ -339,15 +296,15 @@ def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: Sweep
         "configs_sha1": _config_digest(cfgs),
         "seconds": sweep.seconds,
         "engine": sweep.engine,
-        "physics": sweep.physics.to_dict(),
+        "physics": physics.to_dict(),
         "body": body.__dict__,
         "options": opts.__dict__,
     }
 
 
 def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], sweep: SweepSettings,
-                   body, opts, label: str, map_path: Path | None = None, reuse: bool = True,
-                   progress: bool = False):  # fmt: skip
+                   physics: Physics, body, opts, label: str, map_path: Path | None = None,
+                   reuse: bool = True, progress: bool = False):  # fmt: skip
     """Run (or, when ``out`` holds the same job, reuse) one evaluation; returns
     ``(rows, wall_seconds, reused)``. Writes ``out`` (and the map) atomically."""
     from biped_mj.experiments.grid import (
@@ -366,13 +323,10 @@ def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], sweep: S
             if map_path is not None and not map_path.exists():
                 success_map(rows, map_path, label)
             return rows, float(head.get("wall_seconds") or 0.0), True
-    parts = out.with_name(out.name + ".parts") if sweep.resume else None
+    parts = sweep.parts_dir(out)
     t0 = time.time()
-    res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
-                   options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
-                   progress=progress, dt=sweep.physics.dt, integrator=sweep.physics.integrator,
-                   desc=label, backend=sweep.backend, ray_address=sweep.ray_address,
-                   task_size=sweep.task_size)  # fmt: skip
+    res = run_grid(cfgs, factory, sweep, physics, body=body, options=opts, parts_dir=parts,
+                   progress=progress, desc=label)  # fmt: skip
     wall = time.time() - t0
     meta = {**provenance(), "job": job, "wall_seconds": round(wall, 2)}
     write_results(out, GridResult(res.configs, res.rows, wall, res.sim_steps), meta)
@@ -411,7 +365,7 @@ class SelectionSpec:
         other: the fixed network of ``nn+nn`` (checkpoint file or run directory), else None.
         pid: resolved PID settings (``nn+pid``), else None.
         body, options: the simulated model.
-        sweep: how each set is simulated.
+        sweep: how each set is swept; physics: the integrator and physics step.
         selection_sets, track_sets, final_sets: ``(label, configs)`` lists: chosen on,
             drawn against epoch only, evaluated for the selected checkpoint.
         table, plot, eval_dir: where the selection table, the plot and the per-checkpoint
@@ -430,6 +384,7 @@ class SelectionSpec:
     body: Any = None
     options: Any = None
     sweep: SweepSettings = field(default_factory=SweepSettings)
+    physics: Physics = field(default_factory=Physics)
     selection_sets: list = field(default_factory=list)
     track_sets: list = field(default_factory=list)
     final_sets: list = field(default_factory=list)
@@ -506,9 +461,10 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
                                "val_loss": net.info.get("val_loss"), "eval_seconds": 0.0}
         for label, cfgs in sel_sets + track_sets:
             res_path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
-            job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, body, opts)
-            rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep, body,
-                                                opts,
+            job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, spec.physics,
+                                  body, opts)  # fmt: skip
+            rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep,
+                                                spec.physics, body, opts,
                                                 f"epoch {epoch} {label}",
                                                 reuse=spec.sweep.resume)  # fmt: skip
             sc = score(rows)
@@ -528,8 +484,10 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         final_scores[label] = {k: best[f"{label}_{k}"] for k in ("walks", "n", "rate")}
     for label, cfgs in final_sets:
         res_path = eval_dir / f"{label}_epoch{b_epoch:06d}.csv"
-        job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, body, opts)
-        rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep, body, opts,
+        job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, spec.physics,
+                              body, opts)  # fmt: skip
+        rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep,
+                                            spec.physics, body, opts,
                                             f"selected epoch {b_epoch} {label}",
                                             res_path.with_suffix(".png"),
                                             reuse=spec.sweep.resume)  # fmt: skip
@@ -579,7 +537,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         "mse": mse,
         "seconds": spec.sweep.seconds,
         "engine": spec.sweep.engine,
-        "physics": spec.sweep.physics.to_dict(),
+        "physics": spec.physics.to_dict(),
         "fixed": fixed,
         "table": str(table),
         "plot": str(plot),

@@ -6,13 +6,15 @@ the (u0, ramp) combinations that coincide with an earlier grid's removed (none c
 these spacings: 900 and 930 remain, as in the paper). Values are ``numpy.linspace`` points,
 endpoints included.
 
-The runner (MuJoCo engine) is a :func:`~biped_mj.experiments.sweep.sweep`: ``chunk``
-simulations in lockstep (one ``mujoco.batch.Batch``, all cores), each slot taking the next
-configuration as soon as its simulation falls or ends, so the batch stays full; diverging
-simulations are isolated. Finished configurations are saved beside the output
-(``<out>.parts/done_*.json``) as they come, so an interrupted sweep resumes where it stopped;
-the final file is written atomically. With ``backend="ray"`` the configurations go out as
-tasks of the same sweep. The reference engine runs lockstep chunks with early exit.
+The runner, :func:`run_grid`, takes how to sweep (:class:`SweepSettings`) and the physics
+(:class:`~biped_mj.physics.config.Physics`) whole. With the MuJoCo engine it is a
+:func:`~biped_mj.experiments.sweep.sweep`: ``chunk`` simulations in lockstep (one
+``mujoco.batch.Batch``, all cores), each slot taking the next configuration as soon as its
+simulation falls or ends, so the batch stays full; diverging simulations are isolated.
+Finished configurations are saved beside the output (``<out>.parts/done_*.json``) as they
+come, so an interrupted sweep resumes where it stopped; the final file is written atomically.
+With ``backend="ray"`` the configurations go out as tasks of the same sweep. The reference
+engine runs lockstep chunks with early exit.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import simulate
 from biped_mj.experiments.success import SuccessCriteria
 from biped_mj.files import atomic_path, atomic_write_text, plain, read_json
-from biped_mj.physics.config import CONFIG_COLUMNS, RunConfig, make_engine
+from biped_mj.physics.config import CONFIG_COLUMNS, Physics, RunConfig, make_engine
 from biped_mj.physics.params import DT, BodyParams, Options
 
 
@@ -141,72 +143,109 @@ def cpg_factory(params=None, options: Options | None = None) -> ControllerFactor
     return make
 
 
-def run_grid(
-    configs: Sequence[RunConfig],
-    controller_factory: ControllerFactory,
-    engine: str = "mujoco",
-    seconds: float = 10.0,
-    body: BodyParams | None = None,
-    options: Options | None = None,
-    criteria: SuccessCriteria | None = None,
-    chunk: int = 640,
-    nthread: int = 0,
-    parts_dir: str | Path | None = None,
-    progress: bool = True,
-    dt: float = DT,
-    integrator: str = "RK4",
-    desc: str = "grid",
-    backend: str = "local",
-    ray_address: str | None = None,
-    task_size: int | None = None,
-) -> GridResult:
-    """Simulate every configuration and judge it; see the module docstring.
+@dataclass(frozen=True)
+class SweepSettings:
+    """How a set of configurations is swept (what is simulated is the configurations, the
+    model, the controller and the :class:`~biped_mj.physics.config.Physics`, passed beside).
 
-    Args:
+    Attributes:
+        engine: ``"mujoco"`` or ``"reference"`` (the exact mode only, locally).
+        seconds: simulated time per configuration (s; the paper: 10).
         chunk: simulations stepped in lockstep (the batch's slots).
-        parts_dir: where finished configurations are kept for resuming (None: no resume).
+        nthread: MuJoCo threads (0 = all cores); the results are the same on any number.
+        resume: keep finished configurations beside the output (``<out>.parts``) and reuse
+            them, and the finished results of the same job.
         backend: ``"local"`` (this process) or ``"ray"`` (tasks of ``task_size``
-            configurations sent to a Ray cluster at ``ray_address``; None starts a local Ray).
+            configurations sent to the Ray cluster at ``ray_address``; None starts a local
+            Ray).
         task_size: configurations per task (default: all in one task locally, ``4 * chunk``
             with Ray). Each task is one :func:`~biped_mj.experiments.sweep.sweep`; the same
             task size gives the same results on either backend.
     """
+
+    engine: str = "mujoco"
+    seconds: float = 10.0
+    chunk: int = 640
+    nthread: int = 0
+    resume: bool = True
+    backend: str = "local"
+    ray_address: str | None = None
+    task_size: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.engine not in ("mujoco", "reference"):
+            raise BipedError(f"engine must be mujoco or reference, got {self.engine!r}")
+        if not (math.isfinite(self.seconds) and self.seconds > 0):
+            raise BipedError(f"seconds must be > 0, got {self.seconds!r}")
+        if int(self.chunk) != self.chunk or self.chunk < 1:
+            raise BipedError(f"chunk must be an integer >= 1, got {self.chunk!r}")
+        if int(self.nthread) != self.nthread or self.nthread < 0:
+            raise BipedError(f"threads must be an integer >= 0, got {self.nthread!r}")
+        if self.backend not in ("local", "ray"):
+            raise BipedError(f"backend must be local or ray, got {self.backend!r}")
+        if self.task_size is not None and (int(self.task_size) != self.task_size
+                                           or self.task_size < 1):  # fmt: skip
+            raise BipedError(f"task size must be an integer >= 1, got {self.task_size!r}")
+        if self.engine == "reference" and self.backend != "local":
+            raise BipedError("the reference engine runs locally only")
+
+    def parts_dir(self, out: str | Path) -> Path | None:
+        """Where a sweep writing ``out`` keeps its finished configurations (None: no resume)."""
+        out = Path(out)
+        return out.with_name(out.name + ".parts") if self.resume else None
+
+
+def run_grid(
+    configs: Sequence[RunConfig],
+    controller_factory: ControllerFactory,
+    sweep: SweepSettings,
+    physics: Physics,
+    *,
+    body: BodyParams | None = None,
+    options: Options | None = None,
+    criteria: SuccessCriteria | None = None,
+    parts_dir: str | Path | None = None,
+    progress: bool = True,
+    desc: str = "grid",
+) -> GridResult:
+    """Simulate every configuration and judge it; see the module docstring.
+
+    Args:
+        sweep: how (engine, seconds, slots, threads, backend, task size).
+        physics: the integrator and physics step (the reference engine: the exact mode).
+        body, options, criteria: the model and the success test (default: the paper's).
+        parts_dir: where finished configurations are kept for resuming (None: no resume;
+            ``sweep.parts_dir(out)`` gives the usual place).
+        progress, desc: a progress bar on stderr, and its label.
+    """
     configs = list(configs)
     if not configs:
         raise BipedError("no configurations to run")
-    if int(chunk) != chunk or chunk < 1:
-        raise BipedError(f"chunk must be an integer >= 1, got {chunk!r}")
-    if int(nthread) != nthread or nthread < 0:
-        raise BipedError(f"threads must be an integer >= 0, got {nthread!r}")
-    if backend not in ("local", "ray"):
-        raise BipedError(f"backend must be local or ray, got {backend!r}")
-    if task_size is not None and (int(task_size) != task_size or task_size < 1):
-        raise BipedError(f"task size must be an integer >= 1, got {task_size!r}")
-    if engine != "mujoco":
-        if backend != "local":
-            raise BipedError("the reference engine runs locally only")
-        return _run_grid_chunks(configs, controller_factory, engine, seconds, body, options,
-                                criteria, chunk, parts_dir, progress, dt, desc)  # fmt: skip
+    if sweep.engine != "mujoco":
+        if not physics.is_exact:
+            raise BipedError("the reference engine integrates the exact mode only")
+        return _run_grid_chunks(configs, controller_factory, sweep, body, options, criteria,
+                                parts_dir, progress, desc)  # fmt: skip
     from tqdm import tqdm
 
     from biped_mj.experiments.backends import run_chunks_local, run_chunks_ray
-    from biped_mj.physics.config import Physics
 
-    physics = Physics.of(integrator, dt)
+    seconds, chunk, nthread, backend = sweep.seconds, sweep.chunk, sweep.nthread, sweep.backend
     parts = Path(parts_dir) if parts_dir else None
     finished: dict[int, dict[str, Any]] = {}
     manifest: dict[str, Any] | None = None
     if parts:  # refuse another job's or unreadable parts before writing anything
-        manifest = _check_parts_manifest(parts, configs, seconds, engine, chunk,
+        manifest = _check_parts_manifest(parts, configs, seconds, sweep.engine, chunk,
                                          controller_factory,
                                          {"body": body or BodyParams(),
                                           "options": options or Options(),
-                                          "criteria": criteria or SuccessCriteria(), "dt": dt,
-                                          "integrator": integrator, "layout": "queue"})  # fmt: skip
+                                          "criteria": criteria or SuccessCriteria(),
+                                          "dt": physics.dt, "integrator": physics.integrator,
+                                          "layout": "queue"})  # fmt: skip
         for part in sorted(parts.glob("done_*.json")):
             finished.update(_read_done(part, len(configs)))
     todo = [i for i in range(len(configs)) if i not in finished]
-    size = task_size or (4 * chunk if backend == "ray" else max(1, len(todo)))
+    size = sweep.task_size or (4 * chunk if backend == "ray" else max(1, len(todo)))
     tasks = [(k, todo[i : i + size]) for k, i in enumerate(range(0, len(todo), size))]
     t0 = time.time()
     bar = tqdm(total=len(configs), initial=len(configs) - len(todo), desc=desc, unit="config",
@@ -249,7 +288,7 @@ def run_grid(
             steps[0] += n_steps
             save(by_task[k], recs)
 
-        run_chunks_ray(jobs, sweep_task, on_done, address=ray_address,
+        run_chunks_ray(jobs, sweep_task, on_done, address=sweep.ray_address,
                        num_cpus_per_task=float(nthread or 1))  # fmt: skip
     bar.close()
     rows = [finished[i] for i in range(len(configs))]
@@ -292,22 +331,25 @@ def _read_done(part: Path, n: int) -> dict[int, dict[str, Any]]:
     return dict(zip(idx, rows, strict=True))
 
 
-def _run_grid_chunks(configs, controller_factory, engine, seconds, body, options, criteria,
-                     chunk, parts_dir, progress, dt, desc) -> GridResult:
+def _run_grid_chunks(configs, controller_factory, sweep: SweepSettings, body, options, criteria,
+                     parts_dir, progress, desc) -> GridResult:  # fmt: skip
     """The reference engine's runner: lockstep chunks, early exit (the reference has no
     restart of a simulation), each finished chunk saved in ``parts_dir``."""
-    integrator, nthread = "RK4", 0
     from tqdm import tqdm
 
+    engine, seconds, chunk = sweep.engine, sweep.seconds, sweep.chunk
+    integrator, dt = "RK4", DT  # the exact mode, the reference engine's only one
     nsteps = int(round(seconds / dt))
     chunks = [configs[i : i + chunk] for i in range(0, len(configs), chunk)]
     parts = Path(parts_dir) if parts_dir else None
     finished: dict[int, list[dict[str, Any]]] = {}
     if parts:  # refuse another job's or unreadable parts before writing anything
-        desc = _check_parts_manifest(parts, configs, seconds, engine, chunk, controller_factory,
-                                     {"body": body or BodyParams(), "options": options or Options(),
-                                      "criteria": criteria or SuccessCriteria(), "dt": dt,
-                                      "integrator": integrator})  # fmt: skip
+        manifest = _check_parts_manifest(parts, configs, seconds, engine, chunk,
+                                         controller_factory,
+                                         {"body": body or BodyParams(),
+                                          "options": options or Options(),
+                                          "criteria": criteria or SuccessCriteria(), "dt": dt,
+                                          "integrator": integrator})  # fmt: skip
         for ci, cfgs in enumerate(chunks):
             part = parts / f"chunk_{ci:04d}.json"
             if part.exists():
@@ -323,8 +365,7 @@ def _run_grid_chunks(configs, controller_factory, engine, seconds, body, options
             rows.extend(finished[ci])
             bar.update(len(cfgs) * nsteps)
             continue
-        kwargs = {"integrator": integrator, "nthread": nthread} if engine == "mujoco" else {}
-        eng = make_engine(engine, cfgs, body, options, dt, **kwargs)
+        eng = make_engine(engine, cfgs, body, options, dt)
         ctrl = controller_factory(cfgs)
         done = [0]
 
@@ -345,7 +386,7 @@ def _run_grid_chunks(configs, controller_factory, engine, seconds, body, options
         if part:  # the folder and its manifest appear with the first finished chunk
             if not (parts / "manifest.json").exists():
                 parts.mkdir(parents=True, exist_ok=True)
-                atomic_write_text(parts / "manifest.json", json.dumps(desc, indent=1))
+                atomic_write_text(parts / "manifest.json", json.dumps(manifest, indent=1))
             atomic_write_text(part, json.dumps({"rows": chunk_rows}))
     bar.close()
     return GridResult(configs, rows, time.time() - t0, sim_steps)

@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from biped_mj.errors import BipedError
-from biped_mj.experiments.evaluation import SweepSettings, job_description, score
+from biped_mj.experiments.evaluation import job_description, score
 from biped_mj.experiments.grid import (
     GridResult,
+    SweepSettings,
     grid_configs,
     read_header,
     read_results,
@@ -38,6 +39,7 @@ from biped_mj.experiments.grid import (
     write_results,
 )
 from biped_mj.files import atomic_write_text, plain, provenance, sha256_file
+from biped_mj.physics.config import Physics
 from biped_mj.physics.terrain import PAPER_ROUGHNESS
 
 #: The controllers of every table, in the paper's column order.
@@ -217,11 +219,11 @@ def table_cells(table: str, controllers: Sequence[str], grids: Sequence[str],
     return out
 
 
-def cell_job(cell: Cell, factory, sweep: SweepSettings, body, options,
+def cell_job(cell: Cell, factory, sweep: SweepSettings, physics: Physics, body, options,
              spec: ControllerSpec) -> dict[str, Any]:  # fmt: skip
     """What identifies a cell's result (a file holding the same job is complete)."""
     cfgs = cell.configs()
-    job = job_description(spec.pipeline, factory, cell.grid, cfgs, sweep, body, options)
+    job = job_description(spec.pipeline, factory, cell.grid, cfgs, sweep, physics, body, options)
     job["cell"] = {"table": cell.table, "controller": cell.controller, "grid": cell.grid,
                    "condition": cell.condition(), "seed": int(cell.seed)}  # fmt: skip
     job["checkpoints"] = {role: {"path": p, "sha256": sha256_file(p)}
@@ -240,7 +242,7 @@ def is_complete(path: Path, job: dict[str, Any]) -> bool:
 
 
 def run_cells(cells: Sequence[Cell], controllers: dict[str, ControllerSpec],
-              sweep: SweepSettings, body, options, root: str | Path,
+              sweep: SweepSettings, physics: Physics, body, options, root: str | Path,
               parts_root: str | Path = "out/robustness.parts", cpg_params=None,
               log: Callable[[str], None] = print, dry_run: bool = False) -> list[Cell]:  # fmt: skip
     """Run every cell whose results file is not complete; returns the cells run.
@@ -263,7 +265,7 @@ def run_cells(cells: Sequence[Cell], controllers: dict[str, ControllerSpec],
         if cell.controller not in factories:
             factories[cell.controller] = make_controller_factory(spec, body, options,
                                                                  cpg_params)  # fmt: skip
-        job = cell_job(cell, factories[cell.controller], sweep, body, options, spec)
+        job = cell_job(cell, factories[cell.controller], sweep, physics, body, options, spec)
         if is_complete(cell.path(root), job):
             continue
         key = (cell.controller, level_tag(cell.axis, cell.level))
@@ -294,11 +296,8 @@ def run_cells(cells: Sequence[Cell], controllers: dict[str, ControllerSpec],
             name = f"{controller_dir(ctrl)}_{key[1]}_{digest}"
             parts = Path(parts_root) / members[0][0].table / name
         t0 = time.time()
-        res = run_grid(cfgs, factories[ctrl], engine=sweep.engine, seconds=sweep.seconds,
-                       body=body, options=options, chunk=sweep.chunk, nthread=sweep.nthread,
-                       parts_dir=parts, progress=False, dt=sweep.physics.dt,
-                       integrator=sweep.physics.integrator, backend=sweep.backend,
-                       ray_address=sweep.ray_address, task_size=sweep.task_size)  # fmt: skip
+        res = run_grid(cfgs, factories[ctrl], sweep, physics, body=body, options=options,
+                       parts_dir=parts, progress=False)  # fmt: skip
         wall = time.time() - t0
         for (cell, job), (a, b) in zip(members, spans, strict=True):
             rows = res.rows[a:b]
