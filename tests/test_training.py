@@ -11,9 +11,12 @@ import torch
 
 import biped_mj
 from biped_mj.control.network import NetworkController, apply_scaling
+from biped_mj.errors import BipedError
 from biped_mj.learning.nets import architecture, build, weight_parameters
 from biped_mj.learning.training import (
     TrainConfig,
+    check_resume_data,
+    dataset_metadata,
     l2_penalty,
     list_checkpoints,
     load_checkpoint,
@@ -184,6 +187,46 @@ def test_checkpoint_contents_and_controller(tmp_path: Path) -> None:
     # A checkpoint round-trips through save_checkpoint as well.
     again = save_checkpoint(tmp_path / "copy.pt", net, net_cfg, cfg, METADATA, epoch=2)
     assert load_checkpoint(again)["metadata"] == ckpt["metadata"]
+
+
+def test_resume_data_check(tmp_path: Path) -> None:
+    """check_resume_data: the epoch a run resumes at, or a BipedError naming what differs
+    when its checkpoints were trained on another data set (or the same file built again)."""
+    net_cfg = architecture("c1", N_IN, N_OUT)
+    meta = {**METADATA, "scenario": "test",
+            "dataset": {**METADATA["dataset"], "attrs": {"created": "2026-12-01T00:00:00"}}}
+    assert check_resume_data(tmp_path / "empty", meta) is None
+    net = build(net_cfg)
+    save_checkpoint(tmp_path / "ckpt_epoch000003.pt", net, net_cfg, None, meta, epoch=3)
+    assert check_resume_data(tmp_path, meta) == 3
+    assert check_resume_data(tmp_path, {**meta, "arch": "ffn3"}) == 3  # not a data set key
+    other = {**meta, "scaling_out": {**meta["scaling_out"], "max": [60.0, 5.0]}}
+    with pytest.raises(BipedError, match=r"another data set \(differs in scaling_out\)"):
+        check_resume_data(tmp_path, other)
+    rebuilt = {**meta, "dataset": {**meta["dataset"], "attrs": {"created": "2026-12-02T00:00:00"}}}
+    with pytest.raises(BipedError, match="dataset created"):
+        check_resume_data(tmp_path, rebuilt)
+
+
+def test_dataset_metadata_of_a_data_set(tmp_path: Path) -> None:
+    from biped_mj.learning.dataset_files import SplitData, read_dataset, write_dataset
+    from biped_mj.learning.scaling import MinMaxScaling
+
+    x, y = _data()["train"]
+    cols = {"u0": np.linspace(4.0, 6.0, len(x)), "ramp_deg": np.zeros(len(x))}
+    s_in = MinMaxScaling.fit(x, ["a", "b", "c"])
+    s_out = MinMaxScaling.fit(y, ["u1", "u2"])
+    path = write_dataset(tmp_path / "d.h5", "torque", {"train": SplitData(x, y, cols)},
+                         ["a", "b", "c"], ["u1", "u2"], ["rad"] * 3, ["N m"] * 2, s_in, s_out,
+                         meta={"seconds": 0.5})  # fmt: skip
+    ds = read_dataset(path)
+    meta = dataset_metadata(ds, "c1")
+    assert meta["arch"] == "c1" and meta["command"] == meta["provenance"]["command"]
+    assert meta["input_names"] == ["a", "b", "c"] and meta["output_names"] == ["u1", "u2"]
+    assert meta["scaling_in"] == s_in.to_dict() and meta["scenario"] == "torque"
+    assert meta["dataset"]["splits"] == {"train": len(x)}
+    assert meta["dataset"]["path"] == str(path.resolve())
+    assert meta["dataset"]["attrs"]["seconds"] == 0.5
 
 
 def test_not_a_checkpoint(tmp_path: Path) -> None:

@@ -9,7 +9,7 @@ The train split (scaled, as stored) is what the network learns; the val split, w
 has one with patterns, gives ``val_loss`` every epoch. Every checkpoint carries the metadata a
 controller needs (:class:`biped_mj.control.network.NetworkController` reads ``scaling_in`` and
 ``scaling_out``, :mod:`biped_mj.control.pipelines` the channel names and the data set's CPG
-parameters and options)::
+parameters and options), made by :func:`biped_mj.learning.training.dataset_metadata`::
 
     scenario, arch, input_names, output_names, input_units, output_units,
     scaling_in, scaling_out          MinMaxScaling.to_dict() of the data set (names, min, max, ...)
@@ -17,7 +17,8 @@ parameters and options)::
               of the file, e.g. cpg_params, options, body, filter, pid}}
 
 A run resumes automatically when ``--out`` already holds checkpoints (same data set and
-hyper-parameters required; ``--epochs`` may grow). ``--init-from CKPT`` warm-starts a new run
+hyper-parameters required, :func:`biped_mj.learning.training.check_resume_data`; ``--epochs``
+may grow). ``--init-from CKPT`` warm-starts a new run
 from a checkpoint's weights and Adam state (the same network options), at epoch 0.
 The default ``--out`` is ``runs/<scenario>_l2-<l2>_m<batch>`` (``_<arch>`` appended unless c1,
 ``_d<dropout>`` unless 0, ``_s<seed>`` unless 0).
@@ -41,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
@@ -57,7 +57,7 @@ from biped_mj.cli.common import (
 )
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
-from biped_mj.files import check_writable_dir, provenance
+from biped_mj.files import check_writable_dir
 from biped_mj.learning.names import ARCHITECTURE_NAMES, INITIAL_STATES, INITS, SCENARIOS
 
 ARCH_NAMES = ARCHITECTURE_NAMES
@@ -176,61 +176,10 @@ def default_out(args) -> Path:
     return Path("runs") / name
 
 
-def dataset_metadata(ds) -> dict[str, Any]:
-    """The checkpoint metadata of a :class:`biped_mj.learning.dataset_files.Dataset` (see the
-    module doc)."""
-    return {
-        "scenario": ds.scenario,
-        "input_names": list(ds.input_names),
-        "output_names": list(ds.output_names),
-        "input_units": list(ds.input_units),
-        "output_units": list(ds.output_units),
-        "scaling_in": ds.scaling_in.to_dict(),
-        "scaling_out": ds.scaling_out.to_dict(),
-        "dataset": {
-            "path": str(Path(ds.path).resolve()),
-            "scenario": ds.scenario,
-            "splits": {s: ds.n_patterns(s) for s in ds.splits},
-            "attrs": {**{k: v for k, v in ds.provenance.items()}, **ds.meta},
-        },
-    }
-
-
-#: metadata entries that must agree between a run's checkpoints and the data set it resumes on
-_RESUME_KEYS = ("scenario", "input_names", "output_names", "scaling_in", "scaling_out")
-
-
-def _check_resume_data(out: Path, metadata: dict[str, Any]) -> int | None:
-    """Epoch of the latest checkpoint in ``out`` (None when there is none); UsageError when it
-    was trained on another data set."""
-    from biped_mj.learning.training import list_checkpoints, load_checkpoint, to_plain
-
-    found = list_checkpoints(out)
-    if not found:
-        return None
-    epoch, path = found[-1]
-    try:
-        old = load_checkpoint(path).get("metadata") or {}
-    except ValueError:
-        return epoch  # train() skips unreadable checkpoints itself
-    new = json.loads(json.dumps(to_plain(metadata)))
-    old = json.loads(json.dumps(old))
-    bad = [k for k in _RESUME_KEYS if k in old and old[k] != new[k]]
-    created_old = (old.get("dataset") or {}).get("attrs", {}).get("created")
-    created_new = new["dataset"]["attrs"].get("created")
-    if created_old and created_new and created_old != created_new:
-        bad.append(f"dataset created ({created_old} -> {created_new})")
-    if bad:
-        raise UsageError(
-            f"{out} holds checkpoints trained on another data set (differs in {', '.join(bad)}); "
-            "use a new --out"
-        )
-    return epoch
-
-
 def cmd_train(args) -> int:
     """Train a network on a data set file (resumes when --out holds checkpoints)."""
     from biped_mj.learning.dataset_files import read_dataset
+    from biped_mj.learning.training import check_resume_data, dataset_metadata
 
     if args.aggregate is not None:
         if args.init_from is not None:
@@ -256,11 +205,8 @@ def cmd_train(args) -> int:
                          f"{args.scenario} file)")  # fmt: skip
     if ds.n_patterns("train") < 1:
         raise UsageError(f"{data_path}: the train split has no patterns")
-    metadata = dataset_metadata(ds)
-    metadata["arch"] = args.arch
-    metadata["provenance"] = provenance()
-    metadata["command"] = metadata["provenance"]["command"]
-    resumed = _check_resume_data(out, metadata)
+    metadata = dataset_metadata(ds, args.arch)
+    resumed = check_resume_data(out, metadata)
 
     import torch
 
@@ -353,7 +299,7 @@ def cmd_aggregate(args) -> int:
     import torch
 
     from biped_mj.learning.nets import architecture
-    from biped_mj.learning.training import TrainConfig
+    from biped_mj.learning.training import TrainConfig, dataset_metadata
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -362,10 +308,7 @@ def cmd_aggregate(args) -> int:
         net_config = architecture(args.arch, len(ds.input_names), len(ds.output_names),
                                   args.dropout)  # fmt: skip
         net_config = dc.replace(net_config, init=args.init, initial=args.initial_state)
-        metadata = dataset_metadata(ds)
-        metadata["arch"] = args.arch
-        metadata["provenance"] = provenance()
-        metadata["command"] = metadata["provenance"]["command"]
+        metadata = dataset_metadata(ds, args.arch)
     h_start, h_epochs = _horizon(args.horizon)
     config = TrainConfig(scenario="torque", l2=args.l2, batch_size=args.batch_size,
                          epochs=args.epochs, lr=args.lr, save_every=args.save_every,

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 import random
@@ -66,7 +67,7 @@ from torch import nn
 
 import biped_mj
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_write_bytes, plain
+from biped_mj.files import atomic_write_bytes, plain, provenance
 from biped_mj.learning.nets import NetConfig, SequenceNet, build, weight_parameters
 
 CHECKPOINT_FORMAT = "biped-mj-checkpoint"
@@ -362,6 +363,73 @@ def list_checkpoints(out_dir: str | os.PathLike[str]) -> list[tuple[int, Path]]:
         if m and p.is_file():
             found.append((int(m.group(1)), p))
     return sorted(found)
+
+
+def dataset_metadata(ds, arch: str) -> dict[str, Any]:
+    """The metadata every checkpoint trained on the data set ``ds`` (a
+    :class:`biped_mj.learning.dataset_files.Dataset`) with the architecture ``arch`` carries:
+    what a controller needs (:class:`biped_mj.control.network.NetworkController` reads
+    ``scaling_in`` and ``scaling_out``, :mod:`biped_mj.control.pipelines` the channel names
+    and the data set's CPG parameters and options) and where it came from::
+
+        scenario, input_names, output_names, input_units, output_units,
+        scaling_in, scaling_out     MinMaxScaling.to_dict() of the data set
+        dataset: {path, scenario, splits: {split: patterns}, attrs: {provenance + every meta
+                  key of the file, e.g. cpg_params, options, body, filter, pid}}
+        arch, provenance, command   the network's name; biped_mj.files.provenance() and its
+                                    command line
+    """
+    meta = {
+        "scenario": ds.scenario,
+        "input_names": list(ds.input_names),
+        "output_names": list(ds.output_names),
+        "input_units": list(ds.input_units),
+        "output_units": list(ds.output_units),
+        "scaling_in": ds.scaling_in.to_dict(),
+        "scaling_out": ds.scaling_out.to_dict(),
+        "dataset": {
+            "path": str(Path(ds.path).resolve()),
+            "scenario": ds.scenario,
+            "splits": {s: ds.n_patterns(s) for s in ds.splits},
+            "attrs": {**{k: v for k, v in ds.provenance.items()}, **ds.meta},
+        },
+        "arch": arch,
+        "provenance": provenance(),
+    }
+    meta["command"] = meta["provenance"]["command"]
+    return meta
+
+
+#: the metadata that must agree between a run's checkpoints and the data set it resumes on
+RESUME_DATA_KEYS = ("scenario", "input_names", "output_names", "scaling_in", "scaling_out")
+
+
+def check_resume_data(out_dir: str | os.PathLike[str], metadata: dict[str, Any]) -> int | None:
+    """The epoch of the latest checkpoint in ``out_dir`` (None when there is none), which
+    :func:`train` will resume from; a BipedError when it was trained on another data set
+    than the one ``metadata`` (:func:`dataset_metadata`) describes: other channels or
+    scalings, or the same file built again (another ``created`` time)."""
+    found = list_checkpoints(out_dir)
+    if not found:
+        return None
+    epoch, path = found[-1]
+    try:
+        old = load_checkpoint(path).get("metadata") or {}
+    except ValueError:
+        return epoch  # train() skips unreadable checkpoints itself
+    new = json.loads(json.dumps(to_plain(metadata)))
+    old = json.loads(json.dumps(old))
+    bad = [k for k in RESUME_DATA_KEYS if k in old and old[k] != new[k]]
+    created_old = (old.get("dataset") or {}).get("attrs", {}).get("created")
+    created_new = new["dataset"]["attrs"].get("created")
+    if created_old and created_new and created_old != created_new:
+        bad.append(f"dataset created ({created_old} -> {created_new})")
+    if bad:
+        raise BipedError(
+            f"{out_dir} holds checkpoints trained on another data set (differs in "
+            f"{', '.join(bad)}); use a new --out"
+        )
+    return epoch
 
 
 def _write_log(path: Path, history: list[dict[str, Any]]) -> None:
