@@ -410,6 +410,17 @@ def grid_name(text: str) -> str:
     return text
 
 
+def grid_names(text: str, flag: str = "--grids") -> list[str]:
+    """Comma-separated grid names, each a :func:`grid_name`; a UsageError naming a bad one."""
+    grids = [g.strip() for g in text.split(",") if g.strip()]
+    for g in grids:
+        try:
+            grid_name(g)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"{flag}: {e}") from None
+    return grids
+
+
 def add_pid_args(p: argparse.ArgumentParser) -> None:
     """The ``--pid-*`` options of the nn+pid pipeline (read by :func:`pid_from_args`)."""
     g = p.add_argument_group("PID (nn+pid)")

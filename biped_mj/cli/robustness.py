@@ -25,6 +25,7 @@ from biped_mj.cli.common import (
     add_threads_arg,
     build_model_params,
     grid_name,
+    grid_names,
     parse_torque_limits,
     physics_from_args,
     positive_float,
@@ -143,12 +144,7 @@ def cmd_robustness(args) -> int:
     """Run the missing cells of a robustness table, then write its summary."""
     from biped_mj.experiments.robustness import paper_numbers, run_cells, summarise, table_cells
 
-    grids = [g.strip() for g in args.grids.split(",") if g.strip()]
-    for g in grids:
-        try:
-            grid_name(g)
-        except argparse.ArgumentTypeError as e:
-            raise UsageError(f"--grids: {e}") from None
+    grids = grid_names(args.grids)
     levels = _levels(args.table, args.levels)
     if args.limits:
         if args.table != "10":

@@ -24,7 +24,7 @@ from biped_mj.cli.common import (
     add_threads_arg,
     build_model_params,
     controller_fields,
-    grid_name,
+    grid_names,
     physics_from_args,
     pipeline_line,
     positive_float,
@@ -159,12 +159,7 @@ def cmd_cog_zmp(args) -> int:
 
     _suffix(args.out, ".json", "--out")
     check_writable(args.out, "--out")
-    grids = [g.strip() for g in args.grids.split(",") if g.strip()]
-    for g in grids:
-        try:
-            grid_name(g)
-        except argparse.ArgumentTypeError as e:
-            raise UsageError(f"--grids: {e}") from None
+    grids = grid_names(args.grids)
     args.u0, args.ramp, args.roughness, args.terrain_seed = 4.5, 0.0, 0.0, 0
     args.mass_scale, args.torque_limit = 1.0, float("inf")
     spec = _spec(args)

@@ -452,6 +452,18 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
     t_all = time.time()
     rows_out: list[dict[str, Any]] = []
     nets: dict[int, Any] = {}
+    def evaluate(factory, label: str, cfgs: list, epoch: int, what: str,
+                 with_map: bool = False) -> tuple[dict[str, Any], float, bool]:  # fmt: skip
+        """One set at one checkpoint (reused when its results file holds the same job)."""
+        res_path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
+        job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, spec.physics,
+                              body, opts)  # fmt: skip
+        rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep,
+                                            spec.physics, body, opts, f"{what} {label}",
+                                            res_path.with_suffix(".png") if with_map else None,
+                                            reuse=spec.sweep.resume)  # fmt: skip
+        return score(rows), wall, reused
+
     for epoch, path in ckpts:
         net = LoadedNet.load(path)
         nets[epoch] = net
@@ -460,14 +472,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
                                "train_loss": net.info.get("loss"),
                                "val_loss": net.info.get("val_loss"), "eval_seconds": 0.0}
         for label, cfgs in sel_sets + track_sets:
-            res_path = eval_dir / f"{label}_epoch{epoch:06d}.csv"
-            job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, spec.physics,
-                                  body, opts)  # fmt: skip
-            rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep,
-                                                spec.physics, body, opts,
-                                                f"epoch {epoch} {label}",
-                                                reuse=spec.sweep.resume)  # fmt: skip
-            sc = score(rows)
+            sc, wall, reused = evaluate(factory, label, cfgs, epoch, f"epoch {epoch}")
             row.update({f"{label}_{k}": v for k, v in sc.items()})
             row["eval_seconds"] += wall
             log(score_line(f"epoch {epoch:>6} {label}", sc, wall, reused))
@@ -483,15 +488,8 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
     for label, _ in track_sets:
         final_scores[label] = {k: best[f"{label}_{k}"] for k in ("walks", "n", "rate")}
     for label, cfgs in final_sets:
-        res_path = eval_dir / f"{label}_epoch{b_epoch:06d}.csv"
-        job = job_description(spec.pipeline, factory, label, cfgs, spec.sweep, spec.physics,
-                              body, opts)  # fmt: skip
-        rows, wall, reused = run_evaluation(factory, cfgs, res_path, job, spec.sweep,
-                                            spec.physics, body, opts,
-                                            f"selected epoch {b_epoch} {label}",
-                                            res_path.with_suffix(".png"),
-                                            reuse=spec.sweep.resume)  # fmt: skip
-        sc = score(rows)
+        sc, wall, reused = evaluate(factory, label, cfgs, b_epoch, f"selected epoch {b_epoch}",
+                                    with_map=True)  # fmt: skip
         final_scores[label] = sc
         best.update({f"{label}_{k}": v for k, v in sc.items()})
         best["eval_seconds"] += wall
