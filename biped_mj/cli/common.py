@@ -1,8 +1,12 @@
-"""Argument helpers shared by the sub-commands: numbers, model and controller options, PID.
+"""Argument helpers shared by the sub-commands: numbers, model and controller options, PID,
+and every option that more than one command takes (``--seconds``, ``--threads``, ``--chunk``,
+``--out``, the physics, backend and sweep groups), declared once, each with its one validator.
 
 Library functions never see an argparse Namespace: these helpers turn the options into the
-library's typed values (:class:`~biped_mj.physics.config.RunConfig`, body, options, CPG and
-PID settings), and bad values into :class:`~biped_mj.errors.UsageError` (one line, exit 2).
+library's typed values (:class:`~biped_mj.physics.config.RunConfig`,
+:class:`~biped_mj.physics.config.Physics`, :class:`~biped_mj.experiments.grid.SweepSettings`,
+body, options, CPG and PID settings), and bad values into an argparse error or a
+:class:`~biped_mj.errors.UsageError` (one line, exit 2).
 """
 
 from __future__ import annotations
@@ -169,8 +173,10 @@ def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "t
     return body, opts, cpg
 
 
-def add_model_args(p: argparse.ArgumentParser, preset_help: str = "CPG parameter set (taga, "
-                   "wide, ...)") -> None:  # fmt: skip
+PRESET_HELP = "CPG parameter set (taga, wide, ...)"
+
+
+def add_model_args(p: argparse.ArgumentParser, preset_help: str = PRESET_HELP) -> None:
     """``--set``, ``--option`` and ``--cpg-preset`` (read by :func:`build_model_params`)."""
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a model or CPG parameter by its name on the docs/model.md")
@@ -179,8 +185,7 @@ def add_model_args(p: argparse.ArgumentParser, preset_help: str = "CPG parameter
     add_cpg_preset_arg(p, preset_help)
 
 
-def add_cpg_preset_arg(p: argparse.ArgumentParser,
-                       help: str = "CPG parameter set (taga, wide, ...)") -> None:  # fmt: skip
+def add_cpg_preset_arg(p: argparse.ArgumentParser, help: str = PRESET_HELP) -> None:
     p.add_argument("--cpg-preset", default="taga", help=help)
 
 

@@ -452,6 +452,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
     t_all = time.time()
     rows_out: list[dict[str, Any]] = []
     nets: dict[int, Any] = {}
+
     def evaluate(factory, label: str, cfgs: list, epoch: int, what: str,
                  with_map: bool = False) -> tuple[dict[str, Any], float, bool]:  # fmt: skip
         """One set at one checkpoint (reused when its results file holds the same job)."""
