@@ -8,16 +8,15 @@ import time
 from pathlib import Path
 
 from biped_mj.cli.common import (
-    add_backend_args,
+    add_condition_args,
     add_model_args,
-    add_physics_args,
+    add_out_arg,
+    add_sweep_args,
     build_model_params,
     fixed_settings,
     grid_name,
-    nonneg_int,
-    positive_float,
+    physics_from_args,
     sweep_settings,
-    torque_limit_arg,
 )
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
@@ -31,21 +30,10 @@ def _grid_args(p: argparse.ArgumentParser) -> None:
     src.add_argument("--configs", help="CSV with columns u0, ramp_deg [, roughness, terrain_seed, "
                      "mass_scale, torque_limit]")  # fmt: skip
     p.add_argument("--controller", choices=["cpg"], default="cpg")
-    p.add_argument("--engine", choices=["mujoco", "reference"], default="mujoco")
-    p.add_argument("--roughness", type=float, default=None, help="for every grid point (m)")
-    p.add_argument("--terrain-seed", type=nonneg_int, default=None,
-                   help="terrain draw for every configuration (default 0)")
-    p.add_argument("--mass-scale", type=positive_float, default=None)
-    p.add_argument("--torque-limit", type=torque_limit_arg, default=None)
-    p.add_argument("--seconds", type=positive_float, default=10.0,
-                   help="shorter runs for quick looks")
-    p.add_argument("--chunk", type=int, default=640, help="simulations stepped in lockstep")
-    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0 = all cores)")
-    p.add_argument("--out", "-o", required=True, help="results .csv or .h5")
+    add_condition_args(p, every=True)
+    add_out_arg(p, "results .csv or .h5", required=True)
     p.add_argument("--map", default=None, help="success map PNG (u0 x ramp, as Fig. 11)")
-    p.add_argument("--no-resume", action="store_true", help="ignore finished chunks in <out>.parts")
-    add_physics_args(p)
-    add_backend_args(p)
+    add_sweep_args(p, resume_help="ignore finished chunks in <out>.parts")
     add_model_args(p)
 
 
@@ -81,24 +69,20 @@ def cmd_grid(args) -> int:
         if Path(args.map).suffix != ".png":
             raise UsageError(f"--map must end in .png, got {args.map!r}")
         check_writable(args.map, "--map")
-    sweep = sweep_settings(args)
+    sweep, physics = sweep_settings(args), physics_from_args(args)
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfgs, desc = grid_configs_from_args(args)
     factory = cpg_factory(cpg, opts)
     factory.description = {"controller": "cpg", "preset": args.cpg_preset, **cpg.to_dict()}
-    parts = out.with_name(out.name + ".parts") if sweep.resume else None
+    parts = sweep.parts_dir(out)
     t0 = time.time()
-    res = run_grid(cfgs, factory, engine=sweep.engine, seconds=sweep.seconds, body=body,
-                   options=opts, chunk=sweep.chunk, nthread=sweep.nthread, parts_dir=parts,
-                   dt=sweep.physics.dt, integrator=sweep.physics.integrator,
-                   backend=sweep.backend, ray_address=sweep.ray_address,
-                   task_size=sweep.task_size,
+    res = run_grid(cfgs, factory, sweep, physics, body=body, options=opts, parts_dir=parts,
                    progress=sys.stderr.isatty(),
                    desc=f"{args.engine} {args.grid or 'configs'}")  # fmt: skip
     meta = {
         **provenance(),
         "engine": args.engine,
-        "physics": sweep.physics.to_dict(),
+        "physics": physics.to_dict(),
         "seconds": args.seconds,
         "grid": desc,
         "cpg": factory.description,

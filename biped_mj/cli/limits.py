@@ -14,7 +14,10 @@ import json
 
 from biped_mj.cli.common import (
     add_model_args,
+    add_out_arg,
     add_physics_args,
+    add_seconds_arg,
+    add_threads_arg,
     build_model_params,
     grid_name,
     physics_from_args,
@@ -34,9 +37,9 @@ def _args(p: argparse.ArgumentParser) -> None:
                         "split's Tr1..Tr6); none: physics-rate readings only")  # fmt: skip
     p.add_argument("--fraction", type=positive_float, default=0.25,
                    help="limit = fraction x the statistic (the paper: 0.25)")
-    p.add_argument("--seconds", type=positive_float, default=10.0)
-    p.add_argument("--threads", type=int, default=1, help="MuJoCo threads (0 = all cores)")
-    p.add_argument("--out", "-o", required=True, help="readings JSON")
+    add_seconds_arg(p)
+    add_threads_arg(p)
+    add_out_arg(p, "readings JSON", required=True)
     add_physics_args(p)
     add_model_args(p)
 
@@ -50,8 +53,6 @@ def cmd_limit_readings(args) -> int:
     from biped_mj.experiments.robustness import cpg_torque_statistics, limit_readings
     from biped_mj.files import atomic_write_text, check_writable, plain, provenance
 
-    if args.threads < 0:
-        raise UsageError(f"--threads must be >= 0, got {args.threads}")
     if args.fraction > 1:
         raise UsageError(f"--fraction must be in (0, 1], got {args.fraction}")
     out = check_writable(args.out, "--out")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from biped_mj.cli.common import add_out_arg
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
 
@@ -11,8 +12,7 @@ from biped_mj.errors import UsageError
 def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--results", default="docs/results",
                    help="folder of the result files (default: docs/results)")
-    p.add_argument("--out", "-o", default="docs/report.md",
-                   help="the report, Markdown (default: docs/report.md)")
+    add_out_arg(p, "the report, Markdown (default: docs/report.md)", default="docs/report.md")
     p.add_argument("--figures", default=None,
                    help="folder for the report's figures (default: figures/report beside --out)")
     p.add_argument("--readme", default=None,
@@ -59,9 +59,8 @@ def _seeds_args(p: argparse.ArgumentParser) -> None:
                    help="folder of the seeds' files (default: <results>/seeds)")
     p.add_argument("--checkpoints", default="checkpoints",
                    help="folder of the shipped networks' selection records (seed 0)")
-    p.add_argument("--out", "-o", default="docs/results/seeds.md",
-                   help="the table, Markdown; the JSON goes beside it (default: "
-                        "docs/results/seeds.md)")
+    add_out_arg(p, "the table, Markdown; the JSON goes beside it (default: "
+                   "docs/results/seeds.md)", default="docs/results/seeds.md")
 
 
 def cmd_seeds(args) -> int:
