@@ -86,3 +86,46 @@ def cmd_limit_readings(args) -> int:
     print(f"{len(readings)} readings from {len(cfgs)} configurations ({doc['walks']} walk); "
           f"wrote {out}")
     return 0
+
+
+def _table_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--readings", default="docs/results/robustness/10/readings.json",
+                   help="the limit-readings JSON")
+    p.add_argument("--root", default="docs/results/robustness/10_readings",
+                   help="the Table 10 cells of the CPG under each reading (`biped-mj robustness "
+                        "--table 10 --controllers cpg --levels ... --root ROOT`)")  # fmt: skip
+    p.add_argument("--flat", nargs="*", default=[], metavar="GRID=CSV",
+                   help="the CPG's results without a limit, per grid (same physics)")
+    add_out_arg(p, "the table, Markdown; the JSON goes beside it", required=True)
+
+
+@register("limit-readings-table", _table_args)
+def cmd_limit_readings_table(args) -> int:
+    """The CPG under every reading of Table 10's limit beside the paper's CPG column."""
+    from pathlib import Path
+
+    from biped_mj.files import atomic_write_text, check_writable, command_line, plain, provenance
+    from biped_mj.reporting.markdown import limit_readings_table
+    from biped_mj.reporting.robustness import limit_readings_table as table
+
+    out = check_writable(args.out, "--out")
+    if out.suffix != ".md":
+        raise UsageError(f"--out must end in .md, got {args.out!r}")
+    if not Path(args.readings).is_file():
+        raise UsageError(f"--readings {args.readings}: no such file")
+    flat = {}
+    for item in args.flat:
+        g, sep, path = item.partition("=")
+        if not sep or not Path(path).is_file():
+            raise UsageError(f"--flat: expected GRID=CSV of an existing file, got {item!r}")
+        flat[g] = path
+    doc = table(args.readings, args.root, flat)
+    doc["command"] = command_line()
+    doc["provenance"] = provenance()
+    atomic_write_text(out.with_suffix(".json"), json.dumps(plain(doc), indent=1) + "\n")
+    atomic_write_text(out, limit_readings_table(doc))
+    best = doc["rows"][0] if doc["rows"] else None
+    if best is not None and best["rms_pts"] is not None:
+        print(f"closest to the paper: {best['name']} (RMS {best['rms_pts']:.2f} points)")
+    print(f"wrote {out} and {out.with_suffix('.json')}")
+    return 0

@@ -370,3 +370,45 @@ def seeds_table(doc: dict[str, Any]) -> str:
         out.append("")
     out.append(f"Command: `{doc.get('command', '')}`.")
     return "\n".join(out) + "\n"
+
+
+def limit_readings_table(doc: dict[str, Any]) -> str:
+    """:func:`biped_mj.reporting.robustness.limit_readings_table`: the CPG under each reading
+    of Table 10's limit beside the paper's CPG column, best first."""
+    grids = ["train", "val", "test"]
+    p = doc["paper_cpg"]
+    flat = doc.get("flat") or {}
+    out = ["# Table 10: which reading of the torque limit is the paper's", "",
+           "The paper limits every joint torque to \"25 % of the highest joint torques "
+           "generated\" (sec. 4.5). Each row is one reading of that phrase (`biped-mj "
+           "limit-readings`: the CPG's generated torques on every configuration of the "
+           f"training grid, {doc.get('physics_peaks', {}).get('mode', '?')} mode): which "
+           "patterns (all, a failed run up to its fall; or the successful ones, the data "
+           "set's), which statistic (the peak, the peak after the first second, a percentile), "
+           "at which rate (the physics rate or the decimated 100 Hz data set), and one limit per "
+           "joint or one for all. The CPG then runs under each on the full grids; the paper's "
+           f"CPG column is {p['train']:g} / {p['val']:g} / {p['test']:g} %. Sorted by the root "
+           "mean square of the three differences.", ""]  # fmt: skip
+    if flat:
+        out += ["Without a limit the same CPG walks " + ", ".join(
+            f"{v['walks']}/{v['configs']} ({100 * v['walks'] / v['configs']:.2f} %) on {g}"
+            for g, v in flat.items()) + "; *kept*: the share of those walks it keeps.", ""]
+    out += ["| reading | limits Tr1..Tr6 (N m) | " + " | ".join(grids)
+            + " | RMS difference (pts) |", "|---|---|" + "---|" * len(grids) + "---|"]
+    for r in doc["rows"]:
+        cells = []
+        for g in grids:
+            v = r["grids"].get(g)
+            if v is None:
+                cells.append("-")
+                continue
+            share = v.get("kept_of_flat")
+            kept = "" if share is None else f", kept {100 * share:.0f} %"
+            cells.append(f"{v['walks']}/{v['configs']} ({v['pct']:.2f} %, "
+                         f"{v['diff_pts']:+.2f}{kept})")  # fmt: skip
+        lim = ", ".join(f"{x:.1f}" for x in r["limits"])
+        rms = "-" if r["rms_pts"] is None else f"{r['rms_pts']:.2f}"
+        out.append(f"| {r['name']} | {lim} | " + " | ".join(cells) + f" | {rms} |")
+    out.append("")
+    out.append(f"Command: `{doc.get('command', '')}`.")
+    return "\n".join(out) + "\n"

@@ -226,3 +226,56 @@ def reading_curves(files: Sequence[str | Path], flat: str | Path,
     out.sort(key=lambda d: (d["reading"], d["contact"], d["roughness"], d["seed"]))
     return {"flat": {"file": str(flat), "walks": n_flat, "configs": len(flat_rows),
                      "physics": read_header(flat).get("physics")}, "rows": out}  # fmt: skip
+
+
+# ----------------------------------------------------------------- readings of Table 10's limit
+
+
+def limit_readings_table(readings: str | Path, root: str | Path,
+                         flat: dict[str, str | Path] | None = None) -> dict[str, Any]:  # fmt: skip
+    """The CPG under every reading of Table 10's limit (``biped-mj limit-readings``' JSON and
+    the Table 10 cells of the CPG under each reading's limits, under ``root``), each against the
+    paper's CPG column (26.77 / 18.78 / 15.59 %): success per grid, the difference in points,
+    its root mean square over the grids; sorted best first. ``flat``: the CPG's results without
+    a limit per grid (same physics), for the share of level-ground success each keeps."""
+    from biped_mj.experiments.robustness import level_tag
+    from biped_mj.files import read_json, shown_path
+    from biped_mj.reporting.sources import split_of
+
+    doc = read_json(readings, "limit readings")
+    if not isinstance(doc, dict) or not isinstance(doc.get("readings"), list):
+        raise BipedError(f"{readings}: a limit-readings JSON needs a 'readings' list")
+    cells = [c for c in read_cells(root, "10") if c.controller == "cpg"]
+    by_tag: dict[tuple[str, str], CellResult] = {}
+    for c in cells:
+        lim = c.condition.get("torque_limit")
+        by_tag[(level_tag("torque_limit", lim), c.grid)] = c
+    paper = paper_numbers("10")["cpg"]
+    base = {}
+    for g, path in (flat or {}).items():
+        rows = read_results(path)
+        base[g] = (sum(bool(r["success"]) for r in rows), len(rows))
+    rows = []
+    for r in doc["readings"]:
+        tag = level_tag("torque_limit", r["limits"])
+        grids = {}
+        for (t, g), c in by_tag.items():
+            if t == tag and split_of(g) is not None:
+                grids[g] = {"walks": c.walks, "configs": c.configs,
+                            "pct": 100.0 * c.walks / c.configs,
+                            "paper_pct": paper[split_of(g)]["limit"]}  # fmt: skip
+                grids[g]["diff_pts"] = grids[g]["pct"] - grids[g]["paper_pct"]
+                if g in base and base[g][0]:
+                    grids[g]["kept_of_flat"] = c.walks / base[g][0]
+        diffs = [v["diff_pts"] for v in grids.values()]
+        rows.append({**{k: r[k] for k in ("name", "rate", "patterns", "statistic", "joints",
+                                          "limits")},
+                     "grids": grids,
+                     "rms_pts": float(np.sqrt(np.mean(np.square(diffs)))) if diffs else None,
+                     "max_abs_pts": float(np.max(np.abs(diffs))) if diffs else None})  # fmt: skip
+    rows.sort(key=lambda x: (x["rms_pts"] is None, x["rms_pts"] or 0.0, x["name"]))
+    return {"kind": "table10_readings", "readings": shown_path(readings),
+            "root": shown_path(root), "paper_cpg": {s: paper[s]["limit"] for s in paper
+                                                    if isinstance(paper[s], dict)},
+            "flat": {g: {"walks": w, "configs": n} for g, (w, n) in base.items()},
+            "grid": doc.get("grid"), "physics_peaks": doc.get("physics"), "rows": rows}  # fmt: skip
