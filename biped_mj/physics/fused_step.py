@@ -37,6 +37,13 @@ where a simulation reaches its end) the rows are judged in the loop, and the cal
 the first such boundary where a simulation failed, ended or diverged, so that Python refills
 the slot at the same step as before.
 
+**One simulation on its own mjData.** :func:`run_data` is the same step, in the same order,
+for the one simulation of a dm_control suite Physics (:mod:`biped_mj.suite.taga_biped`): on
+that mjData's own arrays viewed as one row, ``mj_step`` on the mjData itself (no state copies),
+the fall check (:func:`judge_row`, as a sweep's) every 1 ms, and, for MuJoCo's viewer, a
+preparation without the step (``prepare_only``). It is the suite's whole step, so one call
+advances a control step of 20-100 physics steps.
+
 **Bit-identity.** Every simulation's arithmetic is that of a batch of its own: MuJoCo reads
 only its state row, its model and the loaded counters (the scratch ``mjData`` carries nothing
 from one simulation to the next, as in a Batch), and the kernels are row-wise. Results are
@@ -332,38 +339,46 @@ class Checks(NamedTuple):
 
 # ---------------------------------------------------------------------- the loop's pieces
 @njit(cache=True, inline="always")
+def judge_row(i, b, t, geo, qpos, qvel, anchor, table, mon, qi, qdi, f, below, fgi):
+    """One success check of simulation i, judged as configuration b of the monitor ``mon``
+    (:meth:`~biped_mj.experiments.success.SuccessMonitor.kernel_state`) at time t (s); returns
+    :func:`~biped_mj.physics.kernels.success.judge`'s code (0 = passed). The inputs are those
+    of the sweep's former NumPy check, value for value: the step-start observation (which also
+    refreshes the anchors), the terrain under the hip and the feet, the largest |generalized
+    velocity| (NaN if any is NaN). qi, qdi (6,), f (8,), below (2,), fgi (4,) are scratch."""
+    flat, linear, at_anchor, l1, l2, kg, bg = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
+    observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, qi, qdi,
+                 f, below, fgi)  # fmt: skip
+    vmax = 0.0
+    for c in range(6):
+        a = abs(qdi[c])
+        if np.isnan(a):
+            vmax = a
+            break
+        if a > vmax:
+            vmax = a
+    hg = height_at(table, i, flat, linear, qi[0])
+    gr = height_at(table, i, flat, linear, f[0])
+    gl = height_at(table, i, flat, linear, f[2])
+    return judge(t, qi[0], qi[1], f[0], f[1], f[2], f[3], hg, gr, gl, below[0], below[1], vmax,
+                 mon[0], b, mon[1], mon[2], mon[3], mon[4], mon[5], mon[6], mon[7])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
 def _check_row(j, step, at_check, ids, status, clock, geo, qpos, qvel, anchor, table,
                slot_start, nsteps, slot_cfg, mon, qi, qdi, f, below, fgi):  # fmt: skip
     """The sweep's check of row j at global step ``step``: the success test of its
-    configuration (at every check, or where it reaches its end), status OVER if it failed or
-    ended. The inputs are those of the sweep's former NumPy check, value for value: the
-    step-start observation (which also refreshes the anchors), the terrain under the hip and
-    the feet, the largest |generalized velocity| (NaN if any is NaN)."""
-    flat, linear, at_anchor, l1, l2, kg, bg = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
+    configuration (:func:`judge_row`, at every check, or where it reaches its end), status
+    OVER if it failed or ended."""
     i = ids[j]
     ending = step - slot_start[i] >= nsteps
     if not (at_check or ending):
         return
-    crit, alive = mon[0], mon[1]
     b = slot_cfg[i]
     failed = False
-    if alive[b]:
-        observe_row(qpos, qvel, i, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg, qi,
-                     qdi, f, below, fgi)  # fmt: skip
-        vmax = 0.0
-        for c in range(6):
-            a = abs(qdi[c])
-            if np.isnan(a):
-                vmax = a
-                break
-            if a > vmax:
-                vmax = a
-        hg = height_at(table, i, flat, linear, qi[0])
-        gr = height_at(table, i, flat, linear, f[0])
-        gl = height_at(table, i, flat, linear, f[2])
-        code = judge(clock[i], qi[0], qi[1], f[0], f[1], f[2], f[3], hg, gr, gl, below[0],
-                     below[1], vmax, crit, b, alive, mon[2], mon[3], mon[4], mon[5], mon[6],
-                     mon[7])  # fmt: skip
+    if mon[1][b]:  # alive
+        code = judge_row(i, b, clock[i], geo, qpos, qvel, anchor, table, mon, qi, qdi, f, below,
+                         fgi)  # fmt: skip
         failed = code != 0
     if failed or ending:
         status[j] = OVER
@@ -623,3 +638,89 @@ def run_parallel(step, until, nworker, dt, t, geo, plant, fns, sims, rows, array
     """:func:`_loop` with the workers on numba's threads (one scratch mjData each)."""
     return _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg, sweep,
                  counts)  # fmt: skip
+
+
+# ---------------------------------------------------------------------- one mjData
+_TIME_OFFSET: list[int] = []
+
+
+def data_pointers(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """(3,) uint64: the addresses of ``model``, ``data`` and ``data.time``, for
+    :func:`run_data` (the offset of ``time`` in the struct is found once per process)."""
+    if not _TIME_OFFSET:
+        off = _time_offset(data)
+        if off is None:
+            raise ImportError("the offset of mjData.time could not be found")
+        _TIME_OFFSET.append(off)
+    return np.array([model._address, data._address, data._address + _TIME_OFFSET[0]],
+                    dtype=np.uint64)  # fmt: skip
+
+
+@njit(cache=True)
+def run_data(nstep, prepare_only, check_every, dt, ptrs, mj_step, geo, plant, qpos, qvel, ctrl,
+             mocap, table, limit, action, use_cpg, u, v, u0, prm, scratch, crit,
+             fall):  # fmt: skip
+    """One simulation on its own mjData (the dm_control suite's), ``nstep`` physics steps in
+    one call: per step, the rules of the batched loop (:func:`_worker`) in its order, on row 0
+    of the mjData's own arrays, and ``mj_step`` on the mjData itself (no state copies).
+
+    1. the success check (:func:`judge_row`) every ``check_every`` steps of the mjData's time
+       (and at the end state) until a criterion trips: ``fall`` (2,) = [code, time (s)] gets
+       the first failure, later steps are not checked (0 = none yet);
+    2. :func:`~biped_mj.physics.step_kernel.prepare_row` (the anchors: the mocap positions
+       at the call's start, refreshed for the feet above the terrain and written back);
+    3. with ``use_cpg``, the CPG's step (:func:`~biped_mj.physics.kernels.cpg.step_block`,
+       its state u, v (1, 12) in place) plus ``action`` (1, 6) (N m, a residual), else
+       ``action``, as the motor torques;
+    4. :func:`~biped_mj.physics.step_kernel.apply_row` (torque limit (1, 6) when ``clip``,
+       the ankle gate D4);
+    5. ``mj_step`` (skipped with ``prepare_only``, which prepares one step and returns:
+       MuJoCo's own loop then takes it, :mod:`biped_mj.suite.native`).
+
+    ``ptrs`` = :func:`data_pointers`; ``geo``, ``plant``, ``prm`` as :func:`_loop`'s and
+    ``u0`` (1,); ``scratch`` = :func:`~biped_mj.physics.kernels.cpg.cpg_scratch`; ``crit``
+    = ``SuccessCriteria.kernel_params()``. The model must pass :func:`check_model`. The GIL is
+    held (a Python ``mjcb_control`` may run inside ``mj_step``).
+    """
+    m, d = ptrs[0], ptrs[1]
+    time = carray(_voidptr(ptrs[2]), (1,), np.float64)
+    flat, linear, at_anchor, l1, l2, kg, bg = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
+    kk, bk, printed, h = geo[7], geo[8], geo[9], geo[10]
+    clip, gate_ankles = plant
+    z, drive, cpg_rows = scratch
+    qi, qdi, f = np.empty(6), np.empty(6), np.empty(8)
+    below, fgi = np.empty(2, dtype=np.bool_), np.empty(4)
+    theta_mid, omega, fg_mid = np.empty((1, 4)), np.empty((1, 2)), np.empty((1, 2))
+    tq, applied = np.empty((1, 6)), np.empty((1, 6))
+    status = np.zeros(1, dtype=np.int8)
+    anchor = np.empty((1, 2, 2))
+    for s in range(2):  # the anchors live in the mocap positions
+        anchor[0, s, 0], anchor[0, s, 1] = mocap[0, s, 0], mocap[0, s, 2]
+    mon = (crit, np.ones(1, dtype=np.bool_), np.zeros(1, dtype=np.int8), np.full(1, np.nan),
+           np.full(1, np.inf), np.zeros(1), np.zeros(1), np.zeros(1))  # fmt: skip
+    k0 = int(np.floor(time[0] / dt + 0.5))
+    checking = fall[0] == 0.0
+    for k in range(nstep + 1):
+        if checking and (k0 + k) % check_every == 0:
+            code = judge_row(0, 0, time[0], geo, qpos, qvel, anchor, table, mon, qi, qdi, f,
+                             below, fgi)  # fmt: skip
+            if code != 0:
+                fall[0], fall[1] = code, time[0]
+                checking = False
+        if k == nstep:
+            break
+        prepare_row(qpos, qvel, 0, 0, anchor, table, flat, linear, at_anchor, l1, l2, kg, bg,
+                     kk, bk, printed, h, ctrl, mocap, theta_mid, omega, fg_mid, qi, qdi,
+                     f)  # fmt: skip
+        if use_cpg:
+            step_block(0, 1, status, u, v, u0, theta_mid, omega, fg_mid, dt, prm, z, drive,
+                       cpg_rows, u, v, tq)  # fmt: skip
+            for c in range(6):
+                tq[0, c] += action[0, c]
+        else:
+            for c in range(6):
+                tq[0, c] = action[0, c]
+        apply_row(0, 0, tq, limit, clip, gate_ankles, fg_mid, ctrl, applied)
+        if prepare_only:
+            break
+        mj_step(m, d)

@@ -3,11 +3,13 @@
 :class:`~biped_mj.physics.mujoco_engine.MujocoEngine` refreshes the gates, held factors and
 touchdown anchors of every simulation before each physics step (``mjcb_control`` is
 process-global and a ``Batch`` refuses Python callbacks). Each rule is a row function here
-(``observe_row``, ``prepare_row``, ``apply_row``): the step loop
-(:mod:`biped_mj.physics.fused_step`) calls them per simulation and step, and the functions
+(``observe_row``, ``prepare_row``, ``apply_row``): the step loops
+(:mod:`biped_mj.physics.fused_step`: the batched one, and ``run_data`` for the one simulation of
+a dm_control suite Physics) call them per simulation and step, and the functions
 :func:`observe`, :func:`prepare` and :func:`apply_torques` loop them over the active rows for
-Python callers (the observation, the tests, a physics-rate controller that is not the compiled
-CPG).
+Python callers (the observation, also the suite's, the tests, a physics-rate controller that is
+not the compiled CPG). :func:`height_at` is the terrain height and :func:`_state` the
+kinematics (q and the feet) of one simulation: the only per-row forms of those rules.
 
 The rules are those of their homes, written once more in loop form: the kinematics of
 :func:`biped_mj.physics.geometry.feet_from_q`, the terrain height of
