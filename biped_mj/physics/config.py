@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import numbers
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -81,11 +82,20 @@ class Physics:
 
 
 
+def _real(v: Any) -> bool:
+    """A real number (Python's or NumPy's), not a bool."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """One simulation: speed excitation, ramp (deg, + uphill), roughness (m), terrain seed,
-    mass scale (x every mass) and torque limit (N m, inf = none): one number for every joint
-    or six, Tr1..Tr6 (hip R, hip L, knee R, knee L, ankle R, ankle L)."""
+    mass scale (x every mass) and torque limit (N m, inf = none, the default: the paper's
+    model has none): one number for every joint or six, Tr1..Tr6 (hip R, hip L, knee R, knee
+    L, ankle R, ankle L). The home of these settings and their checks, for the engines and
+    the dm_control suite alike (:class:`biped_mj.suite.taga_biped.BipedConfig` holds one);
+    a bad value raises :class:`~biped_mj.errors.BipedError` (a ``ValueError``).
+    """
 
     u0: float = 4.5
     ramp_deg: float = 0.0
@@ -97,7 +107,7 @@ class RunConfig:
     def __post_init__(self) -> None:
         for name in ("u0", "ramp_deg", "roughness", "mass_scale"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
+            if not _real(v) or not math.isfinite(v):
                 raise BipedError(f"{name} must be a finite number, got {v!r}")
         if abs(self.ramp_deg) > MAX_RAMP_DEG:
             raise BipedError(
@@ -112,7 +122,7 @@ class RunConfig:
                 raise BipedError(f"torque_limit needs one value or six (Tr1..Tr6), got {lim}")
             object.__setattr__(self, "torque_limit", lim)
         vals = lim if isinstance(lim, tuple) else (lim,)
-        if not all(isinstance(v, int | float) for v in vals) or any(
+        if not all(_real(v) for v in vals) or any(
                 math.isnan(v) or v <= 0 for v in vals):  # fmt: skip
             raise BipedError(f"torque_limit must be > 0 (inf = none), got {self.torque_limit}")
         Terrain(self.roughness, self.terrain_seed)  # validates both
