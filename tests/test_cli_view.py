@@ -47,8 +47,8 @@ def opened(monkeypatch):
 def test_view_cpg_on_a_ramp(opened):
     assert main(["view", "--u0", "4.5", "--ramp", "3"]) == 0
     env = opened["env"]
-    assert env.task.cpg and env.task.config.ramp_deg == 3.0 and env.task.config.u0 == 4.5
-    assert math.isinf(env.task.config.torque_limit)  # the CLI's default, not the suite's 500
+    assert env.task.cpg and env.task.config.run.ramp_deg == 3.0 and env.task.config.run.u0 == 4.5
+    assert math.isinf(env.task.config.run.torque_limit)  # the CLI's default (and the suite's)
     assert viewer.tracking_camera(env) == "slope"
     assert np.all(opened["policy"](env.reset()) == 0.0)  # the CPG runs inside the physics
 
@@ -69,7 +69,7 @@ def test_view_a_trained_pipeline(opened, capsys):
     np.testing.assert_allclose(action, want[0], rtol=0, atol=1e-12)
     # --native: MuJoCo's viewer gets the same configuration and a fresh controller
     assert main([*argv, "--native"]) == 0
-    assert opened["kind"] == "native" and opened["config"].cpg is None
+    assert opened["kind"] == "native" and opened["config"].cpg is False
     assert opened["controller"].control_dt == pytest.approx(0.01)
     assert opened["camera"] == "side"
 

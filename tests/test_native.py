@@ -1,8 +1,11 @@
 """MuJoCo's own physics loop with the biped's control callback (biped_mj.suite.native) against
 the engine: the CPG and a trained pipeline walk the same path as simulate(MujocoEngine).
 
-Tolerances: those the suite kernel already holds against the engine (tests/test_suite_kernel.py:
-q to 1e-10, qd to 1e-8; the kernel's scalar math against the engine's NumPy), over 1 s.
+The callback runs the engine's compiled step rules (``Physics.prepare_step``) and MuJoCo's loop
+takes the step, RK4 calling the callback at every stage. With the CPG and with held torques
+the trajectories are the engine's to the last bit over 1 s; with a trained network q is held to
+1e-9, qd to 1e-7 (measured: the same bits here too, but a network's float32 arithmetic is only
+promised to repeat for the same batch shape, docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -62,8 +65,8 @@ def test_cpg_callback_walks_like_the_engine():
     q_eng, qd_eng, success = engine_run(RunConfig(u0=4.5), cpg)
     assert q.shape == q_eng.shape == (STEPS // SAMPLE, 6)
     assert q[-1, 0] > 0.5  # it walked, more than half a metre in 1 s
-    np.testing.assert_allclose(q, q_eng, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(qd, qd_eng, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(q, q_eng)
+    np.testing.assert_array_equal(qd, qd_eng)
     assert physics.fall_reason() is None and bool(success.success[0])
 
 
@@ -74,8 +77,8 @@ def test_discrete_controller_on_a_ramp():
     q, qd, _ = native_run(env.task.config, ConstantController(torques))
     q_eng, qd_eng, _ = engine_run(RunConfig(ramp_deg=3.0, torque_limit=40.0),
                                   ConstantController(torques))  # fmt: skip
-    np.testing.assert_allclose(q, q_eng, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(qd, qd_eng, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(q, q_eng)
+    np.testing.assert_array_equal(qd, qd_eng)
 
 
 @pytest.mark.skipif(not TORQUE_NET.is_file(), reason="no trained torque network")

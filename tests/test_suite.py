@@ -18,9 +18,11 @@ from dm_control.rl import control
 
 from biped_mj import suite
 from biped_mj.control.cpg import CPGParams
+from biped_mj.errors import BipedError
+from biped_mj.physics.config import Physics, RunConfig
 from biped_mj.physics.params import INITIAL_ANGLES, INITIAL_HIP, Options
 from biped_mj.physics.terrain import Terrain
-from biped_mj.suite import kernel, taga_biped
+from biped_mj.suite import taga_biped
 
 TASKS = [dict(domain=d, task=t) for d, t in suite.ALL_TASKS]
 OBS_SHAPES = {
@@ -71,12 +73,19 @@ def test_registry_and_timing_of_a_loaded_task():
     assert env.physics.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     assert env.control_timestep() == pytest.approx(CONTROL_DT)
     assert env._step_limit == pytest.approx(10.0 / CONTROL_DT)
+    # the fast mode on request: the same 100 Hz control, 20 physics steps a control step
+    env = suite.load("taga_biped", "walk", task_kwargs={"physics": "fast"})
+    assert env.physics.model.opt.timestep == 5e-4
+    assert env.physics.model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert env.control_timestep() == pytest.approx(CONTROL_DT) and env._n_sub_steps == 20
+    assert env.task.config.physics == Physics.named("fast")
 
 
 def test_unknown_domain_and_task():
-    with pytest.raises(ValueError, match="'cheetah'"):
+    assert issubclass(BipedError, ValueError)  # what dm_control's callers catch
+    with pytest.raises(BipedError, match="'cheetah'"):
         suite.load("cheetah", "run")
-    with pytest.raises(ValueError, match="'run'"):
+    with pytest.raises(BipedError, match="'run'"):
         suite.load("taga_biped", "run")
 
 
@@ -99,11 +108,34 @@ def test_unknown_domain_and_task():
         ("walk", {"ramp_deg": 5.0}, "ramp_deg"),  # the level task takes no ramp
         ("walk", {"speed": 1.0}, "speed"),
         ("walk", {"cpg_params": {"p_zz": 1.0}}, "p_zz"),
+        ("walk", {"torque_limit": (10.0, 20.0)}, "six"),
+        ("walk", {"physics": "slow"}, "slow"),
+        ("walk", {"physics": 5e-4}, "0.0005"),
+        ("walk", {"u0": True}, "True"),
     ],
 )
 def test_bad_task_kwargs_raise_value_error(task, kwargs, value):
-    with pytest.raises(ValueError, match=value.replace(".", r"\.").replace("-", r"\-")):
+    """Bad values raise BipedError (a ValueError, as dm_control's suite raises); the
+    per-simulation ones are checked by RunConfig, as everywhere in biped_mj."""
+    with pytest.raises(BipedError, match=value.replace(".", r"\.").replace("-", r"\-")):
         suite.load("taga_biped", task, task_kwargs=kwargs)
+
+
+def test_config_composes_the_run_config():
+    """BipedConfig's per-simulation fields are a RunConfig (its validation, its defaults: no
+    torque limit); the CPG runs at the run's u0."""
+    config = taga_biped._make_config(u0=4.0, cpg=True, cpg_params={"p_he": 80.0})
+    assert config.run == RunConfig(u0=4.0)
+    assert config.cpg_params.u0 == config.run.u0 == 4.0 and config.cpg_params.p_he == 80.0
+    assert taga_biped.BipedConfig().run == RunConfig() and math.isinf(RunConfig().torque_limit)
+    assert not hasattr(taga_biped.BipedConfig(), "u0")  # one home for each setting
+    # a replaced run keeps one u0
+    other = dataclasses.replace(config, run=RunConfig(u0=6.0))
+    assert other.cpg_params.u0 == 6.0 and other.cpg_params.p_he == 80.0
+    with pytest.raises(BipedError, match="cpg must be True or False"):
+        taga_biped.BipedConfig(cpg=1)
+    with pytest.raises(BipedError, match="run must be a RunConfig"):
+        taga_biped.BipedConfig(run={"u0": 4.0})
 
 
 # ----------------------------------------------------------------------------- model
@@ -204,18 +236,20 @@ def test_xml_route_refuses_a_model_without_or_against_its_configuration():
     text = taga_biped.config_to_json(taga_biped.BipedConfig())
     assert xml.count(text) == 1
     for wrong, match in [
-        (dataclasses.replace(taga_biped.BipedConfig(), ramp_deg=5.0), "gravity"),
-        (dataclasses.replace(taga_biped.BipedConfig(), mass_scale=1.2), "mass"),
-        (dataclasses.replace(taga_biped.BipedConfig(), terrain=Terrain(0.02)), "rough terrain"),
+        (taga_biped.BipedConfig(run=RunConfig(ramp_deg=5.0)), "gravity"),
+        (taga_biped.BipedConfig(run=RunConfig(mass_scale=1.2)), "mass"),
+        (taga_biped.BipedConfig(run=RunConfig(roughness=0.02)), "rough terrain"),
+        (taga_biped.BipedConfig(physics=Physics.named("fast")), "integrator"),
     ]:
-        with pytest.raises(ValueError, match=match):
+        with pytest.raises(BipedError, match=match):
             taga_biped.Physics.from_xml_string(xml.replace(text, taga_biped.config_to_json(wrong)))
     with pytest.raises(ValueError, match="not a taga_biped configuration"):
         taga_biped.Physics.from_xml_string(xml.replace(text, '{"format": 1, "config": {}}'))
     # configure() checks as well, and a task refuses a physics of another configuration
     physics = taga_biped.make_physics()
     with pytest.raises(ValueError, match="gravity"):
-        physics.configure(dataclasses.replace(physics.config, ramp_deg=3.0))
+        physics.configure(dataclasses.replace(physics.config,
+                                              run=RunConfig(ramp_deg=3.0)))  # fmt: skip
     env = control.Environment(physics, suite.Walk(XML_CONFIG))
     with pytest.raises(ValueError, match="different taga_biped configurations"):
         env.reset()
@@ -223,7 +257,9 @@ def test_xml_route_refuses_a_model_without_or_against_its_configuration():
 
 def test_config_json_round_trip():
     for config in (taga_biped.BipedConfig(), XML_CONFIG,
-                   dataclasses.replace(XML_CONFIG, options=Options(knee="printed"))):  # fmt: skip
+                   dataclasses.replace(XML_CONFIG, options=Options(knee="printed")),
+                   taga_biped._make_config(torque_limit=(50.0, 50.0, 30.0, 30.0, 20.0, 20.0),
+                                           physics="fast")):  # fmt: skip
         text = taga_biped.config_to_json(config)
         assert taga_biped.config_from_json(text) == config
 
@@ -237,9 +273,9 @@ def test_task_conforms_to_spec(case):
     obs_spec = env.observation_spec()
     assert list(obs_spec) == list(OBS_SHAPES)
     spec = env.action_spec()
-    assert spec.shape == (6,)
-    np.testing.assert_array_equal(spec.minimum, -500.0)
-    np.testing.assert_array_equal(spec.maximum, 500.0)
+    assert spec.shape == (6,)  # no torque limit by default: the spec's finite stand-in
+    np.testing.assert_array_equal(spec.minimum, -constants.mjMAXVAL)
+    np.testing.assert_array_equal(spec.maximum, constants.mjMAXVAL)
     for ts in step_environment(env, uniform_random_policy(spec, 0), 1, 3):
         obs = dict(ts.observation)
         for name, s in obs_spec.items():
@@ -255,9 +291,18 @@ def test_task_conforms_to_spec(case):
             assert isinstance(ts.discount, float) and 0.0 <= ts.discount <= 1.0
 
 
-def test_unlimited_torque_spec_and_clipping():
-    env = suite.load("taga_biped", "walk", task_kwargs={"torque_limit": math.inf})
+def test_torque_limit_spec_and_clipping():
+    env = suite.load("taga_biped", "walk")  # the default: no limit (the paper's model)
     assert np.all(env.action_spec().maximum == constants.mjMAXVAL)
+    env.reset()
+    env.step(np.full(6, 2e3))
+    np.testing.assert_array_equal(env.physics.action(), 2e3)
+    # one limit per joint (Tr1..Tr6), as RunConfig takes it
+    env = suite.load("taga_biped", "walk", task_kwargs={"torque_limit": (50, 50, 30, 30, 20, 20)})
+    np.testing.assert_array_equal(env.action_spec().maximum, [50, 50, 30, 30, 20, 20])
+    env.reset()
+    env.step(np.full(6, -100.0))
+    np.testing.assert_array_equal(env.physics.action(), [-50, -50, -30, -30, -20, -20])
     env = suite.load("taga_biped", "walk", task_kwargs={"torque_limit": 50.0})
     env.reset()
     env.step(np.array([100.0, -100.0, 10.0, -10.0, 60.0, 0.0]))
@@ -388,7 +433,7 @@ def test_get_state_set_state_round_trip():
     env.step(np.zeros(6))
     physics = env.physics
     state = physics.get_state()
-    assert state.size == 6 + 6 + 6 + kernel.NUSERDATA
+    assert state.size == 6 + 6 + 6 + taga_biped.NUSERDATA
     physics.step(300)
     after = physics.get_state()
     physics.set_state(state)
@@ -449,6 +494,6 @@ def test_viewer_entry_point(monkeypatch):
     monkeypatch.setattr(viewer, "launch", launch)
     entry.main(["ramp", "--cpg", "--u0", "4", "--ramp-deg", "3"])
     assert viewer.tracking_camera(seen["env"]) == "slope"
-    assert seen["env"].task.cpg and seen["env"].task.config.ramp_deg == 3.0
+    assert seen["env"].task.cpg and seen["env"].task.config.run.ramp_deg == 3.0
     ts = seen["env"].reset()
     assert seen["pol"](ts).shape == (6,)

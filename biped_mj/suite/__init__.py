@@ -4,7 +4,9 @@ Mirrors ``dm_control.suite``: ``load``/``build_environment``, ``ALL_TASKS`` ((do
 pairs), ``TASKS_BY_DOMAIN`` and the tag subsets. One domain, ``taga_biped`` (module
 :mod:`biped_mj.suite.taga_biped`), with the tasks ``walk`` (level), ``ramp`` (``ramp_deg``)
 and ``rough`` (``roughness``, ``terrain_seed``). Unlike dm_control, a task_kwargs key that the
-task does not take raises ValueError here (not TypeError), and so does a bad value.
+task does not take raises :class:`~biped_mj.errors.BipedError` here (a ``ValueError``, not
+dm_control's TypeError), and so does a bad value (the per-simulation settings are checked by
+:class:`biped_mj.physics.config.RunConfig`, as everywhere in biped_mj).
 
 Example::
 
@@ -21,6 +23,7 @@ from __future__ import annotations
 import collections
 import inspect
 
+from biped_mj.errors import BipedError
 from biped_mj.suite import taga_biped
 from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, cpg_policy, make_physics
 
@@ -68,7 +71,8 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None,
       visualize_reward: colour the hip by the reward in rendered frames.
 
     Raises:
-      ValueError: unknown domain, task or task_kwarg, or a bad task_kwarg value.
+      BipedError (a ValueError): unknown domain, task or task_kwarg, or a bad task_kwarg
+        value.
     """
     return build_environment(domain_name, task_name, task_kwargs, environment_kwargs,
                              visualize_reward)  # fmt: skip
@@ -78,12 +82,12 @@ def build_environment(domain_name, task_name, task_kwargs=None, environment_kwar
                       visualize_reward=False):  # fmt: skip
     """See :func:`load`."""
     if domain_name not in _DOMAINS:
-        raise ValueError(
+        raise BipedError(
             f"Domain {domain_name!r} does not exist (known: {', '.join(sorted(_DOMAINS))})."
         )
     domain = _DOMAINS[domain_name]
     if task_name not in domain.SUITE:
-        raise ValueError(
+        raise BipedError(
             f"Level {task_name!r} does not exist in domain {domain_name!r} "
             f"(known: {', '.join(domain.SUITE.keys())})."
         )
@@ -92,7 +96,7 @@ def build_environment(domain_name, task_name, task_kwargs=None, environment_kwar
     accepted = set(inspect.signature(factory).parameters) - {"environment_kwargs"}
     unknown = sorted(set(task_kwargs) - accepted)
     if unknown:
-        raise ValueError(
+        raise BipedError(
             f"unknown task_kwargs {unknown} for {domain_name}/{task_name} "
             f"(accepted: {', '.join(sorted(accepted))})"
         )

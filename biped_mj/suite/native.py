@@ -4,14 +4,15 @@
 (``mj_step`` per step), so the per-step work that :func:`biped_mj.experiments.simulate.simulate`
 does around each step (controller, gates, anchors, ground) must happen inside ``mj_step``:
 :class:`NativeControl` installs ``mjcb_control`` and, at the start of every physics step, runs
-:meth:`biped_mj.suite.kernel.Kernel.run` with ``step=None`` (the suite kernel's own step
-preparation: fall check, touchdown anchors, hip-damping, knee-stop and ground gates at the
-step's predicted midpoint and, with the CPG, its torques; the same code as ``Physics.step``,
-held by ``tests/test_suite_kernel.py`` to :class:`~biped_mj.physics.mujoco_engine.MujocoEngine`).
-A discrete controller (the trained pipelines of :mod:`biped_mj.control.pipelines`, or any
-``control_dt`` controller) is called every ``control_dt`` on the step-start
-:class:`~biped_mj.physics.observation.Observation`, built with the engines' functions
-(:mod:`biped_mj.physics.geometry`, :mod:`biped_mj.physics.ground`), and its torques held.
+:meth:`biped_mj.suite.taga_biped.Physics.prepare_step` (the engine's compiled step rules without
+MuJoCo's step, :func:`biped_mj.physics.fused_step.run_data` with ``prepare_only``: fall check,
+touchdown anchors, hip-damping, knee-stop and ground gates at the step's predicted midpoint,
+with the CPG its step, the torque limit and the ankle gate; the same code as ``Physics.step``
+and :class:`~biped_mj.physics.mujoco_engine.MujocoEngine`). A discrete controller (the trained
+pipelines of :mod:`biped_mj.control.pipelines`, or any ``control_dt`` controller) is called
+every ``control_dt`` on the step-start :class:`~biped_mj.physics.observation.Observation`
+(:meth:`Physics.observation`, the engine's own), and its torques held
+(:meth:`Physics.set_control`).
 
 Which calls are step starts. MuJoCo calls ``mjcb_control`` in every ``mj_forward``, and RK4
 calls it again at each of its three later stages (times t + dt/2, t + dt/2, t + dt). The gates
@@ -31,18 +32,12 @@ of an interactive viewer.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import mujoco
-import numpy as np
 
 from biped_mj.errors import BipedError
-from biped_mj.physics import ground
-from biped_mj.physics.geometry import feet_from_q, qpos_to_q
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.terrain import terrain_table
-from biped_mj.suite import kernel as _kernel
 from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, make_physics
 
 __all__ = ["KEYS", "NativeControl", "launch", "observation", "ready_physics"]
@@ -56,19 +51,9 @@ KEYS = (
 
 
 def observation(physics: Physics) -> Observation:
-    """The step-start observation of ``physics`` (one row), as ``MujocoEngine.observe`` builds
-    it: q, qd (absolute angles), feet, ground forces with the anchors refreshed, contact."""
-    d, config = physics.data, physics.config
-    body = config.body
-    q = qpos_to_q(np.array(d.qpos))[None]
-    qd = qpos_to_q(np.array(d.qvel))[None]
-    p, v = feet_from_q(q, qd, body)
-    table = None if config.terrain.flat else terrain_table([config.terrain])
-    is_below = ground.below(p, table)
-    anchor = np.array(d.mocap_pos[:, [0, 2]])[None]
-    ground.refresh_anchors(anchor, p, is_below)
-    fg = ground.forces(p, v, anchor, is_below, body.kg, body.bg)
-    return Observation(float(d.time), q, qd, p, v, fg.reshape(1, 4), is_below, body)
+    """The step-start observation of ``physics`` (one row), as ``MujocoEngine.observe`` makes
+    it (:meth:`Physics.observation`)."""
+    return physics.observation()
 
 
 class NativeControl:
@@ -84,16 +69,14 @@ class NativeControl:
 
     def __init__(self, physics: Physics, controller: Any = None) -> None:
         config = physics.config
-        if controller is not None and config.cpg is not None:
+        if controller is not None and config.cpg:
             raise BipedError("this physics runs the CPG itself: give no controller, or build "
                              "it with cpg=False")  # fmt: skip
         if controller is not None and getattr(controller, "physics_rate", False):
-            raise BipedError("a physics-rate controller runs in the kernel: configure the "
+            raise BipedError("a physics-rate controller runs inside the physics: configure the "
                              "physics with its CPG parameters instead")  # fmt: skip
         self.physics = physics
         self.model, self.data = physics.model.ptr, physics.data.ptr
-        self.kernel = _kernel.Kernel(config.body, config.options, config.terrain,
-                                     config.torque_limit, config.cpg, config.criteria)  # fmt: skip
         self.controller = controller
         self.dt = float(self.model.opt.timestep)
         self.every = (1 if controller is None else
@@ -128,13 +111,9 @@ class NativeControl:
         self._prepared = t
         if self.controller is not None:
             k = int(round(t / self.dt))
-            if k % self.every == 0:
-                tr = np.asarray(self.controller(observation(self.physics)), dtype=float)
-                lim = self.kernel.torque_limit
-                tr = tr.reshape(6) if math.isinf(lim) else np.clip(tr.reshape(6), -lim, lim)
-                d.userdata[_kernel.ACTION] = tr
-                d.ctrl[_kernel.TORQUE] = tr
-        self.kernel.run(m, d, 1, step=None)
+            if k % self.every == 0:  # held (and clipped to the limit) from here
+                self.physics.set_control(self.controller(self.physics.observation()))
+        self.physics.prepare_step()
         # this mj_forward computed the positions before calling us: redo them with the
         # anchors (mocap) just written, or the step's first RK4 stage would see the old ones
         mujoco.mj_fwdPosition(m, d)

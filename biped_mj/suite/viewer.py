@@ -31,7 +31,7 @@ KEYS = (
 
 def tracking_camera(env: Any) -> str:
     """The camera that follows the robot: ``slope`` (world view) on a ramp, else ``side``."""
-    return "slope" if env.task.config.ramp_deg else "side"
+    return "slope" if env.task.config.run.ramp_deg else "side"
 
 
 def controller_policy(env: Any, make: Callable[[], Any]) -> Callable[[Any], np.ndarray]:
