@@ -1,5 +1,5 @@
-"""biped_mj.physics.geometry, the one home of the kinematics, and the scalar forms of the
-terrain and ground laws that the suite's kernel uses (each against its array form).
+"""biped_mj.physics.geometry, the one home of the kinematics (the compiled per-row forms of the
+kinematics, terrain and ground laws are held to these in tests/test_step_kernel.py).
 
 No time stepping: the file runs in well under a second.
 """
@@ -12,29 +12,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_mj.physics import geometry, ground
+from biped_mj.physics import geometry
 from biped_mj.physics.geometry import (
     QPOS_TO_Q,
     feet_from_q,
-    feet_from_q_scalar,
     feet_from_x,
     q_to_qpos,
     q_to_x,
     qpos_to_q,
-    qpos_to_q_scalar,
     x_to_q,
 )
 from biped_mj.physics.model import build_model
 from biped_mj.physics.params import ANGLE_IDX, BodyParams, initial_q
-from biped_mj.physics.terrain import (
-    CELL,
-    N_CELLS,
-    X_START,
-    Terrain,
-    height,
-    height_scalar,
-    terrain_table,
-)
 
 
 def random_state(rng: np.random.Generator, shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
@@ -73,13 +62,6 @@ def test_qpos_maps_are_inverse_and_shape_generic(shape):
     # the matrix form is the map: q = qpos @ QPOS_TO_Q
     np.testing.assert_array_equal(qpos_to_q(q), q @ QPOS_TO_Q)
     assert not QPOS_TO_Q.flags.writeable
-
-
-def test_scalar_qpos_map_equals_array_map():
-    rng = np.random.default_rng(2)
-    qpos = rng.normal(0.0, 1.0, (20, 6))
-    for row in qpos:
-        assert qpos_to_q_scalar(row.tolist()) == tuple(qpos_to_q(row).tolist())
 
 
 def test_feet_of_the_mujoco_model_match_feet_from_q():
@@ -141,49 +123,6 @@ def test_q_to_x_at_the_initial_state():
                                                                        -math.sin(t3)]),
                                atol=1e-15)  # fmt: skip
     np.testing.assert_array_equal(xd, 0.0)
-
-
-def test_scalar_feet_equal_array_feet():
-    rng = np.random.default_rng(6)
-    q, qd = random_state(rng, (50,))
-    body = BodyParams()
-    p, v = feet_from_q(q, qd, body)
-    for i in range(50):
-        got = feet_from_q_scalar(q[i].tolist(), qd[i].tolist(), body.l1, body.l2)
-        want = [*p[i, 0], *p[i, 1], *v[i, 0], *v[i, 1]]
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)  # math vs numpy cos
-
-
-# ----------------------------------------------------------------------------- scalar laws
-
-
-def test_scalar_terrain_height_equals_height():
-    terrain = Terrain(0.03, 7)
-    row = terrain_table([terrain])[0]
-    rng = np.random.default_rng(7)
-    xs = np.concatenate([
-        rng.uniform(X_START - 2, X_START + CELL * N_CELLS + 2, 500),
-        X_START + CELL * np.arange(-1, N_CELLS + 2),  # every cell edge
-        [np.nan, np.inf, -np.inf, 1e300, -1e300],
-    ])  # fmt: skip
-    want = height(row[None], xs[None])[0]
-    got = [height_scalar(row.tolist(), float(x)) for x in xs]
-    np.testing.assert_array_equal(got, want)
-
-
-def test_scalar_vertical_ground_force_equals_forces():
-    rng = np.random.default_rng(8)
-    kg, bg = 10000.0, 1000.0
-    feet = rng.normal(0.0, 0.01, (40, 2, 2))
-    vel = rng.normal(0.0, 0.5, (40, 2, 2))
-    anchor = rng.normal(0.0, 0.01, (40, 2, 2))
-    below = rng.random((40, 2)) < 0.7
-    f = ground.forces(feet, vel, anchor, below, kg, bg)
-    for i in range(40):
-        for j in range(2):
-            got = ground.vertical_force_scalar(feet[i, j, 1], vel[i, j, 1], anchor[i, j, 1],
-                                               bool(below[i, j]), kg, bg)  # fmt: skip
-            assert got == f[i, j, 1]
 
 
 def test_knees_from_x_are_mujocos_shank_origins():

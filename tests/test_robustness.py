@@ -14,13 +14,13 @@ from biped_mj.physics.config import RunConfig, read_configs_csv
 from biped_mj.physics.model import ACT
 from biped_mj.physics.mujoco_engine import MujocoEngine
 from biped_mj.physics.params import Options
+from biped_mj.physics.step_kernel import height_at
 from biped_mj.physics.terrain import (
     CELL,
     N_CELLS,
     X_START,
     Terrain,
     height,
-    height_scalar,
     terrain_table,
     unit_heights,
 )
@@ -34,13 +34,13 @@ def table():
 
 
 @pytest.mark.parametrize("reading", ["step", "linear"])
-def test_height_scalar_matches_batched(table, reading):
+def test_height_of_one_position_matches_batched(table, reading):
+    """The compiled step's height (one simulation, one position) is the batched height."""
     x = np.linspace(X_START - 1.0, X_START + N_CELLS * CELL + 1.0, 4001)
     xs = np.stack([x, x + 0.0371])
     h = height(table, xs, reading)
     for b in range(2):
-        row = table[b].tolist()
-        want = [height_scalar(row, float(v), reading) for v in xs[b, ::37]]
+        want = [height_at(table, b, False, reading == "linear", float(v)) for v in xs[b, ::37]]
         np.testing.assert_array_equal(h[b, ::37], want)
     assert np.all(h[:, 0] == 0.0) and np.all(h[:, -1] == 0.0)  # flat outside the span
     assert np.all(height(table, np.full((2, 1), np.nan), reading) == 0.0)

@@ -19,7 +19,7 @@ from biped_mj.physics.model import ACT
 from biped_mj.physics.mujoco_engine import MIDPOINT, MujocoEngine
 from biped_mj.physics.params import HALF_PI, Options, initial_q
 from biped_mj.physics.reference import ReferenceEngine
-from biped_mj.physics.terrain import Terrain, height, terrain_table
+from biped_mj.physics.terrain import CELL, N_CELLS, X_START, Terrain, height, terrain_table
 
 
 def _engine(n: int, rough: bool, seed: int = 0) -> MujocoEngine:
@@ -103,7 +103,9 @@ def test_prepare_writes_the_gates_of_the_numpy_rules(knee, reading, contact):
 
 def test_terrain_height_of_the_kernel_equals_terrain_height():
     table = terrain_table([Terrain(), Terrain(0.03, 4)])
-    xs = np.concatenate([np.linspace(-7, 70, 4001), [np.nan, np.inf, -np.inf, -5.0, 54.9999]])
+    xs = np.concatenate([np.linspace(-7, 70, 4001), [np.nan, np.inf, -np.inf, -5.0, 54.9999],
+                         X_START + CELL * np.arange(-1, N_CELLS + 2),  # every cell edge
+                         [1e300, -1e300]])  # fmt: skip
     for row in range(2):
         for reading in ("step", "linear"):
             want = height(table[row : row + 1], xs[None], reading)[0]

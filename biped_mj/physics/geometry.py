@@ -17,15 +17,13 @@ Every map here is linear in the rates, so the position maps serve for the veloci
 
 The feet are the far ends of the shanks. :func:`feet_from_q` reads them from q (MuJoCo's state),
 :func:`feet_from_x` from the maximal coordinates (the reference's state, where the shank centres
-are integrated, not derived from q); the two agree to rounding on a consistent state. The
-``*_scalar`` forms are the same formulas for one state in float arithmetic (no NumPy on tiny
-arrays), for the suite's per-physics-step kernel (:mod:`biped_mj.suite.kernel`).
+are integrated, not derived from q); the two agree to rounding on a consistent state. These
+are the vectorised (NumPy) forms; the MuJoCo engine's compiled step reads q and the feet of one
+simulation with the same formulas in :func:`biped_mj.physics.step_kernel._state` (held to these by
+``tests/test_step_kernel.py``).
 """
 
 from __future__ import annotations
-
-import math
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -67,12 +65,6 @@ def qpos_to_q(qpos: np.ndarray) -> np.ndarray:
     one rounded addition each; a non-finite entry spreads to the whole row.
     """
     return np.asarray(qpos, dtype=float) @ QPOS_TO_Q
-
-
-def qpos_to_q_scalar(a: Sequence[float]) -> tuple[float, float, float, float, float, float]:
-    """:func:`qpos_to_q` for one qpos (or qvel) as floats: (x1, x2, theta1, ..., theta4)."""
-    x1, x2, t1, k1, t2, k2 = a
-    return x1, x2, t1, t2, t1 + k1, t2 + k2
 
 
 # --------------------------------------------------------------------------------- q <-> x
@@ -138,31 +130,6 @@ def feet_from_q(q: np.ndarray, qd: np.ndarray, body: BodyParams) -> tuple[np.nda
     v[..., 0] = qd[..., 0:1] - l1 * s[..., :2] * w[..., :2] - l2 * s[..., 2:] * w[..., 2:]
     v[..., 1] = qd[..., 1:2] - l1 * c[..., :2] * w[..., :2] - l2 * c[..., 2:] * w[..., 2:]
     return p, v
-
-
-def feet_from_q_scalar(
-    q: Sequence[float], qd: Sequence[float], l1: float, l2: float
-) -> tuple[float, float, float, float, float, float, float, float]:
-    """:func:`feet_from_q` for one state in float arithmetic.
-
-    Returns:
-        (right x, right y, left x, left y, right x', right y', left x', left y') (m, m/s).
-    """
-    x1, x2, t1, t2, t3, t4 = q
-    v1, v2, w1, w2, w3, w4 = qd
-    cos, sin = math.cos, math.sin
-    c1, s1, c2, s2 = cos(t1), sin(t1), cos(t2), sin(t2)
-    c3, s3, c4, s4 = cos(t3), sin(t3), cos(t4), sin(t4)
-    return (
-        x1 + l1 * c1 + l2 * c3,
-        x2 - l1 * s1 - l2 * s3,
-        x1 + l1 * c2 + l2 * c4,
-        x2 - l1 * s2 - l2 * s4,
-        v1 - l1 * s1 * w1 - l2 * s3 * w3,
-        v2 - l1 * c1 * w1 - l2 * c3 * w3,
-        v1 - l1 * s2 * w2 - l2 * s4 * w4,
-        v2 - l1 * c2 * w2 - l2 * c4 * w4,
-    )
 
 
 def feet_from_x(x: np.ndarray, xd: np.ndarray, body: BodyParams) -> tuple[np.ndarray, np.ndarray]:

@@ -11,8 +11,9 @@ foot is above the terrain, and frozen while the foot is below. Both engines use 
 so the contact law exists once.
 
 Arrays are batched: feet ``(B, 2, 2)`` = [right, left] x [x, y] in the robot (slope) frame, m.
-:func:`vertical_force_scalar` is the same law for one foot in float arithmetic (the suite's
-per-step kernel, :mod:`biped_mj.suite.kernel`).
+The MuJoCo engine's compiled step evaluates the same law per simulation
+(:func:`biped_mj.physics.step_kernel.observe_row`, ``prepare_row``; held to these functions by
+``tests/test_step_kernel.py``).
 """
 
 from __future__ import annotations
@@ -53,10 +54,3 @@ def forces(
     f[..., 1] += bg * np.maximum(0.0, -feet_vel[..., 1])
     f *= is_below[..., None]
     return f
-
-
-def vertical_force_scalar(
-    y: float, vy: float, y0: float, is_below: bool, kg: float, bg: float
-) -> float:
-    """Fy (N) of :func:`forces` for one foot: foot height y (m), rate vy (m/s), anchor y0 (m)."""
-    return (-kg * (y - y0) + bg * max(0.0, -vy)) * is_below

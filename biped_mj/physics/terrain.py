@@ -18,12 +18,16 @@ table and the position:
 The random numbers are drawn once from ``numpy.random.default_rng(seed)`` over a fixed span of
 cells starting at ``X_START``; outside the span the surface is flat (height 0). The span covers
 far more than any 10 s walk (< 20 m).
+
+:func:`height` is the vectorised form; the MuJoCo engine's compiled step (and the suite's
+Physics) read one position with the same rule in
+:func:`biped_mj.physics.step_kernel.height_at` (held to :func:`height` by
+``tests/test_step_kernel.py``).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -123,26 +127,3 @@ def height(table: np.ndarray, x: np.ndarray, reading: str = "linear") -> np.ndar
     f = np.clip(u - i, 0.0, 1.0)
     i = i.astype(np.intp)
     return table[rows, i] * (1.0 - f) + table[rows, i + 1] * f
-
-
-def height_scalar(row: Sequence[float], x: float, reading: str = "linear") -> float:
-    """:func:`height` for one simulation and one position, in float arithmetic (no NumPy).
-
-    Args:
-        row: that simulation's padded cell heights, ``terrain_table([terrain])[0].tolist()``.
-        x: position along the surface (m).
-        reading: ``"step"`` or ``"linear"``.
-
-    Returns:
-        yg(x) (m), the value :func:`height` gives (0 outside the rough span and for non-finite x).
-    """
-    v = (x - X_START) / CELL
-    if not math.isfinite(v):
-        return row[0]
-    if reading == "linear":
-        u = v + 0.5
-        i = min(max(math.floor(u), 0), N_CELLS)
-        f = min(max(u - i, 0.0), 1.0)
-        return row[i] * (1.0 - f) + row[i + 1] * f
-    i = math.floor(v) + 1
-    return row[0 if i < 0 else (N_CELLS + 1 if i > N_CELLS + 1 else i)]
