@@ -14,7 +14,10 @@ same run and on the same model:
   per control step (n = 0.01 s / dt, as ``control.Environment.step`` calls it);
 * ``cpg``: the same with ``cpg=True`` (the CPG integrated inside the physics at every step);
 * ``env cpg``: ``env.step`` of a ``cpg=True`` env (dm_control's Environment: the physics
-  step above, then the task's observation, reward and termination), per physics step.
+  step above, then the task's observation, reward and termination), per physics step;
+* ``native cpg``: MuJoCo's own loop as its viewer runs it, ``mujoco.mj_step`` from Python once
+  per physics step, with :class:`biped_mj.suite.native.NativeControl` (``mjcb_control``)
+  preparing each step (the CPG inside).
 
 Rates are physics steps per second, by wall time and by this process's CPU time (``cpu``: the
 measure that other jobs on the cores distort least), each the best of ``--repeats`` stretches
@@ -39,12 +42,13 @@ import numpy as np
 from biped_mj import suite
 from biped_mj.files import atomic_write_text, provenance
 from biped_mj.physics.fused_step import stage_timers_off
+from biped_mj.suite import native
 
 #: (integrator, physics step in s) of the physics modes (biped_mj.physics.config.PHYSICS_MODES)
 MODES = {"exact": (mujoco.mjtIntegrator.mjINT_RK4, 1e-4),
          "fast": (mujoco.mjtIntegrator.mjINT_IMPLICITFAST, 5e-4)}  # fmt: skip
 CONTROL_DT = 0.01  # s: the suite's control step
-#: open-loop torques Tr1..Tr6 (N m), as tests/test_suite_kernel.py's
+#: open-loop torques Tr1..Tr6 (N m), as biped_mj.experiments.agreement's
 TORQUES = np.array([10.0, -10.0, 5.0, -5.0, 0.0, 0.0])
 RESTART = 1.0  # s of simulated time between episode restarts
 
@@ -147,6 +151,26 @@ def measure(mode: str, seconds: float, repeats: int) -> dict[str, tuple[float, f
         return nsub
 
     out["env cpg"] = timed(env_run, env_restart, seconds, repeats)
+
+    # MuJoCo's own loop (its viewer's), the step prepared by the control callback
+    env = make_env(mode, cpg=True)
+    physics = env.physics
+    m, d = physics.model.ptr, physics.data.ptr
+
+    def native_restart(env=env, physics=physics):
+        env.task.initialize_episode(physics)
+        native_restart.calls = 0
+
+    def native_run(m=m, d=d):
+        native_restart.calls += 1
+        if native_restart.calls > per_restart:
+            return None
+        for _ in range(nsub):
+            mujoco.mj_step(m, d)
+        return nsub
+
+    with native.NativeControl(physics):
+        out["native cpg"] = timed(native_run, native_restart, seconds, repeats)
     return out
 
 
