@@ -97,6 +97,11 @@ def _table_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--flat", nargs="*", default=[], metavar="GRID=CSV",
                    help="the CPG's results without a limit, per grid (same physics)")
     add_out_arg(p, "the table, Markdown; the JSON goes beside it", required=True)
+    p.add_argument("--limits-out", default=None, metavar="FILE",
+                   help="also write the limits JSON of one reading (the Table 10 limit of "
+                        "`datasets clip`, `tune-pid --limits`, `robustness --limits`)")
+    p.add_argument("--pick", default=None, metavar="NAME",
+                   help="the reading --limits-out writes (default: the closest to the paper)")
 
 
 @register("limit-readings-table", _table_args)
@@ -128,4 +133,21 @@ def cmd_limit_readings_table(args) -> int:
     if best is not None and best["rms_pts"] is not None:
         print(f"closest to the paper: {best['name']} (RMS {best['rms_pts']:.2f} points)")
     print(f"wrote {out} and {out.with_suffix('.json')}")
+    if args.limits_out:
+        from biped_mj.files import read_json
+
+        lim_out = check_writable(args.limits_out, "--limits-out")
+        name = args.pick or (best["name"] if best is not None else None)
+        src = read_json(args.readings, "limit readings")
+        pick = next((r for r in src["readings"] if r["name"] == name), None)
+        if pick is None:
+            known = ", ".join(r["name"] for r in src["readings"])
+            raise UsageError(f"--pick {name!r}: no such reading (known: {known})")
+        lim = {"limits": pick["limits"], "fraction": pick["fraction"],
+               "joints": ["Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6"], "reading": pick["name"],
+               "statistic_nm": pick["statistic_nm"], "source": str(args.readings),
+               "physics": src.get("physics"), **provenance()}  # fmt: skip
+        atomic_write_text(lim_out, json.dumps(plain(lim), indent=1) + "\n")
+        print(f"{pick['name']}: limits " + ", ".join(f"{v:.2f}" for v in pick["limits"])
+              + f"; wrote {lim_out}")
     return 0

@@ -474,8 +474,9 @@ def limit_readings(stats: TorqueStatistics, decimated: np.ndarray | None = None,
         stat[("physics", pats, "peak")] = stats.peak[mask].max(axis=0)
         stat[("physics", pats, "peak_after_transient")] = stats.peak_late[mask].max(axis=0)
         pooled = stats.hist[mask].sum(axis=0)
-        for q in PERCENTILES:
-            stat[("physics", pats, f"p{q:g}")] = _percentile(pooled, q)
+        top = stats.peak[mask].max(axis=0)
+        for q in PERCENTILES:  # a bin's upper edge, never above the largest sample
+            stat[("physics", pats, f"p{q:g}")] = np.minimum(_percentile(pooled, q), top)
     if decimated is not None and len(decimated):
         a = np.abs(np.asarray(decimated, dtype=float)).reshape(-1, decimated.shape[-1])
         steps = decimated.shape[1]
