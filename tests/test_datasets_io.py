@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import h5py
 import numpy as np
 import pytest
@@ -212,3 +214,26 @@ def test_clip_outputs_clips_targets_and_keeps_the_scaling(tmp_path):
     assert d.meta["clipped_outputs"]["tr1"] == 10.0 and dst.stat().st_mtime_ns != stamp[1]
     with pytest.raises(ValueError, match="no output channel"):
         dio.clip_outputs(src, tmp_path / "e.h5", {"Tr9": 1.0})
+
+
+def test_a_recorded_data_set_is_found_where_this_checkout_keeps_it(tmp_path, monkeypatch):
+    """A checkpoint made on another machine records its data set by that machine's path:
+    the file is looked for by its trailing parts here, and a missing one says how to build
+    it."""
+    from biped_mj.errors import BipedError
+    from biped_mj.learning.dataset_files import locate_dataset
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "torque.h5").write_bytes(b"")
+    found = locate_dataset("/the/trainers/checkout/data/torque.h5")
+    assert found.resolve() == (tmp_path / "data" / "torque.h5").resolve()
+    assert locate_dataset("data/torque.h5") == Path("data/torque.h5")
+    meta = {"attrs": {"command": "biped-mj datasets build --out data --splits train",
+                      "wall_seconds": 1110}}  # fmt: skip
+    with pytest.raises(BipedError) as e:
+        locate_dataset("/the/trainers/checkout/data/position.h5", meta)
+    msg = str(e.value)
+    assert msg.startswith("data/position.h5: no such data set file")
+    assert "`biped-mj datasets build --out data --splits train` (it took 18 min" in msg
+    assert "--data" in msg

@@ -97,6 +97,17 @@ def startup_share(error_by_step: np.ndarray, k: int = 5) -> dict[str, Any]:
             "mean": float(e.mean())}  # fmt: skip
 
 
+def _recorded_dataset(net) -> Path:
+    """The data set a network was trained on, found where this checkout keeps it
+    (:func:`biped_mj.learning.dataset_files.locate_dataset`)."""
+    from biped_mj.learning.dataset_files import locate_dataset
+
+    ds = net.metadata.get("dataset") or {}
+    if not ds.get("path"):
+        raise BipedError(f"checkpoint {net.path} records no data set path; pass one with --data")
+    return locate_dataset(ds["path"], ds)
+
+
 def approximation_errors(checkpoint, dataset_path=None, splits=None, batch_size: int = 64,
                          ) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]:  # fmt: skip
     """Per-split squared error of a network's open-loop sequence outputs, by pattern and step.
@@ -124,9 +135,7 @@ def approximation_errors(checkpoint, dataset_path=None, splits=None, batch_size:
 
     net = as_loaded(checkpoint)
     if dataset_path is None:
-        dataset_path = (net.metadata.get("dataset") or {}).get("path")
-        if not dataset_path:
-            raise BipedError(f"checkpoint {net.path} records no data set path; pass one")
+        dataset_path = _recorded_dataset(net)
     ds = read_dataset(dataset_path)
     for label, have, want in (("inputs", ds.input_names, net.input_names),
                               ("outputs", ds.output_names, net.output_names)):  # fmt: skip
@@ -207,10 +216,10 @@ def pattern_error_record(checkpoint, dataset_path=None, splits=None) -> dict[str
     (the first and last u0 of each ramp, and the first and last ramp of each u0) over the
     mean of the others (> 1: larger at the boundary)."""
     from biped_mj.control.pipelines import as_loaded
-    from biped_mj.files import command_line, provenance, sha256_file
+    from biped_mj.files import command_line, provenance, sha256_file, shown_path
 
     net = as_loaded(checkpoint)
-    dataset_path = dataset_path or (net.metadata.get("dataset") or {}).get("path")
+    dataset_path = dataset_path or _recorded_dataset(net)
     by = approximation_error_by_pattern(net, dataset_path, splits)
     out: dict[str, Any] = {}
     for split, row in by.items():
@@ -226,9 +235,10 @@ def pattern_error_record(checkpoint, dataset_path=None, splits=None) -> dict[str
         "figure": "Fig. 10",
         "what": "approximation MSE per pattern (mean over samples and output channels, scaled "
                 "to [-0.5, 0.5]) of the network's open-loop outputs against the CPG's",
-        "checkpoint": {"path": str(net.path), "sha256": sha256_file(net.path),
+        "checkpoint": {"path": shown_path(net.path), "sha256": sha256_file(net.path),
                        "epoch": net.epoch, "scenario": net.metadata.get("scenario")},
-        "dataset": str(dataset_path), "splits": out, "command": command_line(),
+        "dataset": shown_path(dataset_path), "dataset_sha256": sha256_file(dataset_path),
+        "splits": out, "command": command_line(),
         "provenance": provenance(),
     }  # fmt: skip
 

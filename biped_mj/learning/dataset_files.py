@@ -533,3 +533,36 @@ def clip_outputs(src: str | os.PathLike[str], dst: str | os.PathLike[str],
     return write_dataset(dst, d.scenario, splits, d.input_names, d.output_names, d.input_units,
                          d.output_units, d.scaling_in, d.scaling_out, meta=meta,
                          command=command, overwrite=True, require_train_fit=False)  # fmt: skip
+
+
+def locate_dataset(recorded: str | os.PathLike[str], dataset: Mapping[str, Any] | None = None,
+                   flag: str = "--data") -> Path:  # fmt: skip
+    """The data set file a checkpoint records (``metadata["dataset"]["path"]``), found where
+    this checkout keeps it: the path as recorded; else, for a path made on another machine
+    (absolute, or relative to another folder), its trailing parts under the repository root
+    and under the working folder (``/elsewhere/data/torque.h5`` -> ``data/torque.h5``).
+
+    Missing everywhere: a BipedError that says which command builds it (the file's own
+    recorded command, ``dataset["attrs"]["command"]``, and how long it took), or that
+    ``flag`` takes another file."""
+    from biped_mj.files import repository_root
+
+    path = Path(recorded)
+    if path.is_file():
+        return path
+    parts = path.parts[1:] if path.is_absolute() else path.parts
+    bases = [b for b in (repository_root(), Path.cwd()) if b is not None]
+    for i in range(len(parts)):
+        for base in bases:
+            cand = base.joinpath(*parts[i:])
+            if cand.is_file():
+                return cand
+    attrs = (dataset or {}).get("attrs") or {}
+    how = ""
+    if attrs.get("command"):
+        took = attrs.get("wall_seconds")
+        how = (f"; build it with `{attrs['command']}`"
+               + (f" (it took {float(took) / 60:.0f} min where it was made)" if took else ""))
+    raise BipedError(f"{Path(*parts[-2:]) if len(parts) > 1 else path}: no such data set file "
+                     f"(recorded by the checkpoint as {recorded}){how}, or pass another with "
+                     f"{flag}")  # fmt: skip

@@ -67,7 +67,7 @@ from torch import nn
 
 import biped_mj
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_write_bytes, plain, provenance
+from biped_mj.files import atomic_write_bytes, plain, provenance, sha256_file, shown_path
 from biped_mj.learning.nets import NetConfig, SequenceNet, build, weight_parameters
 
 CHECKPOINT_FORMAT = "biped-mj-checkpoint"
@@ -374,8 +374,9 @@ def dataset_metadata(ds, arch: str) -> dict[str, Any]:
 
         scenario, input_names, output_names, input_units, output_units,
         scaling_in, scaling_out     MinMaxScaling.to_dict() of the data set
-        dataset: {path, scenario, splits: {split: patterns}, attrs: {provenance + every meta
-                  key of the file, e.g. cpg_params, options, body, filter, pid}}
+        dataset: {path (relative to the repository root, files.shown_path), sha256, scenario,
+                  splits: {split: patterns}, attrs: {provenance + every meta key of the file,
+                  e.g. cpg_params, options, body, filter, pid}}
         arch, provenance, command   the network's name; biped_mj.files.provenance() and its
                                     command line
     """
@@ -388,7 +389,8 @@ def dataset_metadata(ds, arch: str) -> dict[str, Any]:
         "scaling_in": ds.scaling_in.to_dict(),
         "scaling_out": ds.scaling_out.to_dict(),
         "dataset": {
-            "path": str(Path(ds.path).resolve()),
+            "path": shown_path(ds.path),
+            "sha256": sha256_file(ds.path),
             "scenario": ds.scenario,
             "splits": {s: ds.n_patterns(s) for s in ds.splits},
             "attrs": {**{k: v for k, v in ds.provenance.items()}, **ds.meta},
