@@ -317,6 +317,14 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     # ---------------------------------------------------------------- Tables 6 and 8
     def rough_rows(ctrls: tuple[str, ...]) -> list[Measured]:
         out = [m for m in rough if m.controller in ctrls]
+        # a full-grid cell (one terrain seed) carries the terrain-seed spread of the same
+        # controller, split and roughness on the quarter grids' three seeds
+        seeded = {(m.controller, m.split, f"{m.cond()['roughness']:g}"): m for m in out
+                  if m.spread is not None}  # fmt: skip
+        for m in out:
+            sub = seeded.get((m.controller, m.split, f"{m.cond()['roughness']:g}"))
+            if m.spread is None and sub is not None and (m.configs or 0) > (sub.configs or 0):
+                m.spread = sub.spread
         own = {(m.controller, m.split) for m in out if close(m.cond()["roughness"], 0.0)}
         for c in ctrls:  # the roughness-0 row from the flat-ground results, where the
             flat: list[Measured] = []  # rough-terrain file has none of its own
@@ -334,10 +342,13 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         have = src.table("table6_8_rough.json") is not None
         sections.append(_section_numeric(
             item, rough_rows(ctrls), _protocol_json(src, "table6_8_rough.json"),
-            "Rough terrain: the selected controllers on terrains of rising roughness. The "
-            "roughness-0 row is the flat-ground result of the selected controllers (Tables 2, "
-            "5 and 7)" + ("." if have else "; the rough-terrain runs "
-                          "(`table6_8_rough.json`) are not there: not run.")))  # fmt: skip
+            "Rough terrain: the selected controllers on terrains of rising roughness. Where "
+            "a cell was run on a full grid (terrain seed 0) it is judged there, and +/- is the "
+            "sample standard deviation over terrain seeds 0-2 of the same cell on the "
+            "quarter grid. The roughness-0 row is the flat-ground result of the selected "
+            "controllers (Tables 2, 5 and 7) where the rough-terrain table has none"
+            + ("." if have else "; the rough-terrain runs (`table6_8_rough.json`) are not "
+               "there: not run.")))  # fmt: skip
 
     # ---------------------------------------------------------------- Table 7
     pos = [s for s in sels if s.scenario == "position"]
