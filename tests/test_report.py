@@ -265,13 +265,6 @@ DOCS = [ROOT / "README.md", ROOT / "docs" / "results.md", ROOT / "checkpoints" /
         *sorted(RESULTS.glob("*.md"))]
 
 
-def _counts(path: str) -> tuple[int, int]:
-    from biped_mj.experiments.grid import read_results
-
-    rows = read_results(RESULTS / path)
-    return sum(bool(r["success"]) for r in rows), len(rows)
-
-
 def test_hand_written_counts_are_consistent():
     """Every 'walks/n (rate %)' written in the docs has the rate its counts give."""
     bad = []
@@ -283,82 +276,32 @@ def test_hand_written_counts_are_consistent():
     assert bad == []
 
 
-def test_hand_written_readme_numbers_match_the_result_files():
-    # the hand-written results narrative (moved from the README into docs/results.md)
-    text = (ROOT / "docs" / "results.md").read_text()
-    src = Sources(RESULTS)
-    # the CPG on the three grids (Table 2 section): configurations, MuJoCo and reference walks
-    rows = re.findall(r"^\| (train|val|test) \[[^|]*\| (\d+) \| (\d+) \([\d.]+ %\) \| (\d+) "
-                      r"\([\d.]+ %\) \|.*\| (\d+) \(([\d.]+) %\) \|$", text, re.M)  # fmt: skip
-    assert len(rows) == 3
-    for s, n, mj, ref, pw, pp in rows:
-        assert float(pp) == next(c.pct for c in paper.TABLE2 if c.split == s)
-        assert (int(mj), int(n)) == _counts(f"cpg_mujoco_{s}.csv")
-        assert (int(ref), int(n)) == _counts(f"cpg_reference_{s}.csv")
-        assert (int(pw), int(n)) == paper.TABLE2_COUNTS[s]
-    # Taga's CPG and the wide preset
-    rows = re.findall(r"^\| (train|val|test) \| (\d+)/(\d+) \([\d.]+ %\) \| (\d+)/(\d+) "
-                      r"\([\d.]+ %\) \|$", text, re.M)  # fmt: skip
-    assert len(rows) == 3
-    for s, tw, tn, ww, wn in rows:
-        assert (int(tw), int(tn)) == _counts(f"cpg_mujoco_{s}.csv")
-        assert (int(ww), int(wn)) == _counts(f"cpg_wide_{s}.csv")
-    # NN + PID on the full grids against the CPG: the position network of Table 7 (M = 40),
-    # whose full-grid files were kept when the M = 199 network replaced it
-    full = "position_d4/position_l2-0.05_m40_{}_full_exact.csv"
-    rows = re.findall(r"^\| (train|val|test) \| (\d+)/(\d+) \([\d.]+ %\) \| (\d+)/(\d+) "
-                      r"\([\d.]+ %\) \| ([\d.]+) \| (\d+) / (\d+) \|", text, re.M)  # fmt: skip
-    assert len(rows) == 3
-    for s, w, n, cw, cn, ratio, only_net, only_cpg in rows:
-        assert (int(w), int(n)) == _counts(full.format(s))
-        assert (int(cw), int(cn)) == _counts(f"cpg_mujoco_{s}.csv")
-        assert float(ratio) == pytest.approx(int(w) / int(cw), abs=0.006)
-        from biped_mj.experiments.grid import read_results
+def test_results_narrative_tables_are_generated_and_current():
+    """docs/results.md keeps its prose by hand and its tables of result files as generated
+    blocks (biped_mj.reporting.blocks), rebuilt from the committed files; the percentages it
+    still types as the paper's are the paper's."""
+    from biped_mj.reporting.blocks import BLOCK, render_file
 
-        cpg = {(r["u0"], r["ramp_deg"]): r["success"] for r in
-               read_results(RESULTS / f"cpg_mujoco_{s}.csv")}  # fmt: skip
-        net = [(r["success"], cpg[(r["u0"], r["ramp_deg"])]) for r in
-               read_results(RESULTS / full.format(s))]  # fmt: skip
-        assert int(only_net) == sum(a and not b for a, b in net)
-        assert int(only_cpg) == sum(b and not a for a, b in net)
-    # the selected controllers on the quarter grids: torque, NN + PID, NN + NN, in this order
-    # (NN + NN as judged with that position network: its record before the re-selection)
-    recs = [json.loads((RESULTS / f"{r}.json").read_text()) for r in
-            ("selected_torque_l2-0.5_m199", "selected_position_l2-0.05_m40",
-             "position_d4/selected_pid_c1_with_position_m40")]  # fmt: skip
-    rows = re.findall(r"^\| (sub2_\w+) \| (\d+)/(\d+) \([\d.]+ %\) \|(.*)$", text, re.M)
-    assert len(rows) == 15
-    # rows 3-5: the torque network under the plant's ankle gate (D4) and ungated, read from
-    # the evaluation files of docs/results/ankle_gate/
-    from biped_mj.experiments.grid import read_results as _read
-
-    for s, w, n, rest in rows[3:6]:
-        gated = _read(RESULTS / "ankle_gate" / f"{s}_removed.csv")
-        free = _read(RESULTS / "ankle_gate" / f"{s}_applied.csv")
-        assert (int(w), int(n)) == (sum(r["success"] for r in gated), len(gated))
-        assert rest.startswith(f" {sum(r['success'] for r in free)}/{len(free)} (")
-        cpg = src.cpg_on(s)
-        assert f"{cpg[0]}/{cpg[1]} (" in rest
-        exact = _read(RESULTS / "ankle_gate" / f"{s}_removed_exact.csv")
-        assert f"| {sum(r['success'] for r in exact)}/{len(exact)} (" in rest
-    # rows 6-8: the current selection (learned initial state, D4), exact mode, torque_d4/
-    for s, w, n, rest in rows[6:9]:
-        exact = _read(RESULTS / "torque_d4" / f"{s}_exact.csv")
-        walks = sum(r["success"] for r in exact)
-        assert (int(w), int(n)) == (walks, len(exact))
-        cpg = src.cpg_on(s, exact)
-        assert rest.startswith(f" {cpg[0]}/{cpg[1]} (")
-        assert f"| **{walks / cpg[0]:.2f}** |" in rest
-    rows = rows[:3] + rows[9:]
-    for i, (s, w, n, rest) in enumerate(rows):
-        assert (int(w), int(n)) == (recs[i // 3]["scores"][s]["walks"],
-                                    recs[i // 3]["scores"][s]["n"])  # fmt: skip
-        cpg = src.cpg_on(s)
-        assert f"{cpg[0]}/{cpg[1]} (" in rest  # the CPG on the same configurations
-    # every 'paper X %' typed in the README is one of the paper's numbers
+    text, rebuilt = render_file(ROOT / "docs" / "results.md", Sources(RESULTS, "docs/results"))
+    assert len(BLOCK.findall(text)) >= 8
+    assert rebuilt == text, "run `biped-mj report --readme README.md --docs docs/results.md`"
     known = {c.pct for item in paper.ITEMS.values() for c in item.cells}
     typed = [float(x) for x in re.findall(r"paper (\d+(?:\.\d+)?) %", text)]
     assert typed and all(v in known for v in typed)
+
+
+def test_a_generated_block_follows_its_files(tmp_path):
+    from biped_mj.reporting.blocks import render
+
+    res = _copy_results(tmp_path, "cpg_*.csv")
+    doc = "intro\n<!-- generated: cpg-presets -->\nold\n<!-- /generated -->\nend\n"
+    src = Sources(res, "docs/results")
+    out = render(doc, src)
+    assert out.startswith("intro\n<!-- generated: cpg-presets -->\n| grid | Taga (default)")
+    assert "| val | 193/900 (21.44 %) | 404/900 (44.89 %) |" in out and out.endswith("end\n")
+    assert render(out, src) == out
+    with pytest.raises(BipedError, match="unknown generated block 'nope'"):
+        render("<!-- generated: nope -->\nx\n<!-- /generated -->", src)
 
 
 def test_checkpoint_readme_matches_the_selection_records():

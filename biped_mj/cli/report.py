@@ -18,6 +18,9 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--readme", default=None,
                    help="also rewrite this README's block between <!-- results:begin --> and "
                         "<!-- results:end --> with the headline table")
+    p.add_argument("--docs", action="append", default=[], metavar="FILE",
+                   help="also rebuild the generated tables of this hand-written document "
+                        "(<!-- generated: KIND ARGS --> ... <!-- /generated -->; repeatable)")
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 if --out (or --readme) is not what the results "
                         "give")
@@ -29,7 +32,7 @@ def cmd_report(args) -> int:
     from biped_mj.reporting.report import check, write
 
     if args.check:
-        stale = check(args.results, args.out, args.figures, args.readme)
+        stale = check(args.results, args.out, args.figures, args.readme, args.docs)
         for line in stale:
             print(f"stale: {line}")
         print("up to date" if not stale else "run `biped-mj report` to regenerate")
@@ -39,7 +42,9 @@ def cmd_report(args) -> int:
         check_writable_dir(args.figures, "--figures")
     if args.readme:
         check_writable(args.readme, "--readme")
-    done = write(args.results, args.out, args.figures, args.readme)
+    for d in args.docs:
+        check_writable(d, "--docs")
+    done = write(args.results, args.out, args.figures, args.readme, args.docs)
     counts: dict[str, int] = {}
     for status in done["status"].values():
         counts[status] = counts.get(status, 0) + 1

@@ -991,19 +991,23 @@ def _command(results: str | Path, out: Path) -> str:
 
 
 def write(results: str | Path, out: str | Path, figures: str | Path | None = None,
-          readme: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
-    """Build the report and write it, its figures (and the README block), atomically.
+          readme: str | Path | None = None,
+          docs: list[str | Path] = ()) -> dict[str, Any]:  # fmt: skip
+    """Build the report and write it, its figures (and the README block, and the generated
+    blocks of ``docs``: :mod:`biped_mj.reporting.blocks`), atomically.
 
-    Returns {"report": path, "figures": [paths], "readme": path or None, "status": {...}}.
+    Returns {"report": path, "figures": [paths], "readme": path or None, "docs": [paths],
+    "status": {...}}.
     """
-    from biped_mj.files import atomic_write_text
+    from biped_mj.files import atomic_write_text, shown_path
+    from biped_mj.reporting.blocks import render_file
 
     out = Path(out)
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
-    from biped_mj.files import shown_path
-
     rep = build(results, figures, link, shown_path(results))
+    src = Sources(results, shown_path(results))
+    new_docs = [(Path(d), render_file(d, src)[1]) for d in docs]
     text = markdown(rep, _command(results, out), link)
     new_readme = None
     if readme is not None:
@@ -1020,23 +1024,34 @@ def write(results: str | Path, out: str | Path, figures: str | Path | None = Non
     atomic_write_text(out, text)
     if new_readme is not None:
         atomic_write_text(readme, new_readme)
+    for d, body in new_docs:
+        atomic_write_text(d, body)
     return {"report": str(out), "figures": paths, "readme": None if readme is None else
-            str(readme), "status": rep.status()}  # fmt: skip
+            str(readme), "docs": [str(d) for d, _ in new_docs],
+            "status": rep.status()}  # fmt: skip
 
 
 def check(results: str | Path, out: str | Path, figures: str | Path | None = None,
-          readme: str | Path | None = None) -> list[str]:  # fmt: skip
-    """What a fresh build would change: the report, its figures, the README block (empty
-    list: up to date). Builds into a temporary folder; writes nothing in place."""
+          readme: str | Path | None = None,
+          docs: list[str | Path] = ()) -> list[str]:  # fmt: skip
+    """What a fresh build would change: the report, its figures, the README block, the
+    generated blocks of ``docs`` (empty list: up to date). Builds into a temporary folder;
+    writes nothing in place."""
     import tempfile
+
+    from biped_mj.files import shown_path
+    from biped_mj.reporting.blocks import render_file
 
     out = Path(out)
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
     stale = []
-    from biped_mj.files import shown_path
-
     rep = build(results, figures, link, shown_path(results))
+    src = Sources(results, shown_path(results))
+    for d in docs:
+        old, new = render_file(d, src)
+        if old != new:
+            stale.append(str(d))
     if not out.is_file() or out.read_text() != markdown(rep, _command(results, out), link):
         stale.append(str(out))
     with tempfile.TemporaryDirectory() as tmp:

@@ -416,27 +416,32 @@ def moduli(row: dict[str, Any]) -> list[float]:
     return out
 
 
-#: decimals to which :func:`config_key` rounds a configuration's fields (the files store full
-#: float precision; rounding absorbs the last bit of a grid point written by another build)
-KEY_DIGITS = 9
+#: significant digits to which :func:`config_key` compares a configuration's fields: most files
+#: store full float precision, but some were written with ``%.6g`` (``-6.06667``); distinct
+#: points of any grid, roughness, mass or limit level differ well within six digits
+KEY_DIGITS = 6
 #: the fields of a configuration (:class:`~biped_mj.physics.config.RunConfig`) and the value a
 #: blank field means
 KEY_FIELDS = (("u0", 0.0), ("ramp_deg", 0.0), ("roughness", 0.0), ("mass_scale", 1.0),
               ("torque_limit", math.inf))  # fmt: skip
 
 
+def _digits(v: float) -> float:
+    return float(f"{v:.{KEY_DIGITS}g}")
+
+
 def config_key(row: dict[str, Any]) -> tuple:
     """The configuration of a result row, the one rule for "the same configurations": the
-    five :data:`KEY_FIELDS`, rounded to :data:`KEY_DIGITS` decimals; a missing or blank (NaN)
-    field is its default, six joint torque limits a tuple."""
+    five :data:`KEY_FIELDS` to :data:`KEY_DIGITS` significant digits; a missing or blank
+    (NaN) field is its default, six joint torque limits a tuple."""
     out: list[Any] = []
     for k, d in KEY_FIELDS:
         raw = row.get(k, d)
         if isinstance(raw, tuple | list):  # six joint torque limits
-            out.append(tuple(round(float(x), KEY_DIGITS) for x in raw))
+            out.append(tuple(_digits(float(x)) for x in raw))
             continue
         v = float(raw)
-        out.append(d if math.isnan(v) else round(v, KEY_DIGITS))
+        out.append(d if math.isnan(v) else _digits(v))
     return tuple(out)
 
 
