@@ -21,14 +21,19 @@
 #           docs/results/robustness/10/limits.json (eval/table10_torque_limit.sh), given again as
 #           LIMITS="l1,l2,l3,l4,l5,l6" (N m, the file's "limits") for the selection runs.
 # Usage:    LIMITS=... train/table10_torque_limit.sh   (knobs: COLUMNS = any of torque nn+pid
-#           nn+nn, default all three; L2S, EPOCHS, SAVE_EVERY, SELECT, FINAL, INITIAL_STATE =
+#           nn+nn, default all three; L2S, EPOCHS, SAVE_EVERY, TORQUE_M (the torque networks'
+#           mini-batch, default 199), REPLACEMENT_M / REPLACEMENT_EPOCHS / REPLACEMENT_EVERY
+#           (the replacement's, default 199 / EPOCHS / SAVE_EVERY), THREADS (1), SELECT, FINAL,
+#           INITIAL_STATE =
 #           zero|learned (the retrained torque networks' initial LSTM state, default learned as
 #           checkpoints/torque.pt); PID_PATTERNS, PID_SECONDS, PID_EVALUATIONS, PID_RATES,
 #           PID_REFERENCES, PID_PHYSICS (the search, default 40 patterns x 10 s, 40 CMA-ES
 #           evaluations, 100 Hz hold, SELECT_PHYSICS); PID_JSON = the PID recording
 #           data/pid_limit.h5 (default runs/pid_limit/pid.json, the search's; its limit is
 #           replaced by limits.json's); a run resumes from its checkpoints, an evaluation from
-#           its results, the data set build from data/.build)
+#           its results, the data set build from data/.build; SHIP=1 then copies the selected
+#           networks, their records and selection tables to checkpoints/ and
+#           docs/results/robustness/10/, where eval/table10_torque_limit.sh takes them)
 # Reduced:  LIMITS=... L2S="0.05" EPOCHS=400 SELECT=sub2_val FINAL=none PID_PATTERNS=20 \
 #             PID_SECONDS=5 PID_EVALUATIONS=12 train/table10_torque_limit.sh
 # Time here (2 CPU cores, no GPU; estimates): training ~3 s/epoch at M = 199, so 400 epochs
@@ -45,6 +50,9 @@ if [ "$DRY_RUN" = 1 ]; then limits=${LIMITS:-30,30,20,20,25,25}; else limits=${L
 limits_json=docs/results/robustness/10/limits.json
 columns=" ${COLUMNS:-torque nn+pid nn+nn} "
 epochs=${EPOCHS:-2000}; every=${SAVE_EVERY:-50}
+torque_m=${TORQUE_M:-199}; replacement_m=${REPLACEMENT_M:-199}
+replacement_epochs=${REPLACEMENT_EPOCHS:-$epochs}; replacement_every=${REPLACEMENT_EVERY:-$every}
+threads=${THREADS:-1}
 select=${SELECT:-val}; final=${FINAL:-train,val,test}
 initial=${INITIAL_STATE:-learned}
 case "$initial" in
@@ -61,12 +69,12 @@ done
 if [[ $columns == *" torque "* ]]; then  # torque_l2-<L2>: clipped targets
   run biped-mj datasets clip data/torque.h5 --limits "$limits_json" --out data/torque_limit.h5
   for l2 in ${L2S:-0 0.005 0.05 0.5}; do
-    dir="runs/torque_limit_l2-${l2}_m199"
+    dir="runs/torque_limit_l2-${l2}_m${torque_m}"
     run biped-mj train --scenario torque --data data/torque_limit.h5 --arch c1 --l2 "$l2" \
-      --batch-size 199 --epochs "$epochs" --save-every "$every" --initial-state "$initial" \
-      --out "$dir"
+      --batch-size "$torque_m" --epochs "$epochs" --save-every "$every" \
+      --initial-state "$initial" --threads "$threads" --out "$dir"
     run biped-mj eval --pipeline torque --checkpoint "$dir" --select --grids "$select" \
-      --final "$final" --torque-limit "$limits" --physics fast
+      --final "$final" --torque-limit "$limits" --physics "$SELECT_PHYSICS" --threads "$threads"
   done
 fi
 
@@ -79,12 +87,34 @@ if [[ $columns == *" nn+pid "* ]]; then  # nn+pid_limit: eq. 26 under the limit
 fi
 
 if [[ $columns == *" nn+nn "* ]]; then  # nn+nn_limit: the replacement on PID data under it
-  run biped-mj datasets build --out data --only pid --out-pid data/pid_limit.h5 \
+  run biped-mj datasets build --out data --splits train --only pid --out-pid data/pid_limit.h5 \
     --pid-json "${PID_JSON:-runs/pid_limit/pid.json}" --limits "$limits_json"
-  dir=runs/pid_replacement_limit
+  dir=runs/pid_replacement_limit_m${replacement_m}
   run biped-mj train --scenario pid --data data/pid_limit.h5 --arch c1 --l2 0 \
-    --batch-size 199 --epochs "$epochs" --save-every "$every" --out "$dir"
+    --batch-size "$replacement_m" --epochs "$replacement_epochs" \
+    --save-every "$replacement_every" --threads "$threads" --out "$dir"
   run biped-mj eval --pipeline nn+nn --checkpoint checkpoints/position.pt --replacement "$dir" \
     --select replacement --grids "$select" --final "$final" --torque-limit "$limits" \
-    --physics fast
+    --physics "$SELECT_PHYSICS" --threads "$threads"
+fi
+
+if [ "${SHIP:-0}" = 1 ]; then  # the selected networks and the PID become the shipped ones
+  res=docs/results/robustness/10
+  if [[ $columns == *" torque "* ]]; then
+    for l2 in ${L2S:-0 0.005 0.05 0.5}; do
+      dir="runs/torque_limit_l2-${l2}_m${torque_m}"
+      run cp "$dir/selected.pt" "checkpoints/torque_limit_l2-${l2}.pt"
+      run cp "$dir/selected.json" "checkpoints/torque_limit_l2-${l2}.json"
+      run cp "$dir/selection.csv" "$res/selection_torque_limit_l2-${l2}.csv"
+    done
+  fi
+  if [[ $columns == *" nn+pid "* ]]; then
+    run cp runs/pid_limit/pid.json checkpoints/pid_limit.json
+  fi
+  if [[ $columns == *" nn+nn "* ]]; then
+    dir=runs/pid_replacement_limit_m${replacement_m}
+    run cp "$dir/selected.pt" checkpoints/pid_replacement_limit.pt
+    run cp "$dir/selected.json" checkpoints/pid_replacement_limit.json
+    run cp "$dir/selection.csv" "$res/selection_pid_replacement_limit.csv"
+  fi
 fi
