@@ -207,6 +207,34 @@ def repository_root() -> Path | None:
     return None
 
 
+#: the package's data folders: the MJCF of the robot and the shipped networks and PID settings
+PACKAGE_DATA = ("models", "checkpoints")
+
+
+def package_data(name: str) -> Path:
+    """The folder of the package's data ``name`` (``"models"``: the MJCF; ``"checkpoints"``:
+    the shipped networks, their selection records and the PID settings), the one lookup for
+    both: ``biped_mj/<name>/`` in an installed wheel (pyproject.toml maps the repository's
+    folder there), else ``<name>/`` at the top of the source checkout this package runs from
+    (an editable install, or the checkout on the path).
+
+    Raises:
+        FileNotFoundError: neither exists (an installation without its data).
+    """
+    if name not in PACKAGE_DATA:
+        raise ValueError(f"package data is one of {PACKAGE_DATA}, got {name!r}")
+    here = Path(__file__).resolve().parent
+    installed = here / name
+    if installed.is_dir():
+        return installed
+    root = repository_root()
+    if root is not None and (root / name).is_dir():
+        return root / name
+    raise FileNotFoundError(f"biped-mj's {name}/ folder is missing: neither {installed} (an "
+                            f"installed wheel) nor {here.parent / name} (a source checkout); "
+                            "reinstall biped-mj")  # fmt: skip
+
+
 def shown_path(path: str | os.PathLike[str]) -> str:
     """A path as committed files and reports name it: relative to the repository root when it
     lies inside the checkout, else relative to the working folder when inside it, else as

@@ -353,6 +353,10 @@ def parse_torques(text: str) -> tuple[float, ...]:
     return vals
 
 
+#: how a network option says that it takes a shipped network's name
+SHIPPED_HELP = "a shipped network's name (torque, position, ...: checkpoints/)"
+
+
 def add_controller_args(p: argparse.ArgumentParser) -> None:
     """``--controller`` (CPG, zero, constant torques or a trained network pipeline) and its
     ``--torques``, ``--checkpoint``, ``--replacement`` and ``--pid-*`` options."""
@@ -365,10 +369,12 @@ def add_controller_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torques", default=None,
                    help='Tr1..Tr6 (N m) for --controller constant, e.g. "10,-10,5,-5,0,0"')
     p.add_argument("--checkpoint", default=None,
-                   help="torque (torque) or position (nn+pid, nn+nn) network: a checkpoint file "
-                        "or a run directory (its selected.pt, else its latest checkpoint)")
+                   help="torque (torque) or position (nn+pid, nn+nn) network: a checkpoint "
+                        "file, a run directory (its selected.pt, else its latest checkpoint) "
+                        f"or {SHIPPED_HELP}")  # fmt: skip
     p.add_argument("--replacement", default=None,
-                   help="PID-replacement network for --controller nn+nn (file or run directory)")
+                   help="PID-replacement network for --controller nn+nn (file, run directory "
+                        "or shipped name: pid_replacement)")  # fmt: skip
     add_pid_args(p)
 
 
@@ -436,15 +442,19 @@ def add_pid_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--pid-torque-limit", type=torque_limit_arg, default=None,
                    help="PID output clip (N m)")
     g.add_argument("--pid-json", default=None,
-                   help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report)")
+                   help="PID settings JSON (DEFAULT_PID keys, or a tune-pid report), or the "
+                        "shipped pid (checkpoints/pid.json) or pid_limit")  # fmt: skip
 
 
 def read_pid_json(path: str) -> dict[str, Any]:
     """The PID settings of a ``--pid-json`` file (DEFAULT_PID keys, a selection record or a
-    tune-pid report); a bad file is a usage error naming it."""
+    tune-pid report) or of the shipped settings of that name (``pid``, ``pid_limit``); a bad
+    file is a usage error naming it."""
     from biped_mj.control.pid import pid_settings_from_doc
     from biped_mj.files import read_json
+    from biped_mj.learning.shipped import resolve_shipped
 
+    path = str(resolve_shipped(path, "pid", "--pid-json"))
     doc = read_json(path, "--pid-json")  # names the file itself
     try:
         return pid_settings_from_doc(doc)
@@ -474,7 +484,7 @@ def pid_from_args(args, pipeline: str | None = None,
     if args.pid_json:
         pid.update(read_pid_json(args.pid_json))
         source = f"--pid-json {args.pid_json}"
-    elif getattr(args, "checkpoint", None) and Path(args.checkpoint).exists():
+    elif getattr(args, "checkpoint", None) and _network_exists(args.checkpoint):
         from biped_mj.control.pipelines import recorded_pid
 
         rec = recorded_pid(args.checkpoint)
@@ -494,6 +504,13 @@ def pid_from_args(args, pipeline: str | None = None,
     if not (args.pid_gains or args.pid_json):
         print(f"PID gains from {source}", file=sys.stderr)
     return resolve_pid_settings(pid)
+
+
+def _network_exists(path: str) -> bool:
+    """Whether ``path`` is a file or folder, or a shipped network's name."""
+    from biped_mj.learning.shipped import shipped_file
+
+    return Path(path).exists() or shipped_file(path) is not None
 
 
 def fixed_settings(args) -> dict[str, Any]:

@@ -50,8 +50,8 @@ def _args(p: argparse.ArgumentParser) -> None:
     g = b.add_argument_group("PID of pid.h5 (default: the paper's gains at 100 Hz, hold)")
     g.add_argument("--pid-json", default=None, metavar="FILE",
                    help="PID settings JSON (DEFAULT_PID keys, a tune-pid report or a selection "
-                        "record: gains, rate, reference, sign, torque limit); the --pid-* "
-                        "options below override it")  # fmt: skip
+                        "record: gains, rate, reference, sign, torque limit), or the shipped "
+                        "pid or pid_limit; the --pid-* options below override it")  # fmt: skip
     g.add_argument("--pid-rate", type=positive_float, default=None,
                    help="PID rate (Hz); default: tuned")
     g.add_argument("--pid-reference", choices=["hold", "linear"], default=None)
@@ -173,8 +173,10 @@ def _pid_settings(args) -> dict:
 def _pid_source(args) -> dict[str, str]:
     """Where the PID settings and its torque limit came from (recorded in pid.h5)."""
     src = {}
-    if args.pid_json:
-        src["settings"] = str(args.pid_json)
+    if args.pid_json:  # the file (a shipped name as its path)
+        from biped_mj.learning.shipped import resolve_shipped
+
+        src["settings"] = str(resolve_shipped(args.pid_json, "pid", "--pid-json"))
     if args.limits:
         src["torque_limit"] = str(args.limits)
     elif args.pid_torque_limit is not None:

@@ -5,7 +5,7 @@ One evaluation::
     biped-mj eval --pipeline torque --checkpoint runs/torque_l2-0.5_m199/ckpt_epoch000500.pt \\
         --grid val [--seconds 10] [--roughness R --mass-scale S --torque-limit L] \\
         --out results.csv [--map map.png]
-    biped-mj eval --pipeline nn+pid --checkpoint checkpoints/position.pt --configs my.csv \\
+    biped-mj eval --pipeline nn+pid --checkpoint position --configs my.csv \\
         --out r.csv [--pid-gains KP,KI,KD --pid-rate 1000 --pid-reference linear]
     biped-mj eval --pipeline nn+nn --checkpoint runs/position/ --replacement runs/pid/ ...
 
@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_mj.cli.common import (
+    SHIPPED_HELP,
     add_condition_args,
     add_model_args,
     add_out_arg,
@@ -62,8 +63,10 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
                    help="torque: torque net; nn+pid: position net + PID; nn+nn: position net + "
                         "PID-replacement net")  # fmt: skip
     p.add_argument("--checkpoint", required=True,
-                   help="checkpoint file or run directory (torque or position network)")
-    p.add_argument("--replacement", default=None, help="PID-replacement network (nn+nn)")
+                   help="checkpoint file or run directory (torque or position network), or "
+                        f"{SHIPPED_HELP}")  # fmt: skip
+    p.add_argument("--replacement", default=None,
+                   help="PID-replacement network (nn+nn; or a shipped name: pid_replacement)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--grid", type=grid_name, metavar="GRID",
                      help="one of the paper's grids (train, val, test) or a sub-grid (sub2_val)")
@@ -114,10 +117,12 @@ def _check_common(args) -> None:
             check_writable(getattr(args, flag), f"--{flag}")
     if args.eval_dir:
         check_writable_dir(args.eval_dir, "--eval-dir")
-    for name in ("checkpoint", "replacement"):
+    from biped_mj.learning.shipped import resolve_shipped
+
+    for name in ("checkpoint", "replacement"):  # a file, a run directory or a shipped name
         v = getattr(args, name)
-        if v and not Path(v).exists():
-            raise FileNotFoundError(f"--{name} {v}: no such file or directory")
+        if v:
+            setattr(args, name, str(resolve_shipped(v, flag=f"--{name}")))
 
 
 def _note_options(net, opts) -> None:

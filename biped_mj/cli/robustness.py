@@ -57,8 +57,9 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--limits", default=None,
                    help="table 10: a limits JSON from `biped-mj torque-limits` (its six limits)")
     p.add_argument("--seeds", default=None, help="terrain seeds (table 6_8; default 0,1,2)")
-    p.add_argument("--checkpoints", default="checkpoints",
-                   help="folder of torque.pt, position.pt, pid.json, pid_replacement.pt")
+    p.add_argument("--checkpoints", default=None,
+                   help="folder of torque.pt, position.pt, pid.json, pid_replacement.pt "
+                        "(default: checkpoints/ here, else the shipped networks)")  # fmt: skip
     p.add_argument("--root", default="docs/results/robustness", help="cell results folder")
     p.add_argument("--parts", default="out/robustness.parts",
                    help="partial sweeps (resume) folder")
@@ -102,6 +103,7 @@ def _controllers(args):
     from biped_mj.control.pid import pid_settings_from_doc
     from biped_mj.experiments.robustness import ControllerSpec, default_controllers
     from biped_mj.files import read_json
+    from biped_mj.learning.shipped import resolve_shipped
 
     have = default_controllers(args.checkpoints)
     for item in args.controller:
@@ -110,9 +112,12 @@ def _controllers(args):
         if not name or parts[0] not in ("torque", "nn+pid", "nn+nn") or len(parts) < 2:
             raise UsageError(f"--controller NAME=torque:CKPT | nn+pid:CKPT:PID.json | "
                              f"nn+nn:CKPT:REPLACEMENT, got {item!r}")  # fmt: skip
-        for f in parts[1:]:
-            if not Path(f).exists():
-                raise UsageError(f"--controller {name}: {f}: no such file")
+        for i, f in enumerate(parts[1:], start=1):  # a file or a shipped network's name
+            kind = "pid" if parts[0] == "nn+pid" and i == 2 else "network"
+            try:
+                parts[i] = str(resolve_shipped(f, kind))
+            except FileNotFoundError as e:
+                raise UsageError(f"--controller {name}: {e}") from None
         if parts[0] == "torque":
             have[name] = ControllerSpec(name, "torque", parts[1])
         elif parts[0] == "nn+pid":  # DEFAULT_PID keys, a tune-pid report or a selection record

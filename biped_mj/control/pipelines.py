@@ -71,14 +71,17 @@ _SAMPLE_TOL = 1e-6
 
 def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
     """A checkpoint file, or for a run directory its ``selected.pt`` if there is one, else its
-    latest ``ckpt_epoch*.pt``.
+    latest ``ckpt_epoch*.pt``; a path that does not exist may name a shipped network
+    (``position`` is the shipped ``position.pt``: :mod:`biped_mj.learning.shipped`).
 
     Raises:
-        FileNotFoundError: no such file, or a directory without checkpoints.
+        FileNotFoundError: no such file nor shipped network (the message lists the shipped
+            names), or a directory without checkpoints.
     """
+    from biped_mj.learning.shipped import resolve_shipped
     from biped_mj.learning.training import list_checkpoints
 
-    p = Path(path)
+    p = resolve_shipped(path)
     if p.is_dir():
         if (p / "selected.pt").is_file():
             return p / "selected.pt"
@@ -93,12 +96,16 @@ def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
 
 def selection_record(checkpoint: str | os.PathLike[str]) -> tuple[Path, dict[str, Any]] | None:
     """The selection record of a checkpoint, when there is one: ``NAME.json`` beside
-    ``NAME.pt`` (as in ``checkpoints/``), or ``selected.json`` of a run directory (or beside
-    its ``selected.pt``). Returns ``(path, record)``; None when no record exists. A record
-    that exists but cannot be read is an error (:class:`~biped_mj.errors.BipedError`)."""
+    ``NAME.pt`` (as in ``checkpoints/``; a shipped network may be given by its name), or
+    ``selected.json`` of a run directory (or beside its ``selected.pt``). Returns ``(path,
+    record)``; None when no record exists. A record that exists but cannot be read is an
+    error (:class:`~biped_mj.errors.BipedError`)."""
     from biped_mj.files import read_json
+    from biped_mj.learning.shipped import shipped_file
 
     path = Path(checkpoint)
+    if not path.exists():  # a shipped network's name
+        path = shipped_file(checkpoint) or path
     candidates = [path / "selected.json"] if path.is_dir() else [path.with_suffix(".json")]
     if path.name == "selected.pt":
         candidates.append(path.with_name("selected.json"))
@@ -516,8 +523,8 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
     Args:
         pipeline: ``"torque"``, ``"nn+pid"`` or ``"nn+nn"``.
         checkpoint: the torque network (``torque``) or the position network (``nn+*``): a
-            checkpoint file, a run directory (:func:`resolve_checkpoint`) or a
-            :class:`LoadedNet`.
+            checkpoint file, a run directory (:func:`resolve_checkpoint`), a shipped network's
+            name (``position``) or a :class:`LoadedNet`.
         replacement: the PID-replacement network (``nn+nn`` only).
         pid: PID settings for ``nn+pid``; default: those of the position network's selection
             record (:func:`recorded_pid`), else :data:`biped_mj.control.pid.DEFAULT_PID`.
@@ -579,5 +586,5 @@ __all__ = [
     "feedback_function",
     "make_factory",
     "options_from",
-        "resolve_checkpoint",
+    "resolve_checkpoint",
 ]

@@ -103,13 +103,16 @@ class ControllerSpec:
         return out
 
 
-def default_controllers(checkpoints: str | Path = "checkpoints") -> dict[str, ControllerSpec]:
+def default_controllers(checkpoints: str | Path | None = None) -> dict[str, ControllerSpec]:
     """The four controllers of the tables from the selected checkpoints: the CPG (Taga's
     values), ``torque.pt``, ``position.pt`` + the PID in ``pid.json`` (the PID its data set was
-    recorded and it was selected with) and ``position.pt`` + ``pid_replacement.pt``."""
+    recorded and it was selected with) and ``position.pt`` + ``pid_replacement.pt``, in the
+    folder ``checkpoints`` (default: ``checkpoints/`` of the working folder when there is one,
+    else the shipped networks: :func:`biped_mj.learning.shipped.networks_folder`)."""
     from biped_mj.files import read_json
+    from biped_mj.learning.shipped import networks_folder
 
-    d = Path(checkpoints)
+    d = networks_folder(checkpoints)
     pid = read_json(d / "pid.json", "PID settings") if (d / "pid.json").exists() else None
     return {
         "cpg": ControllerSpec("cpg", "cpg"),

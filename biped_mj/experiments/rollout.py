@@ -49,10 +49,11 @@ class RolloutSpec:
     """Everything that defines a rollout (defaults: the paper's model, Taga's CPG).
 
     For a network pipeline (``controller`` in :data:`PIPELINES`), ``checkpoint`` is the torque
-    network (``torque``) or the position network (``nn+pid``, ``nn+nn``): a checkpoint file or
-    a run directory; ``replacement`` the PID-replacement network (``nn+nn`` only); ``pid`` the
-    PID settings (``nn+pid`` only; default :data:`biped_mj.experiments.pid_data.DEFAULT_PID`). The
-    networks are loaded once per spec (:meth:`pipeline_factory`).
+    network (``torque``) or the position network (``nn+pid``, ``nn+nn``): a checkpoint file,
+    a run directory or a shipped network's name (``position``); ``replacement`` the
+    PID-replacement network (``nn+nn`` only); ``pid`` the PID settings (``nn+pid`` only;
+    default :data:`biped_mj.experiments.pid_data.DEFAULT_PID`). The networks are loaded once
+    per spec (:meth:`pipeline_factory`).
     """
 
     engine: str = "mujoco"
@@ -103,11 +104,15 @@ class RolloutSpec:
                              f"{str(self.replacement)!r}")  # fmt: skip
         if c != "nn+pid" and self.pid is not None:
             raise BipedError(f"PID settings only apply to controller 'nn+pid', not {c!r}")
+        from biped_mj.learning.shipped import resolve_shipped
+
         for name in ("checkpoint", "replacement"):
             path = getattr(self, name)
-            if path is not None and not Path(path).exists():
-                raise BipedError(f"{name} {str(path)!r}: no such checkpoint file or run "
-                                 "directory")  # fmt: skip
+            if path is not None:
+                try:  # a checkpoint file, a run directory or a shipped network's name
+                    resolve_shipped(path, flag=name)
+                except FileNotFoundError as e:
+                    raise BipedError(str(e)) from None
 
     @property
     def dt(self) -> float:

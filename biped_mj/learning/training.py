@@ -310,13 +310,16 @@ def load_checkpoint(
 ) -> dict[str, Any]:
     """Read a checkpoint written by :func:`save_checkpoint` (tensors on the CPU by default).
 
-    Loads with ``weights_only=True`` (no arbitrary code runs).
+    Loads with ``weights_only=True`` (no arbitrary code runs). A path that does not exist
+    may name a shipped network (``"position"``: :mod:`biped_mj.learning.shipped`).
 
     Raises:
-        FileNotFoundError: when the file does not exist.
+        FileNotFoundError: when the file does not exist (nor a shipped network of its name).
         ValueError: when the file is not a biped-mj checkpoint or has a newer format.
     """
-    path = Path(path)
+    from biped_mj.learning.shipped import resolve_shipped
+
+    path = resolve_shipped(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
     try:

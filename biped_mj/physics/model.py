@@ -18,12 +18,9 @@ import mujoco
 import numpy as np
 
 from biped_mj.errors import BipedError
+from biped_mj.files import package_data
 from biped_mj.physics.params import DT, BodyParams, Options
 from biped_mj.physics.terrain import CELL, N_CELLS, X_START, Terrain
-
-MODEL_DIR = Path(__file__).resolve().parents[2] / "models"
-SCENE_XML = MODEL_DIR / "scene.xml"
-ROBOT_XML = MODEL_DIR / "taga_biped.xml"
 
 #: actuator indices
 ACT = {
@@ -45,12 +42,8 @@ INTEGRATORS = {
 
 
 def _model_dir() -> Path:
-    if not SCENE_XML.exists():
-        raise FileNotFoundError(
-            f"MJCF files not found in {MODEL_DIR}; biped-mj must be installed from its source "
-            "tree (pip install -e .)"
-        )
-    return MODEL_DIR
+    """The MJCF folder: ``models/`` of the checkout, or the installed package's copy of it."""
+    return package_data("models")
 
 
 def build_spec(
