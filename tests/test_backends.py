@@ -200,6 +200,42 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def test_a_ray_address_where_nothing_listens_is_one_line(tmp_path):
+    """``--ray-address`` on a closed port: one line naming the address, exit 2, at once
+    (``ray.init`` alone retried for minutes, printing its warnings). A separate process, so
+    that a hang fails the test at its timeout rather than holding the suite."""
+    _ray()
+    address = f"127.0.0.1:{_free_port()}"  # bound, then released: nothing listens
+    cfg = tmp_path / "c.csv"
+    cfg.write_text("u0,ramp_deg\n4.5,0\n")
+    argv = ["grid", "--configs", str(cfg), "--seconds", "0.05", "--backend", "ray",
+            "--ray-address", address, "--out", str(tmp_path / "g.csv")]  # fmt: skip
+    code = "import sys; from biped_mj.cli import main; sys.exit(main(sys.argv[1:]))"
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                         env=env, timeout=120)  # fmt: skip
+    print(f"refused in {time.perf_counter() - t0:.1f} s")
+    assert out.returncode == 2, out.stderr[-3000:]
+    assert out.stderr.strip() == (f"biped-mj grid: error: cannot connect to the Ray cluster at "
+                                  f"'{address}': Connection refused (a TCP connection to "
+                                  f"{address}, 5 s timeout)")  # fmt: skip
+    assert not (tmp_path / "g.csv").exists()
+
+
+def test_the_probe_lets_a_listening_address_through():
+    from biped_mj.experiments.backends import probe_address
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        for address in (f"127.0.0.1:{port}", f"ray://127.0.0.1:{port}", "auto", "head"):
+            probe_address(address, timeout=5)  # no error: ray.init takes it from here
+    with pytest.raises(BipedError, match=f"'ray://127.0.0.1:{port}': Connection refused"):
+        probe_address(f"ray://127.0.0.1:{port}", timeout=5)
+
+
 #: a driver process as a user's run is one: Ray reads RAY_AUTH_MODE when it is imported
 DRIVER = """
 import json, sys

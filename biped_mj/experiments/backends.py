@@ -23,12 +23,15 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import logging
+import socket
 from collections.abc import Callable
 from typing import Any
 
 from biped_mj.errors import BipedError
 
 MISSING_RAY = "--backend ray needs Ray: pip install 'biped-mj[ray]'"
+#: seconds an address has to accept a TCP connection before ``ray.init`` (:func:`probe_address`)
+PROBE_TIMEOUT = 5.0
 
 
 def run_chunks_local(
@@ -89,7 +92,9 @@ def run_chunks_ray(
         log: where the one-line messages go (start, failed tasks).
 
     Raises:
-        BipedError: Ray is not installed, a bad argument, or no cluster at ``address``.
+        BipedError: Ray is not installed, a bad argument, or no cluster at ``address``
+            (nothing accepts a connection there within :data:`PROBE_TIMEOUT` seconds, or
+            ``ray.init`` fails to connect).
         RuntimeError: some tasks failed after their retries (after all others finished).
     """
     try:
@@ -188,6 +193,7 @@ def _init_ray(ray: Any, address: str | None, num_cpus: int | None,
         raise BipedError(f"a ray:// address ({address}) needs Ray Client: pip install "
                          f"'ray[client]=={ray.__version__}' (or run on a cluster node with "
                          "--ray-address auto or HOST:6379)")  # fmt: skip
+    probe_address(address)
     try:
         ray.init(address=address, **quiet)
     except (ConnectionError, TimeoutError) as e:
@@ -195,6 +201,23 @@ def _init_ray(ray: Any, address: str | None, num_cpus: int | None,
                          f"{_first_line(e)}") from None  # fmt: skip
     log(f"ray: connected to {address}")
     return True  # only disconnects: the cluster keeps running
+
+
+def probe_address(address: str, timeout: float = PROBE_TIMEOUT) -> None:
+    """Refuse a ``HOST:PORT`` (or ``ray://HOST:PORT``) where nothing accepts a TCP connection
+    within ``timeout`` seconds, in one line naming the address: ``ray.init`` would retry for
+    minutes, printing its warnings. ``auto`` and an address without a port are left to Ray."""
+    host, sep, port = address.strip().removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return
+    host = host.strip("[]")  # an IPv6 address in brackets
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as e:
+        why = e.strerror or str(e) or type(e).__name__  # "Connection refused", "timed out"
+        raise BipedError(f"cannot connect to the Ray cluster at {address!r}: {why} (a TCP "
+                         f"connection to {host}:{port}, {timeout:g} s timeout)") from None
 
 
 def _describe(e: BaseException) -> str:
