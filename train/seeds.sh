@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Training seeds (issue 27, part 1): each shipped network trained again with other seeds, with
-# the command and protocol that made it, selected the same way, and every selected network on
-# the three full grids in the fast mode; then docs/results/seeds.{json,md}.
+# Training seeds of the networks behind Tables 5, 7 and 8 (issue 27, part 1): each shipped
+# network trained again with other seeds, with the command and protocol that made it, selected
+# the same way, and every selected network on the three full grids in the fast mode; then
+# docs/results/seeds.{json,md}.
 #
 #   torque       checkpoints/torque.pt's protocol: c1, L2 0.5, M 40, 400 epochs, checkpoints
 #                every 50, learned initial state; selected by sub2_val walks (fast)
