@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
-# Table 10: the controllers under a per-joint torque limit of 25 % of the largest |Tr1..Tr6| the
-# CPG applies over the training grid's successful runs (six limits, one per joint): the CPG,
+# Table 10: the controllers under the torque limit of Decision D9 (docs/model.md: the reading
+# of "25 % of the highest joint torques generated", `biped-mj torque-limits`): the CPG,
 # the unchanged networks (torque.pt, NN + PID, NN + NN), and, when train/table10_torque_limit.sh
 # has made them, the networks retrained / the PID re-tuned under the limit.
 #
-# Outputs:  docs/results/robustness/10/limits.json (the six limits and the peaks),
+# Outputs:  docs/results/robustness/10/limits.json (the six limits and the reading),
 #           docs/results/robustness/10/<controller>/<grid>_tl<hash>.csv (one per cell),
 #           docs/results/table10_torque_limit.{json,md}; with CONFIRM=1 exact-mode cells under
 #           docs/results/robustness_exact/ and the comparison in the same summary.
 # Needs:    the project's environment (biped-mj on PATH, or .venv from `make test`),
-#           checkpoints/*.pt and docs/results/cpg_mujoco_train.csv (the committed training-grid
-#           CPG run, whose walks define the data set's successful patterns); optionally the
+#           checkpoints/*.pt and docs/results/robustness/10/readings.json (every reading of the
+#           limit, eval/table10_readings.sh; else it is made: 17 min); optionally the
 #           retrained columns of train/table10_torque_limit.sh (its COLUMNS torque, nn+pid and
 #           nn+nn), each an extra column when there: the shipped copies
 #           checkpoints/torque_limit_l2-<L2>.pt, checkpoints/pid_limit.json (a tune-pid report:
@@ -20,8 +20,7 @@
 # Usage:    PHYSICS=fast eval/table10_torque_limit.sh   (resumable: the limits and complete cells are kept)
 # Reduced:  GRIDS=sub8_val eval/table10_torque_limit.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
-# Time here (2 CPU cores shared, no GPU): the limits (332 CPG runs; fast physics, LIMITS_PHYSICS=exact
-#           for the exact mode, ~10 min) ~2 min; each
+# Time here (2 CPU cores shared, no GPU): the limits from the readings file at once; each
 #           controller on the sub4 grids (208 configs, fast physics) 1-4 min.
 # Dry run:  DRY_RUN=1 eval/table10_torque_limit.sh   (or --dry-run first): prints the commands.
 set -euo pipefail
@@ -31,10 +30,15 @@ physics=$PHYSICS  # eval/_lib.sh: exact unless PHYSICS=fast (the committed table
 threads=${THREADS:-1}
 grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
 limits=docs/results/robustness/10/limits.json
-if [ ! -f "$limits" ] || [ "$DRY_RUN" = 1 ]; then
+readings=docs/results/robustness/10/readings.json
+if [ ! -f "$limits" ] || [ "$DRY_RUN" = 1 ]; then  # Decision D9's reading (docs/model.md)
   run mkdir -p docs/results/robustness/10
-  run biped-mj torque-limits --grid-results docs/results/cpg_mujoco_train.csv --fraction 0.25 \
-    --physics "${LIMITS_PHYSICS:-fast}" --threads "$threads" --out "$limits"
+  if [ -f "$readings" ]; then
+    run biped-mj torque-limits --from-readings "$readings" --out "$limits"
+  else
+    run biped-mj torque-limits --grid train --data data/torque.h5 --physics exact \
+      --threads "$threads" --readings "$readings" --out "$limits"
+  fi
 fi
 controllers=cpg,torque,nn+pid,nn+nn
 extra=()

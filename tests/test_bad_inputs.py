@@ -216,8 +216,10 @@ ROBUSTNESS_CASES = {
                           ("--limits", "table 10")),
     "torque-limits fraction": (["torque-limits", "--fraction", "2", "--out", "l.json"],
                                ("--fraction", "2")),
-    "torque-limits no results": (["torque-limits", "--grid-results", "none.csv", "--out",
-                                  "l.json"], ("none.csv",)),
+    "torque-limits no readings": (["torque-limits", "--from-readings", "none.json", "--out",
+                                   "l.json"], ("none.json",)),
+    "torque-limits bad reading": (["torque-limits", "--from-readings", "cfg.csv", "--out",
+                                   "l.json"], ("--from-readings", "cfg.csv")),
     "terrain reading": (["grid", "--configs", "cfg.csv", *TINY, "--out", "o.csv", "--option",
                          "terrain=spline"], ("terrain", "spline")),
     "clip without limits": (["datasets", "clip", "data.h5", "--limits", "cfg.csv", "--out",
@@ -242,7 +244,6 @@ SHARED_OPTION_CASES = {
              "--out", "o.csv"],
     "robustness": ["robustness", "--table", "9", "--controllers", "cpg", "--list"],
     "torque-limits": ["torque-limits", "--grid", "sub8_val", "--out", "l.json"],
-    "limit-readings": ["limit-readings", "--grid", "sub8_val", "--out", "l.json"],
     "cog-zmp": ["cog-zmp", "--grids", "sub8_val", "--out", "c.json"],
     "tune-cpg": ["tune-cpg", "--out", "o.json", "--generations", "1", "--popsize", "2",
                  "--u0", "4.5", "--ramps=0"],
@@ -258,8 +259,7 @@ SHARED_OPTION_CASES = {
 #: the commands of each shared option
 TAKES = {
     "--seconds": [c for c in SHARED_OPTION_CASES if c != "train"],
-    "--threads": ["grid", "eval", "robustness", "torque-limits", "limit-readings", "cog-zmp",
-                  "tune-cpg", "train"],
+    "--threads": ["grid", "eval", "robustness", "torque-limits", "cog-zmp", "tune-cpg", "train"],
     "--chunk": ["grid", "eval", "robustness", "datasets build"],
 }
 BAD_VALUES = {

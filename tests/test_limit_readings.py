@@ -64,16 +64,36 @@ def test_readings_table_ranks_by_the_paper(tmp_path, stats):
     rb.run_cells(cells, ctrls, SweepSettings(seconds=0.2, nthread=1), FAST, None, None,
                  tmp_path / "root", tmp_path / "parts", log=str)  # fmt: skip
     out = tmp_path / "t.md"
-    assert main(["limit-readings-table", "--readings", str(path), "--root",
-                 str(tmp_path / "root"), "--out", str(out), "--limits-out",
-                 str(tmp_path / "lim.json")]) == 0  # fmt: skip
+    assert main(["torque-limits-table", "--readings", str(path), "--root",
+                 str(tmp_path / "root"), "--out", str(out)]) == 0  # fmt: skip
     doc = json.loads(out.with_suffix(".json").read_text())
     rms = [r["rms_pts"] for r in doc["rows"]]
     assert len(rms) == 2 and rms == sorted(rms)
     assert set(doc["rows"][0]["grids"]) == {"sub32_train", "sub32_val"}
-    lim = json.loads((tmp_path / "lim.json").read_text())
-    assert lim["reading"] == doc["rows"][0]["name"] and len(lim["limits"]) == 6
     assert "| reading | limits Tr1..Tr6 (N m) |" in out.read_text()
-    assert main(["limit-readings-table", "--readings", str(path), "--root",
-                 str(tmp_path / "root"), "--out", str(out), "--limits-out",
-                 str(tmp_path / "lim.json"), "--pick", "nope"]) == 2  # fmt: skip
+    # the chosen reading's limits file, from the readings file (no simulation)
+    best = doc["rows"][0]["name"]
+    lim_path = tmp_path / "lim.json"
+    assert main(["torque-limits", "--from-readings", str(path), "--reading", best, "--out",
+                 str(lim_path)]) == 0  # fmt: skip
+    lim = json.loads(lim_path.read_text())
+    assert lim["reading"] == best and lim["limits"] == doc["rows"][0]["limits"]
+    assert lim["joints"] == ["Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6"]
+    assert main(["torque-limits", "--from-readings", str(path), "--reading", "nope", "--out",
+                 str(lim_path)]) == 2  # fmt: skip
+
+
+def test_torque_limits_simulates_and_writes_every_reading(tmp_path):
+    from biped_mj.cli import main
+
+    out, every = tmp_path / "l.json", tmp_path / "r.json"
+    assert main(["torque-limits", "--grid", "sub32_train", "--seconds", "0.3", "--physics",
+                 "fast", "--threads", "1", "--readings", str(every), "--out", str(out)]) == 0
+    doc, lim = json.loads(every.read_text()), json.loads(out.read_text())
+    from biped_mj.experiments.grid import grid_configs
+
+    assert lim["reading"] == rb.DEFAULT_READING
+    assert doc["configs"] == len(grid_configs("sub32_train")) == lim["source"]["configs"]
+    by = {r["name"]: r for r in doc["readings"]}
+    assert lim["limits"] == by[rb.DEFAULT_READING]["limits"]
+    assert lim["source"]["grid"] == "sub32_train" and lim["source"]["physics"]["mode"] == "fast"

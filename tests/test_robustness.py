@@ -229,19 +229,6 @@ def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
     assert "[21.67]" in (tmp_path / "s.md").read_text()
 
 
-def test_cpg_peak_torques_and_limits():
-    from biped_mj.physics.config import Physics
-
-    cfgs = [RunConfig(u0=4.5), RunConfig(u0=6.0, ramp_deg=2.0), RunConfig(u0=1.0)]
-    peaks = rb.cpg_peak_torques(cfgs, physics=Physics.named("fast"), seconds=1.0)
-    assert peaks["configs"] == 3 and 1 <= peaks["walks"] <= 3
-    assert all(p > 1.0 for p in peaks["peak"])  # N m, every joint acts
-    doc = rb.torque_limits_doc(peaks, 0.25, "test", Physics.named("fast"))
-    np.testing.assert_allclose(doc["limits"], 0.25 * np.array(peaks["peak"]), rtol=1e-6)
-    with pytest.raises(BipedError, match="fraction"):
-        rb.torque_limits_doc(peaks, 0.0, "test", Physics())
-
-
 def test_paper_numbers_of_the_robustness_tables():
     t6 = paper_numbers("6_8")
     assert t6["cpg"]["train"]["0.01"] == 17.42 and t6["nn+nn"]["test"]["0.03"] == 17.2

@@ -19,16 +19,11 @@ from pathlib import Path
 from biped_mj.cli.common import (
     add_model_args,
     add_out_arg,
-    add_physics_args,
-    add_seconds_arg,
     add_sweep_args,
-    add_threads_arg,
     build_model_params,
-    grid_name,
     grid_names,
     parse_torque_limits,
     physics_from_args,
-    positive_float,
     read_limits_file,
     sweep_settings,
 )
@@ -36,6 +31,24 @@ from biped_mj.cli.registry import register
 from biped_mj.errors import BipedError, UsageError
 
 SUMMARY_NAMES = {"6_8": "table6_8_rough", "9": "table9_mass", "10": "table10_torque_limit"}
+
+
+def _reading_levels(path: str) -> list[tuple[float, ...]]:
+    """The distinct six-limit sets of a readings file, in its order."""
+    from biped_mj.files import read_json
+
+    doc = read_json(path, "--readings")
+    rows = doc.get("readings") if isinstance(doc, dict) else None
+    if not isinstance(rows, list) or not rows:
+        raise UsageError(f"--readings {path}: no 'readings' list")
+    out: list[tuple[float, ...]] = []
+    for r in rows:
+        lim = tuple(float(v) for v in r.get("limits") or ())
+        if len(lim) != 6 or min(lim) <= 0:
+            raise UsageError(f"--readings {path}: reading {r.get('name')!r} has no six limits")
+        if lim not in out:
+            out.append(lim)
+    return out
 
 
 def _args(p: argparse.ArgumentParser) -> None:
@@ -56,6 +69,9 @@ def _args(p: argparse.ArgumentParser) -> None:
                         "limits, each one number or six comma-separated numbers (N m)")
     p.add_argument("--limits", default=None,
                    help="table 10: a limits JSON from `biped-mj torque-limits` (its six limits)")
+    p.add_argument("--readings", default=None, metavar="FILE",
+                   help="table 10: every reading of `torque-limits --readings FILE` as a level "
+                        "(each distinct set of six limits once)")
     p.add_argument("--seeds", default=None, help="terrain seeds (table 6_8; default 0,1,2)")
     p.add_argument("--checkpoints", default=None,
                    help="folder of torque.pt, position.pt, pid.json, pid_replacement.pt "
@@ -156,6 +172,10 @@ def cmd_robustness(args) -> int:
         if args.table != "10":
             raise UsageError("--limits only applies to --table 10")
         levels = (levels or []) + [read_limits_file(args.limits)]
+    if args.readings:
+        if args.table != "10":
+            raise UsageError("--readings only applies to --table 10")
+        levels = (levels or []) + _reading_levels(args.readings)
     if args.table == "10" and levels is None and not args.report_only:
         raise UsageError("--table 10 needs --levels (the torque limit(s), N m)")
     seeds = None
@@ -188,59 +208,6 @@ def cmd_robustness(args) -> int:
                     args.note, fig, args.confirm)  # fmt: skip
     print(f"table {args.table}: {len(doc['rows'])} rows -> {out / name}.json, .md"
           + (f", {fig}" if fig else ""))
-    return 0
-
-
-def _limits_args(p: argparse.ArgumentParser) -> None:
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--grid", type=grid_name, default=None,
-                     help="simulate every configuration of this grid")
-    src.add_argument("--grid-results", default="docs/results/cpg_mujoco_train.csv",
-                     help="CPG results CSV: simulate the configurations that walked there "
-                          "(default: the committed training-grid CPG run)")  # fmt: skip
-    p.add_argument("--fraction", type=positive_float, default=0.25,
-                   help="limit = fraction x the largest |torque| per joint (the paper: 0.25)")
-    add_seconds_arg(p)
-    add_threads_arg(p)
-    add_out_arg(p, "limits JSON", required=True)
-    add_physics_args(p)
-    add_model_args(p)
-
-
-@register("torque-limits", _limits_args)
-def cmd_torque_limits(args) -> int:
-    """Table 10's limits: a fraction of the largest |Tr1..Tr6| of the CPG's successful runs."""
-    import json
-
-    from biped_mj.experiments.grid import grid_configs, read_results
-    from biped_mj.experiments.robustness import cpg_peak_torques, torque_limits_doc
-    from biped_mj.files import atomic_write_text, check_writable, plain
-    from biped_mj.physics.config import RunConfig
-
-    if args.fraction > 1:
-        raise UsageError(f"--fraction must be in (0, 1], got {args.fraction}")
-    out = check_writable(args.out, "--out")
-    if out.suffix != ".json":
-        raise UsageError(f"--out must end in .json, got {args.out!r}")
-    if args.grid:
-        cfgs, source = grid_configs(args.grid), f"grid {args.grid}"
-    else:
-        path = Path(args.grid_results)
-        if not path.is_file():
-            raise UsageError(f"--grid-results {path}: no such file")
-        cfgs = [RunConfig(u0=r["u0"], ramp_deg=r["ramp_deg"]) for r in read_results(path)
-                if r["success"]]  # fmt: skip
-        if not cfgs:
-            raise UsageError(f"--grid-results {path}: no configuration walked")
-        source = f"the {len(cfgs)} configurations that walked in {path}"
-    body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
-    phys = physics_from_args(args)
-    peaks = cpg_peak_torques(cfgs, cpg, body, opts, phys, args.seconds, args.threads)
-    doc = torque_limits_doc(peaks, args.fraction, source, phys)
-    atomic_write_text(out, json.dumps(plain(doc), indent=1) + "\n")
-    print("peak |Tr1..Tr6| (N m): " + ", ".join(f"{v:.1f}" for v in peaks["peak"])
-          + f" over {peaks['walks']} walks; limits: "
-          + ", ".join(f"{v:.2f}" for v in doc["limits"]) + f"; wrote {out}")
     return 0
 
 

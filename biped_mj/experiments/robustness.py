@@ -323,54 +323,6 @@ def run_cells(cells: Sequence[Cell], controllers: dict[str, ControllerSpec],
 # ----------------------------------------------------------------------------- torque limit
 
 
-def cpg_peak_torques(configs: Sequence, cpg_params=None, body=None, options=None,
-                     physics=None, seconds: float = 10.0,
-                     nthread: int = 1) -> dict[str, Any]:  # fmt: skip
-    """The largest |Tr1..Tr6| (N m) the CPG applies, at the physics rate, over the runs of
-    ``configs`` that pass the success test (the training data set's successful patterns, when
-    ``configs`` is the training grid); returns ``{"peak": [6], "walks": n, "configs": n,
-    "argmax": [6 (u0, ramp)]}``."""
-    from biped_mj.control.cpg import CPG, preset
-    from biped_mj.experiments.simulate import simulate
-    from biped_mj.physics.config import Physics, make_engine
-    from biped_mj.physics.params import BodyParams, Options
-
-    configs = list(configs)
-    if not configs:
-        raise BipedError("no configurations for the peak CPG torques")
-    physics = physics or Physics()
-    body, options = body or BodyParams(), options or Options()
-    params = cpg_params or preset("taga")
-    cpg = CPG(params, n=len(configs), u0=np.array([c.u0 for c in configs]), options=options)
-    cpg.physics_rate = True
-    eng = make_engine("mujoco", configs, body, options, dt=physics.dt,
-                      integrator=physics.integrator, nthread=nthread)  # fmt: skip
-    peak = np.zeros((len(configs), 6))
-
-    def observe(step: int, obs, torque: np.ndarray, engine) -> None:
-        ids = engine.ids
-        peak[ids] = np.maximum(peak[ids], np.abs(np.asarray(torque, dtype=float)))
-
-    res = simulate(eng, cpg, seconds, observer=observe)
-    ok = np.flatnonzero(res.success.success)
-    if len(ok) == 0:
-        raise BipedError("no configuration walks: no peak torques")
-    best = peak[ok].max(axis=0)
-    arg = ok[peak[ok].argmax(axis=0)]
-    return {"peak": [float(v) for v in best], "walks": int(len(ok)), "configs": len(configs),
-            "argmax": [[configs[i].u0, configs[i].ramp_deg] for i in arg]}  # fmt: skip
-
-
-def torque_limits_doc(peaks: dict[str, Any], fraction: float, source: str,
-                      physics) -> dict[str, Any]:  # fmt: skip
-    """The limits file: ``fraction`` of each joint's peak CPG torque, with how it was made."""
-    if not (0 < fraction <= 1):
-        raise BipedError(f"fraction must be in (0, 1], got {fraction!r}")
-    return {"limits": [round(fraction * p, 6) for p in peaks["peak"]], "fraction": fraction,
-            "joints": ["Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6"], **peaks,
-            "source": source, "physics": physics.to_dict(), **provenance()}  # fmt: skip
-
-
 # ----------------------------------------------------------------- readings of the limit
 
 
@@ -382,6 +334,10 @@ HIST_STEP = 1.0
 HIST_MAX = 2000.0
 #: the percentiles of the percentile readings
 PERCENTILES = (99.0, 99.9)
+#: the reading of "25 % of the highest joint torques generated" Table 10 uses (Decision D9 of
+#: docs/model.md; :func:`limit_readings` names every reading)
+DEFAULT_READING = "physics-successful-peak-per_joint"
+JOINTS = ("Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6")
 
 
 @dataclass
@@ -499,3 +455,13 @@ def limit_readings(stats: TorqueStatistics, decimated: np.ndarray | None = None,
                         "limits": [round(float(fraction * x), 6) for x in vals]})  # fmt: skip
     return out
 
+
+def torque_limits_doc(reading: dict[str, Any], source: dict[str, Any]) -> dict[str, Any]:
+    """The limits file of one reading (an item of :func:`limit_readings`), with what it was
+    read from (``source``: grid, configurations, walks, seconds, physics, the readings file)
+    and provenance: the file ``datasets clip``, ``tune-pid --limits``, ``datasets build
+    --limits`` and ``robustness --limits`` take."""
+    return {"limits": list(reading["limits"]), "fraction": reading["fraction"],
+            "joints": list(JOINTS), "reading": reading["name"],
+            "statistic_nm": list(reading["statistic_nm"]), "source": source,
+            **provenance()}  # fmt: skip

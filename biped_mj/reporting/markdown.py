@@ -381,7 +381,7 @@ def limit_readings_table(doc: dict[str, Any]) -> str:
     out = ["# Table 10: which reading of the torque limit is the paper's", "",
            "The paper limits every joint torque to \"25 % of the highest joint torques "
            "generated\" (sec. 4.5). Each row is one reading of that phrase (`biped-mj "
-           "limit-readings`: the CPG's generated torques on every configuration of the "
+           "torque-limits --readings`: the CPG's generated torques on every configuration of the "
            f"training grid, {doc.get('physics_peaks', {}).get('mode', '?')} mode): which "
            "patterns (all, a failed run up to its fall; or the successful ones, the data "
            "set's), which statistic (the peak, the peak after the first second, a percentile), "

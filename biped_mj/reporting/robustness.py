@@ -233,7 +233,7 @@ def reading_curves(files: Sequence[str | Path], flat: str | Path,
 
 def limit_readings_table(readings: str | Path, root: str | Path,
                          flat: dict[str, str | Path] | None = None) -> dict[str, Any]:  # fmt: skip
-    """The CPG under every reading of Table 10's limit (``biped-mj limit-readings``' JSON and
+    """The CPG under every reading of Table 10's limit (``biped-mj torque-limits --readings`` and
     the Table 10 cells of the CPG under each reading's limits, under ``root``), each against the
     paper's CPG column (26.77 / 18.78 / 15.59 %): success per grid, the difference in points,
     its root mean square over the grids; sorted best first. ``flat``: the CPG's results without
@@ -244,7 +244,8 @@ def limit_readings_table(readings: str | Path, root: str | Path,
 
     doc = read_json(readings, "limit readings")
     if not isinstance(doc, dict) or not isinstance(doc.get("readings"), list):
-        raise BipedError(f"{readings}: a limit-readings JSON needs a 'readings' list")
+        raise BipedError(f"{readings}: a readings JSON (torque-limits --readings) needs a "
+                         "'readings' list")
     cells = [c for c in read_cells(root, "10") if c.controller == "cpg"]
     by_tag: dict[tuple[str, str], CellResult] = {}
     for c in cells:
