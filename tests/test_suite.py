@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import pickle
+import subprocess
+import sys
 
 import mujoco
 import numpy as np
@@ -497,3 +500,21 @@ def test_viewer_entry_point(monkeypatch):
     assert seen["env"].task.cpg and seen["env"].task.config.run.ramp_deg == 3.0
     ts = seen["env"].reset()
     assert seen["pol"](ts).shape == (6,)
+
+
+def _headless(**extra) -> dict:
+    """This process's environment without a display and without MUJOCO_GL (the user's
+    defaults: dm_control picks its backend, trying GLFW first)."""
+    drop = ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")
+    return {**{k: v for k, v in os.environ.items() if k not in drop}, **extra}
+
+
+def test_import_is_silent_without_a_display():
+    """dm_control's GL probe (glfw.init() at import) used to print pyGLFW's GLFWError warning
+    ("The DISPLAY environment variable is missing") on a plain import of the suite."""
+    code = "from biped_mj import suite; from dm_control import _render; print(_render.BACKEND)"
+    res = subprocess.run([sys.executable, "-c", code], env=_headless(), capture_output=True,
+                         text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stderr == ""
+    assert res.stdout.strip() == "glfw"  # the backend dm_control picked before: unchanged

@@ -24,12 +24,14 @@ import collections
 import inspect
 
 from biped_mj.errors import BipedError
-from biped_mj.suite import taga_biped
+
+# display first: it imports dm_control, whose GL backend probe would warn without a display
+from biped_mj.suite import display, taga_biped
 from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, cpg_policy, make_physics
 
 __all__ = [
     "ALL_TASKS", "BENCHMARKING", "TASKS_BY_DOMAIN", "BipedConfig", "Physics", "Walk",
-    "build_environment", "cpg_policy", "load", "make_physics", "taga_biped",
+    "build_environment", "cpg_policy", "display", "load", "make_physics", "taga_biped",
 ]  # fmt: skip
 
 _DOMAINS = {"taga_biped": taga_biped}
