@@ -1,8 +1,9 @@
 """``biped-mj view`` and ``biped-mj rerun`` with several trajectories, through the CLI.
 
-The viewers themselves need a display; here ``view`` refuses without one (one line, exit 2)
-and the viewer launchers are replaced by recorders to check what they would open: the task,
-the camera, and a policy whose first action is the controller's own.
+The viewers themselves need a display; here ``view`` refuses without one (one line, exit 2;
+the same for ``python -m biped_mj.suite``: tests/test_suite.py) and the viewer launchers are
+replaced by recorders to check what they would open: the task, the camera, and a policy whose
+first action is the controller's own.
 """
 
 from __future__ import annotations
@@ -15,22 +16,24 @@ import pytest
 import rerun as rr
 
 from biped_mj.cli import main
-from biped_mj.suite import native, viewer
+from biped_mj.suite import display, native, viewer
 
 TORQUE_NET = Path(__file__).resolve().parents[1] / "checkpoints" / "torque.pt"
 
 
-def test_view_needs_a_display(monkeypatch, capsys):
+@pytest.mark.parametrize("native_flag", [[], ["--native"]])
+def test_view_needs_a_display(monkeypatch, capsys, native_flag):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert main(["view", "--u0", "4.5"]) == 2
+    assert main(["view", "--u0", "4.5", *native_flag]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "display" in err
+    assert len(err.splitlines()) == 1 and "need a display (DISPLAY is not set)" in err
 
 
 @pytest.fixture
 def opened(monkeypatch):
     monkeypatch.setenv("DISPLAY", ":99")
+    monkeypatch.setattr(display, "display_problem", lambda: None)  # no X server at :99
     seen: dict = {}
 
     def dm(env, policy, camera=None):

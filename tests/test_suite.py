@@ -488,8 +488,9 @@ def test_cpg_policy_on_plain_env_and_residual():
 
 def test_viewer_entry_point(monkeypatch):
     from biped_mj.suite import __main__ as entry
-    from biped_mj.suite import viewer
+    from biped_mj.suite import display, viewer
 
+    monkeypatch.setattr(display, "display_problem", lambda: None)  # as with a display
     seen = {}
     def launch(env, policy, camera=None):
         seen.update(env=env, pol=policy)
@@ -500,6 +501,10 @@ def test_viewer_entry_point(monkeypatch):
     assert seen["env"].task.cpg and seen["env"].task.config.run.ramp_deg == 3.0
     ts = seen["env"].reset()
     assert seen["pol"](ts).shape == (6,)
+    # a bad value: one line, exit status 2 (BipedError), the viewer not opened
+    seen.clear()
+    assert entry.main(["walk", "--roughness", "-1"]) == 2
+    assert not seen
 
 
 def _headless(**extra) -> dict:
@@ -518,3 +523,27 @@ def test_import_is_silent_without_a_display():
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""
     assert res.stdout.strip() == "glfw"  # the backend dm_control picked before: unchanged
+
+
+ENTRY_POINTS = {
+    "suite": [sys.executable, "-m", "biped_mj.suite", "walk", "--cpg"],
+    "view": [sys.executable, "-c", "import sys; from biped_mj.cli import main; "
+                                   "sys.exit(main(['view', '--native']))"],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("entry", sorted(ENTRY_POINTS))
+@pytest.mark.parametrize("display_var, why", [(None, "DISPLAY is not set"),
+                                               (":12345", "GLFW cannot open it")])  # fmt: skip
+def test_viewers_without_a_display_say_so_in_one_line(entry, display_var, why):
+    """``python -m biped_mj.suite`` and ``biped-mj view``, with no display or one that cannot be
+    opened: the same one-line error (the one check, biped_mj.suite.display), exit status 2, no
+    traceback, no GLFW warning."""
+    env = _headless(**({} if display_var is None else {"DISPLAY": display_var}))
+    res = subprocess.run(ENTRY_POINTS[entry], env=env, capture_output=True, text=True,
+                         timeout=300)  # fmt: skip
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1, res.stderr
+    assert f"error: the viewers need a display ({why}" in lines[0]
+    assert "Xvfb" in lines[0]

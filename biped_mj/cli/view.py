@@ -15,7 +15,6 @@ from biped_mj.cli.common import (
     run_config,
 )
 from biped_mj.cli.registry import register
-from biped_mj.errors import UsageError
 
 
 def _view_args(p: argparse.ArgumentParser) -> None:
@@ -60,16 +59,17 @@ def _task(kw: dict) -> str:
 @register("view", _view_args)
 def cmd_view(args) -> int:
     """Open an interactive viewer (needs a display) on one configuration and controller."""
-    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-        raise UsageError("the viewers need a display (DISPLAY is not set): run under a "
-                         "desktop or Xvfb, or record one with `biped-mj video` / "
-                         "`biped-mj rerun`")  # fmt: skip
     import sys
 
     from biped_mj import cli
 
     if cli.USER_MUJOCO_GL is None and "dm_control._render" not in sys.modules:
-        os.environ["MUJOCO_GL"] = "glfw"  # a window, not EGL's off-screen buffers
+        # a window, not EGL's off-screen buffers: set before dm_control's first import, the
+        # suite's (next line), which reads it
+        os.environ["MUJOCO_GL"] = "glfw"
+    from biped_mj.suite.display import require_display
+
+    require_display()  # the one check of both viewers' entry points, before any network loads
     kw, make, line = view_setup(args)
     if line:
         print(line, flush=True)

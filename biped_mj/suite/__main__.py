@@ -12,9 +12,12 @@ It opens running, on the camera that follows the robot, and prints the keys that
 from __future__ import annotations
 
 import argparse
+import sys
 
 
-def main(argv=None) -> None:
+def main(argv=None) -> int:
+    """Parse, check the display, open the viewer; a bad value or no display: one line on
+    stderr and exit status 2 (as ``biped-mj view``)."""
     ap = argparse.ArgumentParser(
         prog="python -m biped_mj.suite",
         description=__doc__,
@@ -28,7 +31,9 @@ def main(argv=None) -> None:
     ap.add_argument("--camera", default=None, help="camera to open on (default: the tracking one)")
     args = ap.parse_args(argv)
 
+    from biped_mj.errors import BipedError
     from biped_mj.suite import cpg_policy, load
+    from biped_mj.suite.display import require_display
     from biped_mj.suite.viewer import launch
 
     kwargs = {"cpg": args.cpg}
@@ -38,9 +43,15 @@ def main(argv=None) -> None:
         kwargs["ramp_deg"] = args.ramp_deg
     if args.roughness is not None:
         kwargs["roughness"] = args.roughness
-    env = load("taga_biped", args.task, task_kwargs=kwargs)
-    launch(env, policy=cpg_policy(env), camera=args.camera)
+    try:
+        require_display()
+        env = load("taga_biped", args.task, task_kwargs=kwargs)
+        launch(env, policy=cpg_policy(env), camera=args.camera)
+    except BipedError as e:
+        print(f"{ap.prog}: error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

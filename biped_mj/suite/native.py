@@ -38,6 +38,7 @@ import mujoco
 
 from biped_mj.errors import BipedError
 from biped_mj.physics.observation import Observation
+from biped_mj.suite.display import require_display
 from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, make_physics
 
 __all__ = ["KEYS", "NativeControl", "launch", "observation", "ready_physics"]
@@ -146,8 +147,10 @@ def ready_physics(config: BipedConfig) -> Physics:
 
 
 def launch(config: BipedConfig, controller: Any = None, camera: str = "side") -> None:
-    """Open MuJoCo's viewer (:func:`mujoco.viewer.launch`, blocking; needs a display) on the
-    biped of ``config``, walking with its CPG or ``controller``, on the tracking camera."""
+    """Open MuJoCo's viewer (:func:`mujoco.viewer.launch`, blocking; needs a display,
+    :func:`~biped_mj.suite.display.require_display`) on the biped of ``config``, walking with
+    its CPG or ``controller``, on the tracking camera."""
+    require_display()
     import mujoco.viewer
 
     physics = ready_physics(config)

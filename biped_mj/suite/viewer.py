@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from biped_mj.suite.display import require_display
 from biped_mj.suite.native import observation
 
 __all__ = ["KEYS", "controller_policy", "launch", "tracking_camera"]
@@ -51,8 +52,10 @@ def controller_policy(env: Any, make: Callable[[], Any]) -> Callable[[Any], np.n
 
 def launch(env: Any, policy: Callable[[Any], np.ndarray] | None, camera: str | None = None,
            title: str = "biped-mj", width: int = 1280, height: int = 720) -> None:  # fmt: skip
-    """Open dm_control's viewer on ``env`` (blocking; needs a display), running, on ``camera``
-    (default :func:`tracking_camera`), after printing :data:`KEYS`."""
+    """Open dm_control's viewer on ``env`` (blocking; needs a display,
+    :func:`~biped_mj.suite.display.require_display`), running, on ``camera`` (default
+    :func:`tracking_camera`), after printing :data:`KEYS`."""
+    require_display()
     from dm_control.viewer import application
 
     cam = camera or tracking_camera(env)
