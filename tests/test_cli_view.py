@@ -74,7 +74,8 @@ def test_view_a_trained_pipeline(opened, capsys):
     assert main([*argv, "--native"]) == 0
     assert opened["kind"] == "native" and opened["config"].cpg is False
     assert opened["controller"].control_dt == pytest.approx(0.01)
-    assert opened["camera"] == "side"
+    assert opened["camera"] is None  # native.launch opens on the tracking camera
+    assert native.tracking_camera(opened["config"]) == "side"
 
 
 def test_rerun_two_trajectories(tmp_path, capsys):

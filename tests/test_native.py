@@ -20,6 +20,7 @@ import pytest
 from biped_mj import suite
 from biped_mj.control.cpg import CPG, CPGParams
 from biped_mj.control.pipelines import make_factory
+from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import ConstantController, simulate
 from biped_mj.physics.config import RunConfig
 from biped_mj.physics.mujoco_engine import MujocoEngine
@@ -120,3 +121,57 @@ def test_refuses_a_controller_beside_the_cpg():
     physics = native.ready_physics(env.task.config)
     with pytest.raises(ValueError, match="runs the CPG itself"):
         native.NativeControl(physics, ConstantController(np.zeros(6)))
+
+
+@pytest.mark.parametrize("task, kwargs, camera", [
+    ("walk", {"cpg": True, "u0": 4.5}, "side"),
+    ("ramp", {"ramp_deg": 3.0}, "slope"),
+])  # fmt: skip
+def test_viewer_opens_on_the_tracking_camera(monkeypatch, capsys, task, kwargs, camera):
+    """MuJoCo's viewer aims its camera at the model's default camera (vis.global.cameraid) when
+    it loads a model under a file name, never for ``launch(model, data)`` (no name: it opened on
+    the free camera, aimed at the floor). native.launch gives it a loader; MuJoCo's own model
+    loading (mujoco.viewer._reload) is run here on it, against a stand-in for the window, to
+    check what the viewer receives: the physics' model, named, its default camera the tracking
+    one, with the control callback installed."""
+    import mujoco.viewer
+
+    from biped_mj.suite import display
+
+    loaded: dict = {}
+
+    class Simulate:  # the calls mujoco.viewer._reload makes on its simulate object
+        load_error = ""
+
+        def load_message(self, message):
+            pass
+
+        def load_message_clear(self):
+            pass
+
+        def load(self, m, d, path):
+            loaded.update(m=m, d=d, path=path, callback=mujoco.get_mjcb_control())
+
+    def launch(model=None, data=None, *, loader=None, **kw):  # mujoco.viewer.launch's start
+        if loader is None:  # launch(model, data): its internal loader, with no file name
+            loader = lambda: (model, data)  # noqa: E731
+        mujoco.viewer._reload(Simulate(), loader)
+
+    monkeypatch.setattr(mujoco.viewer, "launch", launch)
+    monkeypatch.setattr(display, "display_problem", lambda: None)  # as with a display
+    env = suite.load("taga_biped", task, task_kwargs=kwargs)
+    native.launch(env.task.config)
+    m = loaded["m"]
+    assert loaded["path"] == native.MODEL_NAME  # a name: simulate aligns the view on load
+    assert m.vis.global_.cameraid == m.camera(camera).id  # ... to the tracking camera
+    callback = loaded["callback"]
+    assert isinstance(callback, native.NativeControl) and callback.model is m
+    assert loaded["d"] is callback.data
+    assert mujoco.get_mjcb_control() is None  # uninstalled when the viewer closes
+    assert "opens on the one following the robot" in capsys.readouterr().out
+    # another camera by name, and a name the model does not have
+    other = "slope" if camera == "side" else "side"
+    native.launch(env.task.config, camera=other)
+    assert loaded["m"].vis.global_.cameraid == loaded["m"].camera(other).id
+    with pytest.raises(BipedError, match="no camera 'nope' .*side"):
+        native.launch(env.task.config, camera="nope")

@@ -507,6 +507,15 @@ def test_viewer_entry_point(monkeypatch):
     assert not seen
 
 
+def test_viewer_refuses_an_unknown_camera(monkeypatch):
+    from biped_mj.suite import display, viewer
+
+    monkeypatch.setattr(display, "display_problem", lambda: None)  # as with a display
+    env = suite.load("taga_biped", "walk")
+    with pytest.raises(BipedError, match="no camera 'nope' .*side, slope"):
+        viewer.launch(env, None, camera="nope")  # before any window
+
+
 def _headless(**extra) -> dict:
     """This process's environment without a display and without MUJOCO_GL (the user's
     defaults: dm_control picks its backend, trying GLFW first)."""

@@ -80,13 +80,11 @@ def cmd_view(args) -> int:
     from biped_mj import suite
 
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if args.native:
+    if args.native:  # on the tracking camera unless --camera names another
         from biped_mj.suite import native
-        from biped_mj.suite.viewer import tracking_camera
 
         env = suite.load("taga_biped", _task(kw), task_kwargs=kw)
-        native.launch(env.task.config, None if make is None else make(),
-                      camera=args.camera or tracking_camera(env))  # fmt: skip
+        native.launch(env.task.config, None if make is None else make(), camera=args.camera)
         return 0
     from biped_mj.suite import viewer
 

@@ -28,10 +28,16 @@ every MjModel of the process) and ``mujoco.batch.Batch`` refuses Python callback
 :class:`~biped_mj.physics.mujoco_engine.MujocoEngine` and the sweeps drive controllers from
 :func:`~biped_mj.experiments.simulate.simulate`; this module is for the single-simulation case
 of an interactive viewer.
+
+:func:`launch` opens MuJoCo's viewer on the camera that follows the robot (``side``, or
+``slope`` on a ramp), through a model loader (:func:`viewer_loader`: the viewer honours the
+model's default camera only for a model it loads under a name), after
+:func:`~biped_mj.suite.display.require_display`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -41,14 +47,26 @@ from biped_mj.physics.observation import Observation
 from biped_mj.suite.display import require_display
 from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, make_physics
 
-__all__ = ["KEYS", "NativeControl", "launch", "observation", "ready_physics"]
+__all__ = [
+    "KEYS", "MODEL_NAME", "NativeControl", "camera_id", "launch", "observation",
+    "ready_physics", "tracking_camera", "viewer_loader",
+]  # fmt: skip
 
 #: the keys of MuJoCo's viewer that a first-time user needs
 KEYS = (
     "MuJoCo viewer: Space pause/run; Backspace reset, then 'Load key' home (Simulation panel) "
-    "for the paper's initial state; [ ] cycle cameras ('side' follows the robot; Esc: free "
-    "camera); Tab / Shift+Tab hide the panels; F1 help"
+    "for the paper's initial state; [ ] cycle cameras (it opens on the one following the "
+    "robot; Esc: free camera, Ctrl+A back to the robot); Tab / Shift+Tab hide the panels; "
+    "F1 help"
 )
+
+#: the name under which MuJoCo's viewer loads the model (see :func:`viewer_loader`)
+MODEL_NAME = "taga_biped"
+
+
+def tracking_camera(config: BipedConfig) -> str:
+    """The camera that follows the robot: ``slope`` (world view) on a ramp, else ``side``."""
+    return "slope" if config.run.ramp_deg else "side"
 
 
 def observation(physics: Physics) -> Observation:
@@ -146,19 +164,46 @@ def ready_physics(config: BipedConfig) -> Physics:
     return physics
 
 
-def launch(config: BipedConfig, controller: Any = None, camera: str = "side") -> None:
+def camera_id(model: mujoco.MjModel, name: str) -> int:
+    """The id of the camera ``name`` of ``model``; :class:`BipedError` if it has none."""
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
+    if cam < 0:
+        names = [model.camera(i).name for i in range(model.ncam)]
+        raise BipedError(f"the model has no camera {name!r} (cameras: {', '.join(names)})")
+    return cam
+
+
+def viewer_loader(physics: Physics, camera: str) -> Callable[[], tuple]:
+    """The model loader for :func:`mujoco.viewer.launch` that opens it on ``camera``.
+
+    MuJoCo's viewer (simulate) aims its camera at the model's default camera
+    (``vis.global.cameraid``: a fixed camera when it names one, else the free camera) only when
+    it loads a model under a new file name (simulate.cc, "align and scale view unless reloading
+    the same file"), and ``launch(model, data)`` loads it under none: the viewer then opened on
+    its default free camera, aimed at the floor, and the robot appeared only after ``]``. This
+    loader sets the model's default camera to ``camera`` and returns ``physics``' own model and
+    data (those the control callback acts on) under :data:`MODEL_NAME`, so the viewer opens on
+    it. A reload (the viewer's "Reload") returns them again under the same name and keeps the
+    user's camera.
+    """
+    m, d = physics.model.ptr, physics.data.ptr
+    m.vis.global_.cameraid = camera_id(m, camera)  # MuJoCo's default camera for viewers
+
+    def load() -> tuple[mujoco.MjModel, mujoco.MjData, str]:
+        return m, d, MODEL_NAME
+
+    return load
+
+
+def launch(config: BipedConfig, controller: Any = None, camera: str | None = None) -> None:
     """Open MuJoCo's viewer (:func:`mujoco.viewer.launch`, blocking; needs a display,
     :func:`~biped_mj.suite.display.require_display`) on the biped of ``config``, walking with
-    its CPG or ``controller``, on the tracking camera."""
+    its CPG or ``controller``, on ``camera`` (default :func:`tracking_camera`)."""
     require_display()
     import mujoco.viewer
 
     physics = ready_physics(config)
-    m, d = physics.model.ptr, physics.data.ptr
-    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-    if cam < 0:
-        raise BipedError(f"the model has no camera {camera!r}")
-    m.vis.global_.cameraid = cam  # MuJoCo's default camera for viewers (-1 = free)
+    load = viewer_loader(physics, camera or tracking_camera(config))
     print(KEYS, flush=True)
     with NativeControl(physics, controller):
-        mujoco.viewer.launch(m, d)
+        mujoco.viewer.launch(loader=load)

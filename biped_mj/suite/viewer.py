@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from biped_mj.suite import native
 from biped_mj.suite.display import require_display
 from biped_mj.suite.native import observation
 
@@ -31,8 +32,9 @@ KEYS = (
 
 
 def tracking_camera(env: Any) -> str:
-    """The camera that follows the robot: ``slope`` (world view) on a ramp, else ``side``."""
-    return "slope" if env.task.config.run.ramp_deg else "side"
+    """The camera that follows the robot: ``slope`` (world view) on a ramp, else ``side``
+    (:func:`biped_mj.suite.native.tracking_camera`, the same for both viewers)."""
+    return native.tracking_camera(env.task.config)
 
 
 def controller_policy(env: Any, make: Callable[[], Any]) -> Callable[[Any], np.ndarray]:
@@ -56,10 +58,9 @@ def launch(env: Any, policy: Callable[[Any], np.ndarray] | None, camera: str | N
     :func:`~biped_mj.suite.display.require_display`), running, on ``camera`` (default
     :func:`tracking_camera`), after printing :data:`KEYS`."""
     require_display()
-    from dm_control.viewer import application
-
     cam = camera or tracking_camera(env)
-    cam_id = env.physics.model.name2id(cam, "camera")
+    cam_id = native.camera_id(env.physics.model.ptr, cam)
+    from dm_control.viewer import application  # imports GLFW's window code: after the checks
 
     class _TrackingApplication(application.Application):
         """dm_control's Application, switched to the tracking camera at every (re)load."""
