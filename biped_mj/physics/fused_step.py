@@ -8,7 +8,9 @@ this order:
 
 1. the step-start work of :func:`biped_mj.physics.step_kernel.prepare` (anchors, gates, held
    factors into ctrl and mocap; the CPG's feedback at the predicted midpoint);
-2. the CPG's step (:func:`biped_mj.physics.kernels.cpg.step_block`) or the held torque;
+2. the CPG's step (:func:`biped_mj.physics.kernels.cpg.step_block`), plus a held residual
+   where one is given (:meth:`MujocoEngine.run_cpg`'s ``residual``: a policy's correction to
+   the CPG, as :func:`run_data` adds its action), or the held torque;
 3. :func:`~biped_mj.physics.step_kernel.apply_torques` (torque limit, the ankle gate D4);
 4. MuJoCo's own step on the simulation's state row: the row into a scratch ``mjData``,
    ``mj_step`` with that simulation's model, the row back, with its warning counters loaded
@@ -315,6 +317,9 @@ def runs_compiled(cpg) -> bool:
 #: What the loop reads in place of a CPG (u, v, u0, prm) and of a sweep's monitor when it has
 #: none: values of the types it always gets, so that it is compiled once.
 NO_CPG = (np.zeros((0, 12)), np.zeros((0, 12)), np.zeros(0), idle_params())
+#: The loop's residual input where there is none: no rows (a residual has one row per active
+#: simulation, N m added to the CPG's torques).
+NO_RESIDUAL = np.zeros((0, 6))
 NO_MONITOR = ((1.0, 1.0, 1.0), *monitor_arrays(np.zeros(1), 0.0))
 
 
@@ -450,7 +455,7 @@ def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fn
         primed = sims
     ids, status, clock, tq, applied, theta_mid, omega, fg_mid = rows
     qpos, qvel, ctrl, mocap, anchor, table, limit = arrays
-    use_cpg, u, v, u0, prm = cpg
+    use_cpg, u, v, u0, prm, residual = cpg
     _, _, _, slot_start, nsteps, slot_cfg, mon = sweep
     by_copy = fast[w]
     flat, linear, at_anchor, l1, l2, kg, bg = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
@@ -482,6 +487,11 @@ def _worker(w, nworker, nstep, step_end, check_now, at_check, dt, geo, plant, fn
             if use_cpg:  # the neurons, in place; their torques into tq
                 step_block(j0, j1 - j0, status, u, v, u0, theta_mid, omega, fg_mid, dt, prm,
                            z, drive, scratch, u, v, tq)  # fmt: skip
+                if residual.shape[0] != 0:  # a held residual on the CPG's torques
+                    for j in range(j0, j1):
+                        if status[j] == 0:
+                            for c in range(6):
+                                tq[j, c] += residual[j, c]
             for j in range(j0, j1):
                 if status[j] == 0:
                     apply_row(ids[j], j, tq, limit, clip, gate_ankles, fg_mid, ctrl, applied)
@@ -578,7 +588,9 @@ def _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg,
     warning counters' addresses, Batch.warning, and the copy path's layout:
     :func:`copy_layout`'s segments and addresses, and whether it applies); rows = (ids,
     status, clock, torque, applied, theta_mid, omega_shank, fg_mid); arrays = (qpos, qvel,
-    ctrl, mocap, anchor, table, torque limit); cpg = (use_cpg, u, v, u0, prm); sweep =
+    ctrl, mocap, anchor, table, torque limit); cpg = (use_cpg, u, v, u0, prm, residual: (k, 6)
+    N m added to the CPG's torques at every step before the limit and the ankle gate, or
+    (0, 6) for none); sweep =
     (judging, check_every, first_end, slot_start, nsteps, slot_cfg, monitor state)."""
     # numba's threads take arrays and scalars, not tuples of them: unpacked here, the tuples
     # are rebuilt in the loop body
@@ -589,7 +601,7 @@ def _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg,
         copy_ok = sims
     ids, status, clock, tq, applied, theta_mid, omega, fg_mid = rows
     qpos, qvel, ctrl, mocap, anchor, table, limit = arrays
-    use_cpg, u, v, u0, prm = cpg
+    use_cpg, u, v, u0, prm, residual = cpg
     p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13 = prm
     judging, check_every, first_end, slot_start, nsteps, slot_cfg, mon = sweep
     crit, alive, code, t_fail, min_h, max_j, x_last, t_x = mon
@@ -610,7 +622,7 @@ def _loop(step, until, nworker, dt, t, geo, plant, fns, sims, rows, arrays, cpg,
                     (ids, status, clock, tq, applied, theta_mid, omega, fg_mid),
                     (qpos, qvel, ctrl, mocap, anchor, table, limit),
                     (use_cpg, u, v, u0,
-                     (p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13)),
+                     (p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13), residual),
                     (judging, check_every, first_end, slot_start, nsteps, slot_cfg,
                      ((c0, c1, c2), alive, code, t_fail, min_h, max_j, x_last, t_x)),
                     counts)  # fmt: skip

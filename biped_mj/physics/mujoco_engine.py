@@ -369,34 +369,65 @@ class MujocoEngine:
             raise ValueError(f"torque must have shape ({k}, 6), got {tr.shape}")
         return self._bad(self._run(self.step_count + nstep, np.ascontiguousarray(tr)))
 
-    def run_cpg(self, cpg, nstep: int) -> np.ndarray:
+    def run_cpg(self, cpg, nstep: int, residual: np.ndarray | None = None) -> np.ndarray:
         """Advance the active simulations by ``nstep`` physics steps driven by a
         :class:`~biped_mj.control.cpg.CPG` (whose rows are the active rows, its state updated in
-        place), in one compiled call; ``last_torque`` (k, 6) has the CPG's torques of the last
+        place), in one compiled call; ``last_torque`` (k, 6) has the motor torques of the last
         step (N m, before the plant's limit and gate). Returns the diverged rows, as
-        :meth:`run_torque`."""
+        :meth:`run_torque`.
+
+        ``residual`` (k, 6) (N m, optional) is held over the call and added to the CPG's
+        torques at every physics step, before the torque limit and the ankle gate: a policy's
+        correction to the CPG (a zero residual gives the CPG's own bits).
+        """
+        res = self._residual(residual)
         if not _compiled(cpg):
             bad = np.zeros(0, dtype=np.intp)
             for _ in range(nstep):
-                self.step_cpg(cpg)
+                if res.shape[0]:
+                    tr = self._held_cpg_torque(cpg) + res
+                    self.last_bad = self.run_torque(tr, 1)
+                    self.last_torque = tr
+                else:
+                    self.step_cpg(cpg)
                 bad = np.union1d(bad, self.last_bad)
             return bad.astype(np.intp)
-        return self._bad(self._run(self.step_count + nstep, None, cpg))
+        return self._bad(self._run(self.step_count + nstep, None, cpg, residual=res))
+
+    def _residual(self, residual: np.ndarray | None) -> np.ndarray:
+        """A residual for the CPG's torques as the loop takes it: (k, 6) float64, C order, or
+        :data:`~biped_mj.physics.fused_step.NO_RESIDUAL` (none)."""
+        if residual is None:
+            return fused_step.NO_RESIDUAL
+        k = len(self.ids)
+        res = np.ascontiguousarray(residual, dtype=float)
+        if res.shape != (k, 6):
+            raise ValueError(f"residual must have shape ({k}, 6), got {res.shape}")
+        return res
 
     def run_checked(self, checks: Checks, until: int, cpg=None,
-                    torque: np.ndarray | None = None) -> int:  # fmt: skip
+                    torque: np.ndarray | None = None,
+                    residual: np.ndarray | None = None) -> int:  # fmt: skip
         """A sweep's stretch: from global step ``checks.step`` towards ``until``, with its
         success test in the loop (:class:`~biped_mj.physics.fused_step.Checks`). Returns the
         step reached: ``until``, or the first check step at which a row failed, ended
         (``status`` OVER) or diverged before it (``status`` DIVERGED, also in ``diverged``,
-        ``reason``). Each simulation's ``clock`` advances with its own steps."""
+        ``reason``). Each simulation's ``clock`` advances with its own steps. With a ``cpg``,
+        ``residual`` (k, 6) (N m) is added to its torques as in :meth:`run_cpg`."""
+        if residual is not None and cpg is None:
+            raise ValueError("a residual is added to a CPG's torques: pass the cpg, or the "
+                             "whole torque as torque")  # fmt: skip
+        res = self._residual(residual)
         if cpg is not None and not _compiled(cpg):  # one step, its torque from Python
             torque, cpg, until = self._held_cpg_torque(cpg), None, int(checks.step) + 1
+            if res.shape[0]:
+                torque = torque + res
         if cpg is None:
             k = len(self.ids)
             torque = np.zeros((k, 6)) if torque is None else torque
             torque = np.ascontiguousarray(torque, dtype=float)
-        reached = self._run(until, torque, cpg, checks)
+            res = fused_step.NO_RESIDUAL
+        reached = self._run(until, torque, cpg, checks, res)
         self._bad(reached)
         return reached
 
@@ -427,9 +458,11 @@ class MujocoEngine:
         return geo, self.qpos, self.qvel, self.anchor, table
 
     def _run(self, until: int, torque: np.ndarray | None, cpg=None,
-             checks: Checks | None = None) -> int:  # fmt: skip
+             checks: Checks | None = None,
+             residual: np.ndarray = fused_step.NO_RESIDUAL) -> int:  # fmt: skip
         """The compiled loop over the active rows up to global step ``until`` (see
-        :mod:`biped_mj.physics.fused_step`); returns the step reached."""
+        :mod:`biped_mj.physics.fused_step`); returns the step reached. ``residual``: the
+        loop's (k, 6) or (0, 6) residual on a CPG's torques (:meth:`_residual`)."""
         k = len(self.ids)
         geo, qpos, qvel, anchor, table = self._geo()
         # rows of simulations that diverged before stay where they are
@@ -468,7 +501,7 @@ class MujocoEngine:
         arrays = (qpos, qvel, self.ctrl, self.mocap, anchor, table, self.torque_limit)
         plant = (self._clip, self.options.ankle_flight == "removed")
         args = (step, int(until), nworker, self.dt, t, geo, plant, fns, sims, rows, arrays,
-                (cpg is not None, u, v, u0, prm),
+                (cpg is not None, u, v, u0, prm, residual),
                 (judging, check_every, first_end, slot_start, nsteps, slot_cfg, mon),
                 counts)  # fmt: skip
         with fused_step.stage_timers_off():
