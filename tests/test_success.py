@@ -502,6 +502,34 @@ def test_fail_diverged() -> None:
         mon.fail([0], "exploded", 1.0)
 
 
+def test_restart_gives_a_fresh_run_and_failures_reads_them() -> None:
+    """A restarted sim is judged as in a monitor of its own from then on; the others keep
+    their state; failures() reports the fall criteria so far ('ok' / NaN for none)."""
+    low, ok = make_low_hip(), walk()
+    tr = stack([low, ok])
+    mon = SuccessMonitor(2)
+    for i, ti in enumerate(tr["t"]):
+        mon.update(float(ti), *[tr[k][i] for k in ("hip", "feet", "hip_ground", "feet_ground",
+                                                   "contact")])  # fmt: skip
+    reasons, t_fail = mon.failures()
+    assert reasons.tolist() == ["low_hip", "ok"]
+    assert t_fail[0] == pytest.approx(3.0) and math.isnan(t_fail[1])
+    mon.restart([0], x1_start=0.0)
+    assert mon.alive.tolist() == [True, True]
+    assert mon.failures()[0].tolist() == ["ok", "ok"]
+    for i, ti in enumerate(ok["t"]):  # sim 0 now walks the nominal gait
+        mon.update(float(ti), *[ok[k][i] for k in ("hip", "feet", "hip_ground", "feet_ground",
+                                                   "contact")], ids=[0])  # fmt: skip
+    fresh = run_monitor(ok)
+    res = mon.result(T_END)
+    assert res.reason.tolist() == ["ok", "ok"]
+    for name in ("mean_speed", "min_height", "max_jump"):
+        assert getattr(res, name)[0] == getattr(fresh, name)[0]
+        assert getattr(res, name)[1] == getattr(fresh, name)[0]
+    with pytest.raises(ValueError, match="x1_start"):
+        mon.restart([1], x1_start=math.nan)
+
+
 def test_never_updated_and_empty() -> None:
     res = SuccessMonitor(2).result(10.0)
     assert res.reason.tolist() == ["slow", "slow"]

@@ -382,6 +382,23 @@ class SuccessMonitor:
         self._code[idx] = REASONS.index(reason)
         self._t_fail[idx] = t
 
+    def restart(self, ids: Any, x1_start: float | np.ndarray = 0.0) -> None:
+        """Start the runs of sims ``ids`` again (a slot that takes a new episode), from hip x
+        ``x1_start`` (m, scalar or one per id) at ``t_start``: their verdict state becomes a
+        fresh monitor's (alive, no failure, no metrics)."""
+        idx = np.asarray(ids, dtype=np.intp).reshape(-1)
+        x0 = np.broadcast_to(np.asarray(x1_start, dtype=float), idx.shape)
+        if not np.isfinite(x0).all():
+            raise ValueError("x1_start must be finite")
+        fresh = monitor_arrays(x0, self.t_start)
+        for own, new in zip(self.kernel_state()[1:], fresh, strict=True):
+            own[idx] = new
+
+    def failures(self) -> tuple[np.ndarray, np.ndarray]:
+        """(reason (n,) str, t_fail (n,) s) of the failures so far: ``'ok'`` and NaN for a sim
+        that has not failed (``slow`` is decided only by :meth:`result`)."""
+        return _REASON_ARRAY[self._code], self._t_fail.copy()
+
     def result(self, t_end: float) -> SuccessResult:
         """The verdicts at the end of the run, ``t_end`` (s); applies the mean-speed criterion.
 
