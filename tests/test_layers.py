@@ -17,17 +17,19 @@ imports resolved. The rules:
 
       5  cli
       4  reporting    (reads result files, never simulates)
-      3  experiments, suite
+      3  experiments, suite, gym
       2  learning, control, viz
       1  physics
       0  biped_mj (__init__), errors, files    (usable by all)
 
   A module may import its own group and any lower layer. Across groups of the same layer
   only these edges exist: control -> learning (the network controllers read trained
-  networks) and suite -> experiments (the dm_control suite reuses the success test and the
-  simulation runner). So learning must not import control, viz imports physics and the base
-  modules only (not experiments, control or learning), experiments does not import suite, and
-  experiments never imports reporting (it writes the files reporting reads).
+  networks), suite -> experiments (the dm_control suite reuses the success test and the
+  simulation runner), and gym -> suite and gym -> experiments (the Gymnasium environments
+  run the suite's Physics and the success test, and draw from the grids). So learning must
+  not import control, viz imports physics and the base modules only (not experiments,
+  control or learning), experiments and suite do not import gym, experiments does not import
+  suite, and experiments never imports reporting (it writes the files reporting reads).
   Nothing imports upwards. The compiled step loop ``physics.fused_step`` runs the CPG's and
   the success test's kernels, which numba must bind by name: they live in
   ``physics.kernels``, at the bottom of the physics layer, and ``control.cpg`` and
@@ -52,11 +54,12 @@ import biped_mj
 
 PACKAGE = "biped_mj"
 BASE_MODULES = {"biped_mj", "biped_mj.errors", "biped_mj.files"}
-LAYERS = {"cli": 5, "reporting": 4, "experiments": 3, "suite": 3, "learning": 2, "control": 2,
-          "viz": 2,
+LAYERS = {"cli": 5, "reporting": 4, "experiments": 3, "suite": 3, "gym": 3, "learning": 2,
+          "control": 2, "viz": 2,
           "physics": 1, "base": 0}  # fmt: skip
 #: the only imports between different groups of the same layer (importer, imported)
-SAME_LAYER_ALLOWED = {("control", "learning"), ("suite", "experiments")}
+SAME_LAYER_ALLOWED = {("control", "learning"), ("suite", "experiments"), ("gym", "suite"),
+                      ("gym", "experiments")}
 #: the bottom of the physics layer (rule e) and what it may import besides itself and base
 KERNELS = "biped_mj.physics.kernels"
 KERNEL_IMPORTS = {"biped_mj.physics.params"}
