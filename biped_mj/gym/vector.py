@@ -67,7 +67,8 @@ class TagaBipedVectorEnv(VectorEnv):
     every simulation (a level one is a table of zeros: the same bits as the level rule), which
     costs 1-2 % of its step rate (measured: 0.361 against 0.367 M sim-steps/s, fast, 64).
 
-    ``observation_names``, ``observation_units``: those of the single environment.
+    ``observation_names``, ``observation_units``, ``observation_doc``: those of the single
+    environment.
     """
 
     metadata = {"render_modes": ["rgb_array"],
@@ -109,6 +110,7 @@ class TagaBipedVectorEnv(VectorEnv):
         layout = core.observation_layout(s.cpg)
         self.observation_names = tuple(name for name, _, _ in layout)
         self.observation_units = tuple(unit for _, unit, _ in layout)
+        self.observation_doc = tuple(doc for _, _, doc in layout)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (len(layout),), np.float64)
         low, high = core.action_space_bounds(s)
         self.single_action_space = spaces.Box(low, high, (6,), np.float64)
