@@ -408,6 +408,24 @@ def test_vector_env_with_mass_scales_agrees_to_rounding():
                              exact=False)  # fmt: skip
 
 
+def test_a_divergence_ends_the_episode_in_both_envs():
+    """A torque MuJoCo refuses (1e14 N m, a warning): both envs terminate that step with
+    reason 'diverged' and go on (the vector env's other environment is unaffected)."""
+    ends = {}
+    for mode in ("vector_entry_point", "sync"):
+        envs = gymnasium.make_vec(WALK, 2, vectorization_mode=mode, physics="fast",
+                                  action_scale="raw")  # fmt: skip
+        envs.reset(seed=0)
+        a = np.zeros((2, 6))
+        a[1, 0] = 1e14
+        out = [envs.step(a) for _ in range(3)]
+        ends[mode] = [(r[2].tolist(), r[4].get("reason").tolist()) for r in out]
+        assert np.isfinite(out[-1][0]).all()
+    assert ends["vector_entry_point"] == ends["sync"] == [
+        ([False, True], ["slow", "diverged"]), ([False, False], ["slow", None]),
+        ([False, True], ["slow", "diverged"])]  # fmt: skip
+
+
 def test_vector_autoreset_next_step_semantics():
     """The step after an episode ends resets that env instead of stepping it: its action is
     ignored, its reward is 0, terminated and truncated are False, its observation is the
