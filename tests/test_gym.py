@@ -77,6 +77,7 @@ def test_ids_make_and_make_vec():
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert vec.unwrapped.max_steps == 1000  # make_vec passes the registered max_episode_steps
     assert vec.observation_space.shape == (3, 27) and vec.action_space.shape == (3, 6)
+    assert isinstance(gymnasium.make_vec(WALK, num_envs=2).unwrapped, TagaBipedVectorEnv)
     sync = gymnasium.make_vec(WALK, num_envs=2, vectorization_mode="sync")
     assert isinstance(sync, gymnasium.vector.SyncVectorEnv)
 
