@@ -503,6 +503,24 @@ def test_presets():
     with pytest.raises(ValueError, match="unknown CPG preset") as e:
         preset("no_such_preset")
     assert "taga" in str(e.value)
+
+
+def test_preset_file(tmp_path):
+    """A preset file (.json or .toml, top level or under 'cpg') is a preset too."""
+    params = CPGParams().with_overrides({"p_af": 90.0})
+    for name in ("p.json", "p.toml"):
+        params.save(tmp_path / name)
+        assert preset(str(tmp_path / name)) == params
+    (tmp_path / "flat.json").write_text(json.dumps(params.to_dict()))
+    assert preset(tmp_path / "flat.json") == params
+    with pytest.raises(ValueError, match="no such file"):
+        preset(str(tmp_path / "none.json"))
+    (tmp_path / "list.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match="list.json: holds no CPG parameters"):
+        preset(str(tmp_path / "list.json"))
+    (tmp_path / "other.json").write_text('{"kp": 1}')
+    with pytest.raises(ValueError, match=r"other.json: unknown CPG parameter"):
+        preset(str(tmp_path / "other.json"))
     d = CPGParams().to_dict()
     assert (d["p_hf"], d["p_he"], d["p_kf"], d["p_ke"], d["p_af"], d["p_ae"]) == (
         15.0, 85.0, 15.0, 15.0, 100.0, 75.0)  # fmt: skip

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from biped_mj.cli import main
 from biped_mj.control.cpg import CPGParams
 
 
 def test_tiny_search_and_resume(tmp_path):
-    out = tmp_path / "wide.json"
+    out = tmp_path / "my_cpg.json"
     base = ["tune-cpg", "--out", str(out), "--popsize", "2", "--seconds", "0.1", "--u0", "4.5",
             "--ramps=0"]  # fmt: skip
     assert main(base + ["--generations", "1"]) == 0
@@ -21,6 +22,27 @@ def test_tiny_search_and_resume(tmp_path):
     assert main(base + ["--generations", "2"]) == 0  # resumes: one more generation
     assert len(json.loads(out.read_text())["provenance"]["history"]) == 3
     assert main(base + ["--generations", "2", "--popsize", "3"]) == 2  # other settings: refused
+
+
+def test_tuned_preset_file_drives_a_rollout(tmp_path, capsys, monkeypatch):
+    """What tune-cpg wrote is a --cpg-preset: the rollout runs those parameters (issue 31)."""
+    import numpy as np
+
+    monkeypatch.chdir(tmp_path)
+    tuned = CPGParams().with_overrides({"p_hf": 21.0, "a1": 1.7})
+    tuned.save("my_cpg.json", {"method": "by hand"})  # the tune-cpg output's format
+    assert main(["rollout", "--cpg-preset", "my_cpg.json", "--seconds", "0.02",
+                 "-o", "t.npz"]) == 0  # fmt: skip
+    with np.load("t.npz") as z:
+        meta = json.loads(str(z["meta"]))
+    assert meta["cpg"] == tuned.with_overrides({"u0": 4.5}).to_dict() != CPGParams().to_dict()
+    capsys.readouterr()
+    for bad, why in (("wide.json", "no such file"), ("widee", "unknown CPG preset")):
+        assert main(["rollout", "--cpg-preset", bad, "--seconds", "0.02", "-o", "u.npz"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--cpg-preset" in err and bad in err and why in err
+        assert "taga, wide" in err  # the shipped names
+    assert not Path("u.npz").exists()
 
 
 def test_wide_preset_is_shipped_and_differs_from_taga():

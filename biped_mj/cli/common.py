@@ -132,7 +132,7 @@ def parse_assignments(items: list[str], what: str) -> dict[str, str]:
 
 def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "taga"):
     """(BodyParams, Options, CPGParams) from ``--set NAME=VALUE`` and ``--option NAME=VALUE``."""
-    from biped_mj.control.cpg import CPGParams, preset
+    from biped_mj.control.cpg import CPGParams
     from biped_mj.physics.params import BodyParams, Options, apply_body_overrides
 
     body_names = {f.name for f in dataclasses.fields(BodyParams)}
@@ -169,11 +169,23 @@ def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "t
             opt_vals[k] = v
     body = apply_body_overrides(BodyParams(), body_vals)
     opts = Options(**opt_vals)
-    cpg = preset(cpg_preset).with_overrides(cpg_vals)
+    cpg = cpg_preset_arg(cpg_preset).with_overrides(cpg_vals)
     return body, opts, cpg
 
 
-PRESET_HELP = "CPG parameter set (taga, wide, ...)"
+def cpg_preset_arg(text: str):
+    """The CPGParams of ``--cpg-preset``: a shipped preset's name or a preset file
+    (:func:`biped_mj.control.cpg.preset`); a UsageError naming the option otherwise."""
+    from biped_mj.control.cpg import preset
+
+    try:
+        return preset(text)
+    except BipedError as e:
+        raise UsageError(f"--cpg-preset: {e}") from None
+
+
+PRESET_HELP = ("CPG parameter set: a shipped preset's name (taga, the default; wide) or a "
+               "preset file (.json or .toml, e.g. what tune-cpg --out wrote)")
 
 
 def add_model_args(p: argparse.ArgumentParser, preset_help: str = PRESET_HELP) -> None:
@@ -186,7 +198,7 @@ def add_model_args(p: argparse.ArgumentParser, preset_help: str = PRESET_HELP) -
 
 
 def add_cpg_preset_arg(p: argparse.ArgumentParser, help: str = PRESET_HELP) -> None:
-    p.add_argument("--cpg-preset", default="taga", help=help)
+    p.add_argument("--cpg-preset", default="taga", metavar="NAME|FILE", help=help)
 
 
 # ----------------------------------------------------------------------------- shared options

@@ -6,7 +6,7 @@ import argparse
 
 from biped_mj.cli.common import add_out_arg
 from biped_mj.cli.registry import register
-from biped_mj.control.cpg import preset
+from biped_mj.control.cpg import is_preset_file, preset
 from biped_mj.errors import BipedError, UsageError
 from biped_mj.reporting.markdown import results_table
 from biped_mj.reporting.results import compare_files, selection_table, summarise_run
@@ -45,6 +45,10 @@ def cmd_results(args) -> int:
             raise UsageError("--json: needs run directories, not --files")
         if not args.table:
             raise UsageError("--json: give --table NAME too")
+    if is_preset_file(args.cpg_preset):
+        raise UsageError(f"--cpg-preset {args.cpg_preset}: results compares with a shipped "
+                         "preset's grid results (cpg_<name>_<split>.csv in --cpg), so it "
+                         "takes a preset name, not a file")
     try:  # a preset the package knows, so that its results file name is one
         preset(args.cpg_preset)
     except BipedError as e:

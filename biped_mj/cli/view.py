@@ -11,6 +11,7 @@ from biped_mj.cli.common import (
     add_cpg_preset_arg,
     add_seconds_arg,
     controller_fields,
+    cpg_preset_arg,
     pipeline_line,
     run_config,
 )
@@ -33,13 +34,12 @@ def _view_args(p: argparse.ArgumentParser) -> None:
 def view_setup(args) -> tuple[dict, object, str | None]:
     """The suite task's keyword arguments, the controller factory (None for the CPG, which
     runs inside the physics) and the pipeline line, from the options; nothing opened."""
-    from biped_mj.control.cpg import preset
     from biped_mj.experiments.rollout import RolloutSpec, make_controller
 
     cfg = run_config(args)
     fields = controller_fields(args)
-    spec = RolloutSpec(config=cfg, cpg=preset(args.cpg_preset).with_overrides({"u0": cfg.u0}),
-                       **fields)  # fmt: skip
+    cpg = cpg_preset_arg(args.cpg_preset).with_overrides({"u0": cfg.u0})
+    spec = RolloutSpec(config=cfg, cpg=cpg, **fields)
     line = pipeline_line(spec)  # loads the networks (and checks them) before any window
     kw: dict = {"u0": cfg.u0, "mass_scale": cfg.mass_scale, "torque_limit": cfg.torque_limit,
                 "time_limit": args.seconds, "cpg": spec.controller == "cpg"}  # fmt: skip

@@ -137,25 +137,61 @@ class CPGParams:
     def load(cls, path: str | Path) -> CPGParams:
         """Read a JSON or TOML file holding the parameters (top level or under ``cpg``)."""
         path = Path(path)
-        text = path.read_text()
         try:
+            text = path.read_text()
             doc = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
-        except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+        except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
             raise BipedError(f"{path}: not a valid {path.suffix[1:] or 'json'} file: {e}") from e
-        return cls.from_dict(doc.get("cpg", doc))
+        params = doc.get("cpg", doc) if isinstance(doc, dict) else None
+        if not isinstance(params, dict):
+            raise BipedError(f"{path}: holds no CPG parameters (a table of them, at top level "
+                             "or under 'cpg')")
+        try:
+            return cls.from_dict(params)
+        except (TypeError, ValueError) as e:  # unknown names, values that are not numbers
+            raise BipedError(f"{path}: {e}") from None
 
 
 PRESET_DIR = Path(__file__).parent / "presets"
 
 
-def preset(name: str) -> CPGParams:
-    """A named parameter set: ``taga`` (the default, Taga's values) or a file in presets/."""
-    if name in ("taga", "default"):
+#: the suffixes of a preset file (:meth:`CPGParams.save` / :meth:`CPGParams.load`)
+PRESET_SUFFIXES = (".json", ".toml")
+
+
+def preset_names() -> list[str]:
+    """The shipped presets' names: ``taga`` and those of the files in presets/."""
+    return ["taga"] + sorted(p.stem for p in PRESET_DIR.glob("*.json"))
+
+
+def is_preset_file(name: str | Path) -> bool:
+    """Whether ``name`` means a preset file (a .json or .toml path, e.g. a ``tune-cpg``
+    output) rather than a shipped preset's name."""
+    text = str(name)
+    return Path(text).suffix.lower() in PRESET_SUFFIXES or "/" in text or "\\" in text
+
+
+def preset(name: str | Path) -> CPGParams:
+    """A parameter set by name or file: ``taga`` (the default, Taga's values), the name of a
+    file in presets/ (``wide``), or a preset file (.json or .toml, the parameters at top level
+    or under ``cpg``: what ``biped-mj tune-cpg --out`` writes)."""
+    text = str(name)
+    if text in ("taga", "default"):
         return CPGParams()
-    path = PRESET_DIR / f"{name}.json"
+    if is_preset_file(text):
+        path = Path(text)
+        if not path.is_file():
+            raise BipedError(f"CPG preset file {text!r}: no such file (a shipped preset is "
+                             f"named without a suffix: {', '.join(preset_names())})")
+        try:
+            return CPGParams.load(path)
+        except BipedError as e:
+            msg = str(e)
+            raise BipedError(msg if text in msg else f"CPG preset file {text}: {msg}") from None
+    path = PRESET_DIR / f"{text}.json"
     if not path.exists():
-        known = ["taga"] + sorted(p.stem for p in PRESET_DIR.glob("*.json"))
-        raise BipedError(f"unknown CPG preset {name!r} (known: {', '.join(known)})")
+        raise BipedError(f"unknown CPG preset {text!r} (known: {', '.join(preset_names())}; "
+                         "or a preset file, .json or .toml, e.g. a tune-cpg output)")
     return CPGParams.load(path)
 
 
