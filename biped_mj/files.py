@@ -172,6 +172,33 @@ def read_json(path: str | Path, what: str = "JSON file") -> Any:
         raise BipedError(f"{what} {path} is not valid JSON ({e})") from None
 
 
+def differences(saved: Any, now: Any, limit: int = 3, width: int = 60) -> str:
+    """Where two JSON-like documents differ, for a refused resume: ``"seconds: 3.0 (saved)
+    vs 2.0 (now)"``, nested keys dotted (``body.m1``), at most ``limit`` fields and a count of
+    the others; each value cut to ``width`` characters. '' when they are equal."""
+    found: list[tuple[str, Any, Any]] = []
+    missing = object()
+
+    def walk(a: Any, b: Any, key: str) -> None:
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in list(a) + [k for k in b if k not in a]:
+                walk(a.get(k, missing), b.get(k, missing), f"{key}.{k}" if key else str(k))
+        elif a != b:
+            found.append((key or "(the whole document)", a, b))
+
+    def shown(v: Any) -> str:
+        if v is missing:
+            return "absent"
+        text = json.dumps(v, default=str, sort_keys=True)
+        return text if len(text) <= width else text[: width - 3] + "..."
+
+    walk(saved, now, "")
+    parts = [f"{k}: {shown(a)} (saved) vs {shown(b)} (now)" for k, a, b in found[:limit]]
+    if len(found) > limit:
+        parts.append(f"and {len(found) - limit} more field(s)")
+    return ", ".join(parts)
+
+
 # ----------------------------------------------------------------------------- provenance
 
 

@@ -362,6 +362,55 @@ def test_sigterm_while_writing_a_video_leaves_no_temp_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+def test_ctrl_c_in_a_grid_says_a_rerun_resumes(tmp_path):
+    """Ctrl-C (SIGINT) mid-grid: exit 130, the message on a line of its own (not glued onto a
+    progress bar), saying that the finished chunks are kept and a rerun resumes; it does."""
+    (tmp_path / "cfg.csv").write_text("u0,ramp_deg\n" + "".join(
+        f"{u},0\n" for u in (4.0, 4.5, 5.0, 5.5, 6.0, 6.5)))  # fmt: skip
+    code = "import sys; from biped_mj.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "grid", "--configs", "cfg.csv", "--out", "o.csv",
+            "--seconds", "3", "--chunk", "1", "--threads", "1"]  # fmt: skip
+    proc = subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    parts = tmp_path / "o.csv.parts"
+    deadline = time.monotonic() + 240
+    seen = False
+    try:
+        while proc.poll() is None and time.monotonic() < deadline:
+            if any(parts.glob("done_*.json")):  # a finished configuration was kept
+                seen = True
+                proc.send_signal(signal.SIGINT)
+                break
+            time.sleep(0.01)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert seen, f"no finished chunk appeared (exit {proc.returncode}): {err}"
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert err.endswith("\ninterrupted; its finished chunks (o.csv.parts/) are kept: rerunning "
+                        "the same command resumes from them\n"), err  # fmt: skip
+    kept = len(list(parts.glob("done_*.json")))
+    assert kept >= 1 and not (tmp_path / "o.csv").exists()
+    done = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "6 configurations" in done.stdout and (tmp_path / "o.csv").is_file()
+    assert not parts.exists()  # the parts go once the results are written
+
+
+def test_datasets_build_offers_no_physics_mode(w, capsys):
+    """The data sets are recorded in the exact mode: build neither offers nor takes --physics."""
+    sub = next(a for a in make_parser()._actions if a.dest == "command")
+    build = next(a for a in sub.choices["datasets"]._actions if a.dest == "action")
+    help_text = build.choices["build"].format_help()
+    for flag in ("--physics", "--integrator", "--dt "):
+        assert flag not in help_text
+    assert "exact mode" in help_text
+    refused(["datasets", "build", "--out", "dd", "--physics", "fast"], w, capsys,
+            "unrecognized arguments: --physics fast")  # fmt: skip
+
+
 # ----------------------------------------------------------------------------- 9. hidden failures
 
 
@@ -470,7 +519,8 @@ def test_datasets_build_force_discards_only_a_build_of_other_settings(w, capsys)
     stamp = chunk.stat().st_mtime_ns
     refused_keeping(base + ["--seconds", "0.01", "--force"], capsys)  # same settings: resumed
     assert chunk.stat().st_mtime_ns == stamp
-    refused(base + ["--seconds", "0.02"], w, capsys, "dd/.build", "other settings", "--force")
+    refused(base + ["--seconds", "0.02"], w, capsys, "dd/.build", "other settings", "--force",
+            "seconds: 0.01 (saved) vs 0.02 (now)")  # fmt: skip
     refused_keeping(base + ["--seconds", "0.02", "--force"], capsys)  # other settings: discarded
     assert json.loads((w / "dd" / ".build" / "manifest.json").read_text())["seconds"] == 0.02
     assert sorted(p.name for p in (w / "dd").iterdir()) == [".build"]  # no data set file

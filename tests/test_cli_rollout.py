@@ -185,3 +185,45 @@ def test_bad_arguments_exit_2_without_writing(workdir, capsys, args, fragment):
     assert "error" in err and fragment in err, err
     assert "Traceback" not in captured.err
     assert list(workdir.iterdir()) == []  # no npz, no temp file
+
+
+def test_plot_alone_writes_only_the_png_and_names_it(workdir, capsys):
+    """``--plot`` without ``-o`` writes the PNG only; every file written is named."""
+    assert main(["rollout", *SHORT, "--plot", "gait.png"]) == 0
+    assert sorted(p.name for p in workdir.iterdir()) == ["gait.png"]
+    assert capsys.readouterr().out.rstrip().endswith("; wrote gait.png")
+    assert main(["rollout", *SHORT, "--plot", "g2.png", "-o", "t.npz"]) == 0
+    assert sorted(p.name for p in workdir.iterdir()) == ["g2.png", "gait.png", "t.npz"]
+    assert capsys.readouterr().out.rstrip().endswith(f"; wrote t.npz ({T} frames) and g2.png")
+    assert main(["rollout", *SHORT]) == 0  # nothing asked for: the trajectory, by default
+    assert (workdir / "traj.npz").is_file()
+    assert capsys.readouterr().out.rstrip().endswith(f"; wrote traj.npz ({T} frames)")
+
+
+def test_help_says_what_the_reference_engine_costs(capsys):
+    with pytest.raises(SystemExit):
+        main(["rollout", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "the NumPy reference is slow: about 8 s of CPU per simulated second" in text
+
+
+def test_rerun_command_is_one_that_works_here(tmp_path, monkeypatch):
+    """The printed viewer command: `rerun` when the PATH's rerun is this environment's, else
+    the environment's own (relative to the working folder when inside it)."""
+    import sys
+
+    from biped_mj.cli.common import rerun_command
+
+    env = tmp_path / "venv" / "bin"
+    env.mkdir(parents=True)
+    (env / "rerun").write_text("#!/bin/sh\n")
+    (env / "rerun").chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(env / "python"))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("PATH", str(tmp_path / "nowhere"))
+    assert rerun_command("out/walk.rrd") == "venv/bin/rerun out/walk.rrd"
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")  # outside the environment: its full path
+    assert rerun_command("a b.rrd") == f"{env / 'rerun'} 'a b.rrd'"
+    monkeypatch.setenv("PATH", str(env))  # activated: the plain name works
+    assert rerun_command("walk.rrd") == "rerun walk.rrd"

@@ -22,6 +22,7 @@ from biped_mj.files import (
     atomic_write_text,
     check_writable,
     command_line,
+    differences,
     plain,
     provenance,
     read_json,
@@ -168,6 +169,21 @@ def test_read_json_errors_name_the_file(tmp_path) -> None:
 
 
 # ----------------------------------------------------------------------------- provenance
+
+
+def test_differences_name_the_fields_not_the_documents() -> None:
+    saved = {"seconds": 3.0, "n": 5, "body": {"m1": 10.0, "l1": 0.5}, "engine": "mujoco"}
+    assert differences(saved, dict(saved)) == ""
+    assert differences(saved, {**saved, "seconds": 2.0}) == "seconds: 3.0 (saved) vs 2.0 (now)"
+    now = {**saved, "body": {"m1": 12.0, "l1": 0.5}, "engine": "reference", "chunk": 64}
+    assert differences(saved, now) == ('body.m1: 10.0 (saved) vs 12.0 (now), engine: "mujoco" '
+                                       '(saved) vs "reference" (now), chunk: absent (saved) vs '
+                                       "64 (now)")  # fmt: skip
+    many = {f"k{i}": i for i in range(10)}
+    text = differences(many, {k: v + 1 for k, v in many.items()}, limit=2)
+    assert text.endswith("and 8 more field(s)") and text.count("(saved)") == 2
+    long = differences({"x": list(range(100))}, {"x": []}, width=20)
+    assert long == "x: [0, 1, 2, 3, 4, 5... (saved) vs [] (now)"
 
 
 def test_provenance_fields() -> None:

@@ -319,15 +319,22 @@ def test_resume_refuses_parts_of_another_job(tmp_path, monkeypatch):
              progress=False)  # fmt: skip
     monkeypatch.setattr(grid_mod, "simulate", lambda *a, **k: pytest.fail("simulated"))
     monkeypatch.setattr(grid_mod, "_sweep_configs", lambda *a, **k: pytest.fail("simulated"))
-    for kw in ({"seconds": 0.06}, {"chunk": 1}, {"configs": CONFIGS[:3]},
-               {"configs": [CONFIGS[1], CONFIGS[0]]}, {"engine": "reference"}):  # fmt: skip
+    cases = [({"seconds": 0.06}, "seconds: 0.05 (saved) vs 0.06 (now)"),
+             ({"chunk": 1}, "chunk: 2 (saved) vs 1 (now)"),
+             ({"configs": CONFIGS[:3]}, "n: 2 (saved) vs 3 (now), configs_sha256: "),
+             ({"configs": [CONFIGS[1], CONFIGS[0]]}, "configs_sha256: "),
+             ({"engine": "reference"}, 'engine: "mujoco" (saved) vs "reference" (now)')]
+    for kw, named in cases:
         args = {"configs": CONFIGS[:2], "seconds": 0.05, "chunk": 2, **kw}
-        with pytest.raises(ValueError, match="different job"):
+        with pytest.raises(ValueError, match="another job") as e:
             run_grid(args.pop("configs"), cpg_factory(), _sweep(**args), EXACT, parts_dir=parts,
                      progress=False)  # fmt: skip
+        # the field that differs and the ways out, not the whole manifest
+        assert named in str(e.value) and "--no-resume" in str(e.value), str(e.value)
+        assert len(str(e.value)) < 400, str(e.value)
     described = cpg_factory()
     described.description = {"controller": "cpg", "p_af": 10.0}
-    with pytest.raises(ValueError, match="different job"):
+    with pytest.raises(ValueError, match="another job"):
         run_grid(CONFIGS[:2], described, _sweep(seconds=0.05), EXACT, parts_dir=parts,
                  progress=False)  # fmt: skip
 
@@ -338,7 +345,7 @@ def test_resume_refuses_parts_of_other_cpg_params(tmp_path, monkeypatch):
              progress=False)  # fmt: skip
     monkeypatch.setattr(grid_mod, "simulate", lambda *a, **k: pytest.fail("simulated"))
     monkeypatch.setattr(grid_mod, "_sweep_configs", lambda *a, **k: pytest.fail("simulated"))
-    with pytest.raises(ValueError, match="different job"):
+    with pytest.raises(ValueError, match=r"controller.p_af: 100.0 \(saved\) vs 10.0 \(now\)"):
         run_grid(CONFIGS[:2], cpg_factory(CPGParams(p_af=10.0)), _sweep(seconds=0.05), EXACT,
                  parts_dir=parts, progress=False)  # fmt: skip
 

@@ -299,8 +299,14 @@ def test_pipeline_checks_channels(runs) -> None:
         TorqueNN(runs["position"], CONFIGS[:1])
     with pytest.raises(ValueError, match="replacement"):
         make_factory("nn+nn", runs["position"])
-    with pytest.raises(ValueError, match="position network"):
+    with pytest.raises(ValueError, match="position network") as e:
         make_factory("nn+pid", runs["torque"])
+    # where the checkpoint belongs, not its 32 input names
+    assert "is the torque pipeline's network (the --checkpoint of torque), trained on the " \
+        "'torque' data set, not the position network of nn+pid" in str(e.value)
+    assert "Feed1" not in str(e.value) and len(str(e.value)) < 300
+    with pytest.raises(ValueError, match="not the PID replacement of nn\\+nn"):
+        make_factory("nn+nn", runs["position"], runs["torque"])
 
 
 def test_position_reference_matches_sequence_forward(runs) -> None:

@@ -9,7 +9,7 @@ from biped_mj.cli import main
 from biped_mj.control.cpg import CPGParams
 
 
-def test_tiny_search_and_resume(tmp_path):
+def test_tiny_search_and_resume(tmp_path, capsys):
     out = tmp_path / "my_cpg.json"
     base = ["tune-cpg", "--out", str(out), "--popsize", "2", "--seconds", "0.1", "--u0", "4.5",
             "--ramps=0"]  # fmt: skip
@@ -21,7 +21,10 @@ def test_tiny_search_and_resume(tmp_path):
     CPGParams.load(out)  # loadable as a preset file
     assert main(base + ["--generations", "2"]) == 0  # resumes: one more generation
     assert len(json.loads(out.read_text())["provenance"]["history"]) == 3
+    capsys.readouterr()
     assert main(base + ["--generations", "2", "--popsize", "3"]) == 2  # other settings: refused
+    err = capsys.readouterr().err
+    assert "popsize: 2 (saved) vs 3 (now)" in err and "--no-resume" in err and len(err) < 400
 
 
 def test_tuned_preset_file_drives_a_rollout(tmp_path, capsys, monkeypatch):

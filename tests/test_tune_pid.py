@@ -111,8 +111,9 @@ def test_tune_pid_report(data, tmp_path, capsys) -> None:
     assert all(math.isfinite(g) and g >= 0 for g in gains)
     if tuned["walks"] == paper:  # nothing beat the paper's gains: they are kept
         assert gains == (DEFAULT_PID["kp"], DEFAULT_PID["ki"], DEFAULT_PID["kd"])
-    # the last stdout line is the report itself
-    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == report
+    # stdout ends with the report itself and the file written
+    *_, shown, wrote = capsys.readouterr().out.strip().splitlines()
+    assert json.loads(shown) == report and wrote == f"wrote {out}"
 
     # the report's walks are those of its gains on the same two patterns (first and last)
     _, refs, cols = read_dataset(data["position"]).physical("train")

@@ -26,6 +26,7 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 #: the user's own MUJOCO_GL (None: unset). Commands render off-screen through EGL by default;
 #: ``view`` opens windows, for which dm_control needs GLFW (see biped_mj.cli.view).
@@ -114,11 +115,35 @@ def main(argv: list[str] | None = None) -> int:
         print(f"biped-mj {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(f"\ninterrupted{_resume_note(args)}", file=sys.stderr)  # off a progress bar's line
         return 130
     except Terminated:
-        print("terminated", file=sys.stderr)
+        print(f"\nterminated{_resume_note(args)}", file=sys.stderr)
         return 143
+
+
+def _resume_note(args) -> str:
+    """What an interrupted command kept and that rerunning it resumes ('' for a command that
+    does not resume, or one run with --no-resume)."""
+    if getattr(args, "no_resume", False):
+        return "; it ran with --no-resume, so a rerun starts afresh"
+    cmd = args.command
+    out = getattr(args, "out", None)
+    if cmd in ("grid", "eval") and not getattr(args, "select", None):
+        kept = f"its finished chunks ({out}.parts/)" if out else None
+    elif cmd == "eval":
+        kept = "the results of the checkpoints already evaluated (--eval-dir, default RUN/eval)"
+    elif cmd == "tune-cpg":
+        kept = f"its finished generations ({out}.state.pkl)"
+    elif cmd == "datasets" and getattr(args, "action", None) == "build":
+        kept = f"its finished chunks ({Path(out) / '.build'}/)"
+    elif cmd == "train":
+        kept = "the checkpoints in its run directory"
+    elif cmd == "robustness":
+        kept = f"its finished cells ({args.root}) and chunks ({args.parts})"
+    else:
+        return ""
+    return f"; {kept} are kept: rerunning the same command resumes from them" if kept else ""
 
 
 def _one_line(e: BaseException) -> str:

@@ -240,10 +240,16 @@ def add_out_arg(p: argparse.ArgumentParser, help: str, default: str | None = Non
     p.add_argument("--out", "-o", default=default, required=required, help=help)
 
 
+#: what the reference engine costs, for the help of the commands that offer it (measured
+#: on this project's 2-core machine: a 2 s rollout in 16-18 s of CPU, mujoco's in about 1 s)
+REFERENCE_COST = ("the NumPy reference is slow: about 8 s of CPU per simulated second for one "
+                  "rollout, 10-20x mujoco's")
+
+
 def add_engine_arg(p: argparse.ArgumentParser,
                    engines: tuple[str, ...] = ("mujoco", "reference")) -> None:  # fmt: skip
     p.add_argument("--engine", choices=engines, default="mujoco",
-                   help="mujoco, or the reference engine (the exact mode only)"
+                   help=f"mujoco, or the reference engine (the exact mode only; {REFERENCE_COST})"
                    if "reference" in engines else None)  # fmt: skip
 
 
@@ -406,6 +412,47 @@ def pipeline_line(spec) -> str | None:
     if d.get("pid"):
         text += " + PID " + ", ".join(f"{k}={v}" for k, v in d["pid"].items())
     return f"{spec.controller}: {text}"
+
+
+def verdict_text(record: dict) -> str:
+    """A run's verdict from its success record: ``walks``, ``fails (low_hip at 1.58 s)``, or
+    ``fails (slow)`` (decided at the end of the run)."""
+    if record["success"]:
+        return "walks"
+    if record["reason"] == "slow":
+        return "fails (slow)"
+    return f"fails ({record['reason']} at {float(record['t_fail']):.2f} s)"
+
+
+def failures_text(rows) -> str:
+    """The failed runs of result rows by reason, most frequent first ("failures: low_hip 12,
+    jump 3"), or "no failures"; a walk (reason ``ok``) is no failure."""
+    from collections import Counter
+
+    counts = Counter(r["reason"] for r in rows if r["reason"] != "ok")
+    if not counts:
+        return "no failures"
+    return "failures: " + ", ".join(f"{k} {v}" for k, v in counts.most_common())
+
+
+def rerun_command(path: str | Path) -> str:
+    """The shell command that opens a .rrd file from here: ``rerun FILE`` when the ``rerun``
+    on PATH is this environment's, else the one beside this Python (a virtual environment's
+    ``bin/rerun``, relative to the working folder when it is inside it)."""
+    import os
+    import shlex
+    import shutil
+
+    here = Path(sys.executable).parent / "rerun"
+    on_path = shutil.which("rerun")
+    if not here.is_file() or (on_path and os.path.samefile(on_path, here)):
+        program = "rerun"
+    else:
+        try:
+            program = str(here.relative_to(Path.cwd()))
+        except ValueError:
+            program = str(here)
+    return f"{shlex.quote(program)} {shlex.quote(str(path))}"
 
 
 def progress_bar(total: int, desc: str):

@@ -11,11 +11,9 @@ from biped_mj.cli.common import (
     add_chunk_arg,
     add_model_args,
     add_out_arg,
-    add_physics_args,
     add_seconds_arg,
     build_model_params,
     limit_option,
-    physics_from_args,
     positive_float,
     read_limits_file,
     read_pid_json,
@@ -30,7 +28,10 @@ from biped_mj.files import check_writable, check_writable_dir, command_line
 
 def _args(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="action", required=True)
-    b = sub.add_parser("build", help="build torque.h5, position.h5 and pid.h5")
+    b = sub.add_parser("build", help="build torque.h5, position.h5 and pid.h5",
+                       description="Record the CPG's patterns and build the data sets, in the "
+                       "exact mode (RK4 at 1e-4 s: the decimation filter is designed for "
+                       "10 kHz): there is no physics mode to choose.")
     add_out_arg(b, "output directory", default="data")
     for split in ("train", "val", "test"):
         b.add_argument(f"--configs-{split}", default=None,
@@ -66,8 +67,7 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="also write the sweep's verdicts as grid CSVs and maps into this dir")
     b.add_argument("--force", action="store_true",
                    help="discard a partial build (<out>/.build) made with other settings")
-    add_physics_args(b)
-    add_model_args(b)
+    add_model_args(b)  # no --physics: the data sets are recorded in the exact mode only
     i = sub.add_parser("info", help="summarise a data set file")
     i.add_argument("path")
     c = sub.add_parser("clip", help="copy a data set with its torque targets clipped (Table 10)")
@@ -101,10 +101,6 @@ def cmd_datasets(args) -> int:
                 raise UsageError(f"--out-pid must end in .h5, got {args.out_pid!r}")
     if args.grid_results:
         check_writable_dir(args.grid_results, "--grid-results")
-    if not physics_from_args(args).is_exact:
-        raise UsageError("the data sets are recorded in the exact mode (RK4 at 1e-4 s: the "
-                         "decimation filter is designed for 10 kHz); drop --physics, "
-                         "--integrator and --dt")
     splits = tuple(s.strip() for s in args.splits.split(","))
     bad = [s for s in splits if s not in ("train", "val", "test")]
     if bad or "train" not in splits or len(set(splits)) != len(splits):

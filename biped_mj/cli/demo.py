@@ -19,6 +19,7 @@ from biped_mj.cli.common import (
     build_model_params,
     physics_from_args,
     positive_float,
+    rerun_command,
     run_config,
 )
 from biped_mj.cli.registry import register
@@ -71,6 +72,6 @@ def cmd_demo(args) -> int:
     t0 = time.time()
     save_rrd(traj, out / "walk.rrd")
     print(f"wrote {out / 'walk.mp4'}  (play it: any video player, e.g. `mpv {out / 'walk.mp4'}`)")
-    print(f"wrote {out / 'walk.rrd'}  (open it: `.venv/bin/rerun {out / 'walk.rrd'}`; "
+    print(f"wrote {out / 'walk.rrd'}  (open it: `{rerun_command(out / 'walk.rrd')}`; "
           f"logged in {time.time() - t0:.2f} s)")
     return 0

@@ -33,6 +33,7 @@ from biped_mj.cli.common import (
     add_pid_args,
     add_sweep_args,
     build_model_params,
+    failures_text,
     fixed_settings,
     grid_name,
     physics_from_args,
@@ -211,12 +212,9 @@ def cmd_eval(args) -> int:
                                    f"{args.pipeline} {label}",
                                    Path(args.map) if args.map else None,
                                    reuse=False, progress=sys.stderr.isatty())  # fmt: skip
-    from collections import Counter
-
     sc = score(rows)
-    counts = Counter(r["reason"] for r in rows)
     print(score_line(f"{args.pipeline} on {label}", sc, wall, False)
-          + f"; failures: {dict(counts)}; wrote {out}" + (f" and {args.map}" if args.map else ""))
+          + f"; {failures_text(rows)}; wrote {out}" + (f" and {args.map}" if args.map else ""))
     if args.mse:
         record: dict[str, Any] = {"provenance": provenance(), "networks": []}
         for i, n in enumerate([net] + ([rep] if rep else [])):

@@ -13,6 +13,7 @@ from biped_mj.cli.common import (
     add_out_arg,
     add_sweep_args,
     build_model_params,
+    failures_text,
     fixed_settings,
     grid_name,
     physics_from_args,
@@ -57,8 +58,6 @@ def grid_configs_from_args(args) -> tuple[list, dict]:
 @register("grid", _grid_args)
 def cmd_grid(args) -> int:
     """Run the success test on every configuration of a grid (or a CSV of configurations)."""
-    from collections import Counter
-
     from biped_mj.experiments.grid import cpg_factory, run_grid, write_results
     from biped_mj.viz.maps import success_map
 
@@ -94,10 +93,9 @@ def cmd_grid(args) -> int:
     if args.map:
         title = f"{args.engine} {args.controller} {args.grid or Path(args.configs).stem}"
         success_map(res.rows, args.map, title)
-    counts = Counter(r["reason"] for r in res.rows)
     print(f"{args.engine} {args.controller} on {len(cfgs)} configurations: "
           f"{int(res.success.sum())} walk ({100 * res.rate:.2f} %) in {res.wall_seconds:.0f} s; "
-          f"failures: {dict(counts)}; wrote {out}" + (f" and {args.map}" if args.map else ""))
+          f"{failures_text(res.rows)}; wrote {out}" + (f" and {args.map}" if args.map else ""))
     if parts and parts.exists():
         import shutil
 

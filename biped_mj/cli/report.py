@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from biped_mj.cli.common import add_out_arg
 from biped_mj.cli.registry import register
@@ -44,6 +45,7 @@ def cmd_report(args) -> int:
     for status in done["status"].values():
         counts[status] = counts.get(status, 0) + 1
     print(f"wrote {done['report']} and {len(done['figures'])} figures"
+          + (f" in {Path(done['figures'][0]).parent}" if done["figures"] else "")
           + (f"; updated {done['readme']}" if done["readme"] else "") + ": "
           + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
     return 0
@@ -65,8 +67,6 @@ def _seeds_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_seeds(args) -> int:
     """Each shipped network beside its protocol's other training seeds (train/seeds.sh)."""
-    from pathlib import Path
-
     from biped_mj.files import check_writable
     from biped_mj.reporting.seeds import write
 

@@ -77,9 +77,16 @@ def cmd_results(args) -> int:
             doc = selection_table(rows, args.table, command_line())
             atomic_write_text(args.json, json.dumps(doc, indent=1) + "\n")
     print(text, end="")
+    wrote = []
     if args.out:
         atomic_write_text(args.out, text)
-        print(f"wrote {args.out}")
+        wrote.append(str(args.out))
+    if args.json:
+        wrote.append(str(args.json))
+    if args.maps:
+        wrote.append(f"the comparison maps (PNG) in {args.maps}")
+    if wrote:
+        print(f"wrote {', '.join(wrote)}")
     return 0
 
 

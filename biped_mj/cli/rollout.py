@@ -19,6 +19,7 @@ from biped_mj.cli.common import (
     pipeline_line,
     progress_bar,
     run_config,
+    verdict_text,
 )
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
@@ -31,10 +32,16 @@ def _rollout_args(p: argparse.ArgumentParser) -> None:
     add_config_args(p)
     add_seconds_arg(p, default=3.0, help="simulated time (s)")
     p.add_argument("--every", type=int, default=10, help="record every N physics steps")
-    add_out_arg(p, "trajectory .npz", default="traj.npz")
-    p.add_argument("--plot", default=None, help="also draw the gait (hip, feet, angles) to a PNG")
+    add_out_arg(p, f"trajectory .npz (default {DEFAULT_OUT}, unless --plot alone is asked "
+                "for)")
+    p.add_argument("--plot", default=None,
+                   help="draw the gait (hip, feet, angles) to a PNG (with -o, the trajectory "
+                        "too)")  # fmt: skip
     add_physics_args(p)
     add_model_args(p)
+
+
+DEFAULT_OUT = "traj.npz"
 
 
 @register("rollout", _rollout_args)
@@ -42,12 +49,14 @@ def cmd_rollout(args) -> int:
     """Simulate one configuration with either engine and save the trajectory (.npz)."""
     from biped_mj.experiments.rollout import RolloutSpec, run, save_npz
 
-    out = Path(args.out)
-    if out.suffix != ".npz":
+    # the trajectory is written when asked for, or by default when nothing else is
+    out = Path(args.out) if args.out else (None if args.plot else Path(DEFAULT_OUT))
+    if out is not None and out.suffix != ".npz":
         raise UsageError(f"--out must end in .npz, got {args.out!r}")
     if args.plot and Path(args.plot).suffix != ".png":
         raise UsageError(f"--plot must end in .png, got {args.plot!r}")
-    check_writable(out, "--out")  # before any simulation
+    if out is not None:
+        check_writable(out, "--out")  # before any simulation
     if args.plot:
         check_writable(args.plot, "--plot")
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
@@ -61,13 +70,16 @@ def cmd_rollout(args) -> int:
     bar = progress_bar(int(round(spec.seconds / spec.dt)), f"{args.engine} rollout")
     traj, res = run(spec, progress=bar.update)
     bar.close()
-    save_npz(out, traj)
+    wrote = []
+    if out is not None:
+        save_npz(out, traj)
+        wrote.append(f"{out} ({len(traj['t'])} frames)")
     if args.plot:
         from biped_mj.viz.plots import gait_plot
 
         gait_plot(traj, args.plot)
+        wrote.append(str(args.plot))
     r = res.success.to_records()[0]
-    print(f"{args.engine}: {'walks' if r['success'] else 'fails (' + r['reason'] + ')'}; "
-          f"mean speed {r['mean_speed']:.3f} m/s, min hip height {r['min_height']:.3f} m; "
-          f"wrote {out} ({len(traj['t'])} frames)")  # fmt: skip
+    print(f"{args.engine}: {verdict_text(r)}; mean speed {r['mean_speed']:.3f} m/s, min hip height "
+          f"{r['min_height']:.3f} m; wrote {' and '.join(wrote)}")  # fmt: skip
     return 0

@@ -124,7 +124,8 @@ def cmd_stability(args) -> int:
 
         limit_cycles_plot({_label(doc): doc["cycle"]}, args.plot)
     print(f"eigenvalues {[complex(*z) for z in doc['eigenvalues']]}, moduli "
-          f"{[round(m, 4) for m in doc['moduli']]}; wrote {args.out}")  # fmt: skip
+          f"{[round(m, 4) for m in doc['moduli']]}; wrote {args.out}"
+          + (f" and {args.plot}" if args.plot else ""))  # fmt: skip
     return 0
 
 

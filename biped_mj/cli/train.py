@@ -247,7 +247,9 @@ def cmd_train(args) -> int:
     val = last.get("val_loss")
     print(f"epoch {ckpt['epoch']}: loss {ckpt['loss']:.6g}"
           + (f", val loss {val:.6g}" if val is not None else "")
-          + f"; {wall:.1f} s; wrote {path} and {out / 'log.csv'}")  # fmt: skip
+          + f"; {wall:.1f} s; wrote {out / 'log.csv'} and the checkpoints "
+          f"{out / 'ckpt_epoch*.pt'} (every {args.save_every} epoch(s), the last {path})")
+
     return 0
 
 
@@ -330,7 +332,9 @@ def cmd_aggregate(args) -> int:
     for r in doc["rounds"]:
         print(f"round {r['round']}: {out / r['checkpoint']} ({r['patterns']} training patterns, "
               f"{r['added']} added)")  # fmt: skip
-    print(f"{time.time() - t0:.1f} s; wrote {out / 'aggregate.json'}")
+    print(f"{time.time() - t0:.1f} s; wrote {out / 'aggregate.json'} and the rounds' folders "
+          f"{out / 'round_*'}/ (checkpoints and selected.pt; from round 1 on, the rollouts' "
+          "data.h5)")
     return 0
 
 

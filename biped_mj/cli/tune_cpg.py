@@ -70,6 +70,8 @@ def cmd_tune(args) -> int:
     state = tune(out, settings, base, body, opts, resume=not args.no_resume, nthread=args.threads)
     print(json.dumps({"preset": str(out), "score": state.best_score,
                       "generations": state.generation}))  # fmt: skip
+    print(f"wrote {out} (use it as --cpg-preset {out}) and {out}.state.pkl (the search's "
+          "state: a rerun with more --generations continues it)")
     return 0
 
 

@@ -116,6 +116,7 @@ def cmd_tune_pid(args) -> int:
                        "walks": best_n}  # fmt: skip
     atomic_write_text(Path(args.out), json.dumps(report, indent=1))
     print(json.dumps(report))
+    print(f"wrote {args.out}")
     return 0
 
 

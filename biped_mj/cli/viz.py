@@ -18,6 +18,7 @@ from biped_mj.cli.common import (
     physics_from_args,
     pipeline_line,
     positive_float,
+    rerun_command,
     run_config,
 )
 from biped_mj.cli.registry import register
@@ -98,7 +99,7 @@ def cmd_rerun(args) -> int:
                  active_tab=args.tab)
         frames = " + ".join(str(len(t["t"])) for t in trajs)
         print(f"wrote {args.out} ({', '.join(labels)}: {frames} frames, "
-              f"{time.time() - t0:.2f} s); open it with: rerun {args.out}")  # fmt: skip
+              f"{time.time() - t0:.2f} s); open it with: {rerun_command(args.out)}")  # fmt: skip
     if args.spawn:
         spawn(trajs, world_frame=not args.slope_frame, labels=labels)
     return 0

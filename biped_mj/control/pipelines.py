@@ -201,20 +201,26 @@ class LoadedNet:
                 return ds[sub][key]
         return default
 
-    def require(self, what: str, inputs: Sequence[str], outputs: Sequence[str]) -> None:
-        """ValueError unless the network reads only ``inputs`` channels and writes exactly
-        the ``outputs`` channels (any order)."""
+    def require(self, what: str, inputs: Sequence[str], outputs: Sequence[str],
+                scenario: str) -> None:  # fmt: skip
+        """BipedError unless the network reads only ``inputs`` channels and writes exactly
+        the ``outputs`` channels (any order); ``scenario`` is the data set such a network is
+        trained on. The message says where the checkpoint belongs, not every channel."""
         extra = [c for c in self.input_names if c not in inputs]
-        if extra or len(set(self.input_names)) != len(self.input_names):
-            raise BipedError(
-                f"checkpoint {self.path} reads inputs {list(self.input_names)}; {what} provides "
-                f"{list(inputs)} (a {self.metadata.get('scenario', '?')!r} network?)"
-            )
-        if sorted(self.output_names) != sorted(outputs):
-            raise BipedError(
-                f"checkpoint {self.path} writes {list(self.output_names)}; {what} needs "
-                f"{list(outputs)} (a {self.metadata.get('scenario', '?')!r} network?)"
-            )
+        reads = not extra and len(set(self.input_names)) == len(self.input_names)
+        if reads and sorted(self.output_names) == sorted(outputs):
+            return
+        have = self.metadata.get("scenario")
+        if have in BELONGS and have != scenario:
+            raise BipedError(f"checkpoint {self.path} is {BELONGS[have]}, trained on the "
+                             f"{have!r} data set, not {BELONGS[scenario]}")  # fmt: skip
+        if not reads:
+            raise BipedError(f"checkpoint {self.path} reads {_channels(self.input_names)}; "
+                             f"{what} provides {_channels(inputs)} (it needs "
+                             f"{BELONGS[scenario]}, trained on the {scenario!r} data set)")
+        raise BipedError(f"checkpoint {self.path} writes {_channels(self.output_names)}; "
+                         f"{what} needs {_channels(outputs)} ({BELONGS[scenario]}, trained on "
+                         f"the {scenario!r} data set)")  # fmt: skip
 
     def output_index(self, names: Sequence[str]) -> np.ndarray:
         """Columns of the network's outputs holding ``names``, in that order."""
@@ -224,6 +230,22 @@ class LoadedNet:
         return {"path": str(self.path), "epoch": self.epoch,
                 "scenario": self.metadata.get("scenario"),
                 "created": self.info.get("created")}  # fmt: skip
+
+
+#: where a network of each training scenario goes on the command line
+BELONGS = {
+    "torque": "the torque pipeline's network (the --checkpoint of torque)",
+    "position": "the position network of nn+pid and nn+nn (their --checkpoint)",
+    "pid": "the PID replacement of nn+nn (its --replacement)",
+}
+
+
+def _channels(names: Sequence[str]) -> str:
+    """A channel list in short: ``4 channels (theta1, theta2, theta3, theta4)``, or the first
+    and last three of a longer one."""
+    names = list(names)
+    shown = names if len(names) <= 6 else [*names[:3], "...", *names[-3:]]
+    return f"{len(names)} channels ({', '.join(shown)})"
 
 
 def as_loaded(net: LoadedNet | str | os.PathLike[str]) -> LoadedNet:
@@ -282,7 +304,7 @@ class TorqueNN:
 
     def __init__(self, checkpoint, configs: Sequence[Any]) -> None:
         self.net = as_loaded(checkpoint)
-        self.net.require("the torque pipeline", TORQUE_INPUTS, TORQUES)
+        self.net.require("the torque pipeline", TORQUE_INPUTS, TORQUES, "torque")
         self.n = len(configs)
         self.u0 = np.array([float(c.u0) for c in configs])
         self.ctrl = self.net.controller(self.n)
@@ -368,7 +390,7 @@ class PositionReference:
 
     def __init__(self, checkpoint, configs: Sequence[Any], mode: str = "linear") -> None:
         self.net = as_loaded(checkpoint)
-        self.net.require("the position network", POSITION_INPUTS, ANGLES)
+        self.net.require("the position network", POSITION_INPUTS, ANGLES, "position")
         self.mode = mode
         self.n = len(configs)
         full = np.array([[float(c.u0), float(c.ramp_deg), 1.0] for c in configs]).reshape(-1, 3)
@@ -471,7 +493,7 @@ class PositionNNNN:
     def __init__(self, position_checkpoint, replacement_checkpoint, configs: Sequence[Any]) -> None:
         self.reference = PositionReference(position_checkpoint, configs)
         self.net = as_loaded(replacement_checkpoint)
-        self.net.require("the PID-replacement pipeline", PID_INPUTS, TORQUES)
+        self.net.require("the PID replacement", PID_INPUTS, TORQUES, "pid")
         self.n = len(configs)
         self.ctrl = self.net.controller(self.n)
         self._in_idx = np.array([PID_INPUTS.index(c) for c in self.net.input_names])
@@ -533,7 +555,7 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
     if pipeline == "torque":
         if replacement is not None:
             raise BipedError("the torque pipeline takes no replacement network")
-        net.require("the torque pipeline", TORQUE_INPUTS, TORQUES)
+        net.require("the torque pipeline", TORQUE_INPUTS, TORQUES, "torque")
 
         def make(configs):
             return TorqueNN(net, configs)
@@ -545,7 +567,7 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
             pid = rec[1]  # the PID this network was selected with
             desc["pid_source"] = str(rec[0])
         settings = resolve_pid_settings(pid)
-        net.require("the position network", POSITION_INPUTS, ANGLES)
+        net.require("the position network", POSITION_INPUTS, ANGLES, "position")
         desc["pid"] = settings
 
         def make(configs):
@@ -554,9 +576,9 @@ def make_factory(pipeline: str, checkpoint, replacement=None, pid: dict | None =
     else:
         if replacement is None:
             raise BipedError("the nn+nn pipeline needs a replacement network (--replacement)")
-        net.require("the position network", POSITION_INPUTS, ANGLES)
+        net.require("the position network", POSITION_INPUTS, ANGLES, "position")
         rep = as_loaded(replacement)
-        rep.require("the PID-replacement pipeline", PID_INPUTS, TORQUES)
+        rep.require("the PID replacement", PID_INPUTS, TORQUES, "pid")
         desc["replacement"] = rep.describe()
 
         def make(configs):

@@ -489,7 +489,7 @@ def round_dir(out: Path, r: int) -> Path:
 
 
 def _load_manifest(plan: AggregationPlan, settings: dict[str, Any]) -> dict[str, Any]:
-    from biped_mj.files import read_json
+    from biped_mj.files import differences, read_json
 
     path = Path(plan.out) / MANIFEST
     if not path.exists():
@@ -500,9 +500,9 @@ def _load_manifest(plan: AggregationPlan, settings: dict[str, Any]) -> dict[str,
     old = json.loads(json.dumps(doc.get("settings")))
     new = json.loads(json.dumps(settings))
     if old != new:
-        keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-        raise BipedError(f"{plan.out} holds an aggregation run with other settings (differs in "
-                         f"{', '.join(keys)}); use a new --out")  # fmt: skip
+        raise BipedError(f"{plan.out} holds an aggregation run with other settings "
+                         f"({differences(old, new)}); rerun with those or use a new "
+                         "--out")  # fmt: skip
     return doc
 
 

@@ -222,6 +222,8 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
         if grid_results is not None:
             _write_grid_results(grid_results, split, cfgs, data[split]["table"], cpg_params,
                                 seconds, command)  # fmt: skip
+            log(f"wrote {grid_results / f'cpg_mujoco_{split}.csv'} and "
+                f"{grid_results / f'cpg_mujoco_{split}.png'}")
     if "train" in data and not data["train"]["walked"]:
         raise BipedError(f"the CPG walks on none of the {len(grids['train'])} training "
                          f"configurations in {seconds:g} s: no patterns to build the data sets "
@@ -279,6 +281,8 @@ def build(out: Path, grids: dict[str, list], cpg_params, body, options, seconds:
                              ["rad"] * 8, ["N m"] * 6, s_in, s_out, meta=meta,
                              command=command, overwrite=True)  # fmt: skip
         log(f"wrote {path}")
+    log(f"the recorded CPG patterns stay in {work} (a later build of the same settings reuses "
+        "them)")
     summary["wall_seconds"] = round(time.time() - t0, 1)
     return summary
 
@@ -311,21 +315,26 @@ def _check_manifest(work: Path, manifest: dict, force: bool = False) -> None:
     refused, or discarded with ``force`` (a partial build of the same settings is kept)."""
     import shutil
 
-    from biped_mj.files import atomic_write_text, plain, read_json
+    from biped_mj.files import atomic_write_text, differences, plain, read_json
 
     manifest = plain(manifest, default=str)
     path = work / "manifest.json"
     if work.exists():
+        old = None
         try:
-            same = path.exists() and read_json(path, "partial build manifest") == manifest
+            old = read_json(path, "partial build manifest") if path.exists() else None
+            same = old == manifest
         except BipedError:
             if not force:
                 raise
             same = False
         if not same and any(work.iterdir()):
             if not force:
-                raise BipedError(f"{work} holds a partial build with other settings; delete it, "
-                                 "or pass --force to discard it")  # fmt: skip
+                why = (f" ({differences(old, manifest)})" if isinstance(old, dict)
+                       else " (no manifest)")  # fmt: skip
+                raise BipedError(f"{work} holds a partial build with other settings{why}; "
+                                 "rerun with those, delete it, or pass --force to discard "
+                                 "it")  # fmt: skip
             shutil.rmtree(work)  # other settings: discarded, never mixed in
     work.mkdir(exist_ok=True)
     if not path.exists():

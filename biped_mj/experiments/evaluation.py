@@ -547,7 +547,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
     log(f"selected epoch {b_epoch} ({src.name}): "
           + ", ".join(f"{lb} {100 * s['rate']:.2f} %" for lb, s in final_scores.items())
           + f"; wrote {table}, {plot}, {run_dir / 'selected.pt'}, {run_dir / 'selected.json'} "
-          f"in {time.time() - t_all:.1f} s")  # fmt: skip
+          f"and the per-checkpoint results in {eval_dir} in {time.time() - t_all:.1f} s")
     return doc
 
 

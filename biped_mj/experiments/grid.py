@@ -35,7 +35,7 @@ import numpy as np
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import simulate
 from biped_mj.experiments.success import SuccessCriteria
-from biped_mj.files import atomic_path, atomic_write_text, plain, read_json
+from biped_mj.files import atomic_path, atomic_write_text, differences, plain, read_json
 from biped_mj.physics.config import CONFIG_COLUMNS, Physics, RunConfig, make_engine
 from biped_mj.physics.params import DT, BodyParams, Options
 
@@ -430,8 +430,9 @@ def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory,
         old = read_json(manifest, "resume manifest")
         if old != desc:
             raise BipedError(
-                f"{parts} holds partial results of a different job ({old}); delete it, pass "
-                "--no-resume or use another --out"
+                f"{parts} holds partial results of another job ({differences(old, desc)}); "
+                "rerun with the settings it was made with, pass --no-resume to start afresh, "
+                "or use another --out"
             )
     return desc
 

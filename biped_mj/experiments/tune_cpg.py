@@ -28,7 +28,7 @@ import numpy as np
 
 from biped_mj import __version__
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_write_bytes, check_writable, plain, provenance
+from biped_mj.files import atomic_write_bytes, check_writable, differences, plain, provenance
 from biped_mj.physics.config import Physics, RunConfig
 
 #: parameters searched by default (the rest of the CPG stays at its preset's values)
@@ -166,8 +166,10 @@ def tune(
         import dataclasses
 
         if dataclasses.replace(state.settings, generations=settings.generations) != settings:
-            raise BipedError(f"{state_path} was made with other settings ({state.settings}); "
-                             "delete it or pass --no-resume")  # fmt: skip
+            diff = differences(plain(dataclasses.asdict(state.settings), default=str),
+                               plain(dataclasses.asdict(settings), default=str))  # fmt: skip
+            raise BipedError(f"{state_path} was made with other settings ({diff}); rerun "
+                             "with those, delete it or pass --no-resume")  # fmt: skip
         state.settings = settings  # more generations than before is allowed
         log(f"resuming at generation {state.generation} (best score {state.best_score:.4f})")
     else:
