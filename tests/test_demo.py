@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import imageio_ffmpeg
-
 from biped_mj.cli import main
+from biped_mj.viz.video import setup_mediapy
+
+mediapy = setup_mediapy()
 
 
 def test_demo_writes_video_and_recording(tmp_path, capsys):
@@ -13,6 +14,6 @@ def test_demo_writes_video_and_recording(tmp_path, capsys):
     assert rc == 0
     text = capsys.readouterr().out
     assert "verdict:" in text and "mean forward speed" in text and "walk.rrd" in text
-    frames, secs = imageio_ffmpeg.count_frames_and_secs(str(out / "walk.mp4"))
-    assert frames == 12  # 0.4 s at 30 fps
+    video = mediapy.read_video(out / "walk.mp4")
+    assert video.shape == (12, 120, 160, 3)  # 0.4 s at 30 fps
     assert (out / "walk.rrd").stat().st_size > 0

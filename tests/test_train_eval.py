@@ -692,7 +692,7 @@ def test_rollout_pipeline_bad_combinations_exit_2(runs, tmp_path, monkeypatch, c
 
 
 def test_video_with_network_pipeline(runs, tmp_path, capsys) -> None:
-    import imageio_ffmpeg
+    from biped_mj.viz.video import setup_mediapy
 
     out = tmp_path / "nn.mp4"
     rc = main(["video", *_pipeline_args(runs, "nn+pid"), "--u0", "4.5", "--seconds", "0.1",
@@ -700,7 +700,7 @@ def test_video_with_network_pipeline(runs, tmp_path, capsys) -> None:
     assert rc == 0
     text = capsys.readouterr().out
     assert text.startswith("nn+pid: ") and "wrote" in text
-    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 2
+    assert setup_mediapy().read_video(out).shape[0] == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nn.mp4"]
     bad = tmp_path / "bad.mp4"
     assert main(["video", "--controller", "nn+pid", "-o", str(bad)]) == 2

@@ -8,7 +8,10 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import imageio_ffmpeg  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
@@ -21,14 +24,13 @@ from biped_mj.physics.config import RunConfig  # noqa: E402
 from biped_mj.viz import video  # noqa: E402
 
 W, H, FPS, SECONDS = 160, 120, 30, 0.3
+mediapy = video.setup_mediapy()  # the project's video library reads the videos back
+README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def read_frames(path) -> tuple[dict, list[np.ndarray]]:
-    gen = imageio_ffmpeg.read_frames(str(path))
-    meta = next(gen)
-    w, h = meta["size"]
-    frames = [np.frombuffer(b, np.uint8).reshape(h, w, 3) for b in gen]
-    return meta, frames
+def read_frames(path):
+    """The frames of an MP4, (n, height, width, 3) uint8, with mediapy's ``metadata``."""
+    return mediapy.read_video(path)
 
 
 @pytest.fixture(scope="module")
@@ -44,13 +46,10 @@ def test_file_frames_and_size(rendered):
     assert out.is_file() and out.stat().st_size > 0
     n = int(math.floor(SECONDS * FPS + 1e-6))  # frames at k / fps in [0, seconds)
     assert info["frames"] == n == 9
-    nframes, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
-    assert nframes == n
-    assert secs == pytest.approx(SECONDS, abs=0.02)
-    meta, frames = read_frames(out)
-    assert tuple(meta["size"]) == (W, H)
-    assert meta["fps"] == pytest.approx(FPS)
-    assert len(frames) == n
+    frames = read_frames(out)
+    assert frames.shape == (n, H, W, 3) and frames.dtype == np.uint8
+    assert frames.metadata.num_images == n and frames.metadata.shape == (H, W)
+    assert frames.metadata.fps == pytest.approx(FPS)
     assert info["path"] == str(out) and info["width"] == W and info["height"] == H
     # samples cover the frame rate: 30 fps at dt 0.1 ms records every 83 steps (8.3 ms)
     assert info["every"] == 83
@@ -60,7 +59,7 @@ def test_file_frames_and_size(rendered):
 
 def test_robot_visible_and_moving(rendered):
     out, _ = rendered
-    _, frames = read_frames(out)
+    frames = read_frames(out)
     first, last = frames[0].astype(int), frames[-1].astype(int)
     assert not np.array_equal(first, last)
     assert np.abs(first - last).mean() > 1.0  # the legs swing (the view tracks the hip)
@@ -123,7 +122,7 @@ def test_cli_args_and_main(tmp_path, capsys):
                          "--set", "l2=0.58"])  # fmt: skip
     assert viz_cli.cmd_video(args) == 0
     assert "wrote" in capsys.readouterr().out
-    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 2
+    assert len(read_frames(out)) == 2
     bad = p.parse_args(["-o", str(tmp_path / "x.mkv")])
     with pytest.raises(ValueError, match=r"\.mp4"):
         viz_cli.cmd_video(bad)
@@ -143,8 +142,23 @@ def test_gl_fallback_child(rendered, tmp_path, monkeypatch):
     out = tmp_path / "child.mp4"
     res = video.render_traj(traj, out, fps=10, width=64, height=48)
     assert res["backend"].startswith("egl (child process")
-    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 3
+    assert len(read_frames(out)) == 3
     monkeypatch.setattr(video, "FALLBACK_BACKENDS", ())
     with pytest.raises(RuntimeError, match="MUJOCO_GL=osmesa"):
         video.render_traj(traj, tmp_path / "none.mp4", fps=10, width=64, height=48)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["child.mp4"]
+
+
+def test_readme_line_lets_mediapy_read_our_video_in_a_fresh_process(rendered):
+    """The one line the README gives a user's script: mediapy then reads the video, in a
+    process that never ran biped-mj's writer (mediapy alone finds no ffmpeg on a bare
+    machine, and mediapy 1.2.7's reader fails with the ffmpeg 9 of imageio-ffmpeg 0.8)."""
+    out, _ = rendered
+    line = next(ln.strip() for ln in README.read_text().splitlines()
+                if "setup_mediapy" in ln and ln.strip().startswith("from "))  # fmt: skip
+    code = (f"{line}\nv = mediapy.read_video({str(out)!r})\n"
+            "print(v.shape, v.metadata.fps)")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["(9,", str(H) + ",", str(W) + ",", "3)", "30.0"]

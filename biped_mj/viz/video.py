@@ -38,6 +38,14 @@ after anything else); if that fails too a RuntimeError says what to install and 
 Output: H.264 MP4 (yuv420p, so even width and height) written by ``mediapy.write_video`` with
 the ffmpeg binary of ``imageio-ffmpeg``, frames streamed to ffmpeg (no whole video in memory),
 atomically: a temporary ``.mp4`` beside the target, renamed over it when complete.
+
+mediapy and its ffmpeg. mediapy looks for a program ``ffmpeg`` on PATH, which a machine may
+not have; the package depends on ``imageio-ffmpeg``, which ships one. :func:`setup_mediapy`
+points mediapy at it, and is what this module uses (and what a user's own script calls before
+``mediapy.read_video``: the one line is ``from biped_mj.viz.video import setup_mediapy;
+mediapy = setup_mediapy()``). It also bridges one incompatibility: mediapy 1.2.7 reads videos
+with ffmpeg's ``-vsync`` option, which ffmpeg 9 (imageio-ffmpeg 0.8) no longer has, so
+:func:`setup_mediapy` has mediapy pass its replacement ``-fps_mode`` (ffmpeg >= 5.1) instead.
 """
 
 from __future__ import annotations
@@ -68,7 +76,7 @@ if TYPE_CHECKING:
 if sys.platform.startswith("linux") and "mujoco" not in sys.modules:
     os.environ.setdefault("MUJOCO_GL", "egl")  # must precede the first `import mujoco`
 
-__all__ = ["frame_every", "render_traj"]
+__all__ = ["frame_every", "render_traj", "setup_mediapy"]
 
 CAMERA = "video"
 #: camera defaults: distance to the look-at point (m), elevation (deg, < 0 looks down),
@@ -308,11 +316,45 @@ def render_traj(
     }
 
 
-def _write_mp4(out: Path, frames: Iterator[np.ndarray], fps: float) -> None:
+#: ``-vsync`` values and their ``-fps_mode`` names (ffmpeg's documentation of -fps_mode)
+_FPS_MODES = {"0": "passthrough", "1": "cfr", "2": "vfr", "-1": "auto"}
+
+
+def setup_mediapy():
+    """mediapy, pointed at the ffmpeg of ``imageio-ffmpeg`` (a dependency of this package, so
+    no system ffmpeg is needed); returns the ``mediapy`` module.
+
+    With an ffmpeg of version 7 or later (every imageio-ffmpeg >= 0.6), mediapy's ``-vsync``
+    (removed in ffmpeg 9) is passed as ``-fps_mode``, its name since ffmpeg 5.1, so that
+    ``mediapy.read_video`` works with the ffmpeg 9 of imageio-ffmpeg 0.8. Idempotent.
+    """
+    import re
+
     import imageio_ffmpeg
     import mediapy
 
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    run = getattr(mediapy, "_run_ffmpeg", None)
+    if run is None or getattr(run, "_biped_mj_fps_mode", False):
+        return mediapy
+    match = re.match(r"\D*(\d+)\.", imageio_ffmpeg.get_ffmpeg_version())
+    if not match or int(match.group(1)) < 7:
+        return mediapy
+
+    def run_ffmpeg(ffmpeg_args, *args, **kwargs):
+        argv = list(ffmpeg_args)
+        for i, a in enumerate(argv[:-1]):
+            if a == "-vsync":
+                argv[i], argv[i + 1] = "-fps_mode", _FPS_MODES.get(argv[i + 1], argv[i + 1])
+        return run(argv, *args, **kwargs)
+
+    run_ffmpeg._biped_mj_fps_mode = True
+    mediapy._run_ffmpeg = run_ffmpeg
+    return mediapy
+
+
+def _write_mp4(out: Path, frames: Iterator[np.ndarray], fps: float) -> None:
+    mediapy = setup_mediapy()
     with atomic_path(out, suffix=".mp4") as tmp:
         mediapy.write_video(tmp, frames, fps=fps, codec="h264")
         umask = os.umask(0)
