@@ -162,3 +162,23 @@ def test_readme_line_lets_mediapy_read_our_video_in_a_fresh_process(rendered):
                           timeout=120)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["(9,", str(H) + ",", str(W) + ",", "3)", "30.0"]
+
+
+def test_screen_size_option(tmp_path, capsys):
+    """--size 1280x720 renders the larger frames; a size that is not one is refused."""
+    from biped_mj.cli import main
+
+    out = tmp_path / "hd.mp4"
+    assert main(["video", "--seconds", "0.1", "--fps", "10", "--size", "1280x720",
+                 "-o", str(out)]) == 0  # fmt: skip
+    assert read_frames(out).shape == (1, 720, 1280, 3)
+    assert "1280x720" in capsys.readouterr().out
+    for bad, why in (("1281x720", "even"), ("big", "WIDTHxHEIGHT"), ("8x8", "[16, 4096]")):
+        with pytest.raises(SystemExit) as e:
+            main(["video", "--size", bad, "-o", str(tmp_path / "x.mp4")])
+        assert e.value.code == 2
+        err = capsys.readouterr().err
+        assert "--size" in err and why in err and err.count("\n") == 1
+    assert main(["video", "--height", "51", "-o", str(tmp_path / "x.mp4")]) == 2
+    assert "--height" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hd.mp4"]

@@ -324,6 +324,55 @@ def sweep_settings(args):
                          task_size=args.task_size)  # fmt: skip
 
 
+#: the video frame size by default (pixels, width x height), and the larger one offered for
+#: a screen (``--size 1280x720``)
+VIDEO_SIZE, SCREEN_SIZE = (640, 360), (1280, 720)
+
+
+def video_size(text: str) -> tuple[int, int]:
+    """argparse type of ``--size``: ``WIDTHxHEIGHT`` in pixels, both even (H.264 yuv420p)."""
+    from biped_mj.viz.video import check_size
+
+    w, sep, h = text.lower().partition("x")
+    try:
+        size = (int(w), int(h))
+    except ValueError:
+        size = None
+    if not sep or size is None:
+        raise argparse.ArgumentTypeError(f"not WIDTHxHEIGHT (e.g. 1280x720): {text!r}")
+    try:
+        check_size(*size)
+    except BipedError as e:
+        raise argparse.ArgumentTypeError(f"{e} in {text!r}") from None
+    return size
+
+
+def add_video_size_args(p: argparse.ArgumentParser) -> None:
+    """``--size WxH`` and its overrides ``--width``, ``--height`` (read by
+    :func:`video_size_from_args`)."""
+    g = p.add_argument_group("frame size")
+    g.add_argument("--size", type=video_size, default=VIDEO_SIZE, metavar="WxH",
+                   help=f"pixels, even (default {VIDEO_SIZE[0]}x{VIDEO_SIZE[1]}; "
+                        f"{SCREEN_SIZE[0]}x{SCREEN_SIZE[1]} for a screen, about twice the "
+                        "rendering time on a CPU)")  # fmt: skip
+    g.add_argument("--width", type=positive_int, default=None, help="override --size's width")
+    g.add_argument("--height", type=positive_int, default=None,
+                   help="override --size's height")
+
+
+def video_size_from_args(args) -> tuple[int, int]:
+    """(width, height) of :func:`add_video_size_args`' options, checked."""
+    from biped_mj.viz.video import check_size
+
+    w = args.width if args.width is not None else args.size[0]
+    h = args.height if args.height is not None else args.size[1]
+    try:
+        check_size(w, h)
+    except BipedError as e:
+        raise UsageError(f"--{str(e).split()[0]}: {e}") from None
+    return w, h
+
+
 def add_config_args(p: argparse.ArgumentParser) -> None:
     """The one configuration of a single run (read by :func:`run_config`)."""
     p.add_argument("--u0", type=finite_float, default=4.5,

@@ -16,11 +16,13 @@ from biped_mj.cli.common import (
     add_out_arg,
     add_physics_args,
     add_seconds_arg,
+    add_video_size_args,
     build_model_params,
     physics_from_args,
     positive_float,
     rerun_command,
     run_config,
+    video_size_from_args,
 )
 from biped_mj.cli.registry import register
 from biped_mj.experiments.demo import walking_metrics
@@ -34,8 +36,7 @@ def _args(p: argparse.ArgumentParser) -> None:
     add_seconds_arg(p, help="simulated time (s)")
     add_out_arg(p, "output directory", default="out")
     p.add_argument("--fps", type=positive_float, default=30.0)
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--height", type=int, default=360)
+    add_video_size_args(p)
     add_physics_args(p)
     add_model_args(p)
 
@@ -46,6 +47,7 @@ def cmd_demo(args) -> int:
     out = check_writable_dir(args.out, "--out")  # before any simulation
     for name in ("walk.mp4", "walk.rrd"):
         check_writable(out / name, "--out")
+    width, height = video_size_from_args(args)
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = run_config(args)
     spec = RolloutSpec(engine="mujoco", controller="cpg", config=cfg, seconds=args.seconds,
@@ -54,8 +56,7 @@ def cmd_demo(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     print(f"simulating {args.seconds:g} s of the CPG-driven biped (u0 = {cfg.u0:g}, ramp "
           f"{cfg.ramp_deg:g} deg, roughness {cfg.roughness:g} m) at 10 kHz...", flush=True)
-    info = record_video(spec, out / "walk.mp4", fps=args.fps, width=args.width,
-                        height=args.height)  # fmt: skip
+    info = record_video(spec, out / "walk.mp4", fps=args.fps, width=width, height=height)
     traj = info["traj"]
     s = info["success"]
     m = walking_metrics(traj)

@@ -13,6 +13,7 @@ from biped_mj.cli.common import (
     add_out_arg,
     add_physics_args,
     add_seconds_arg,
+    add_video_size_args,
     build_model_params,
     controller_fields,
     physics_from_args,
@@ -20,12 +21,12 @@ from biped_mj.cli.common import (
     positive_float,
     rerun_command,
     run_config,
+    video_size_from_args,
 )
 from biped_mj.cli.registry import register
 from biped_mj.errors import UsageError
 from biped_mj.experiments.rollout import RolloutSpec, record_video
 from biped_mj.files import check_writable
-from biped_mj.viz.video import check_size
 
 
 def _video_args(p: argparse.ArgumentParser) -> None:
@@ -33,8 +34,7 @@ def _video_args(p: argparse.ArgumentParser) -> None:
     add_config_args(p)
     add_seconds_arg(p, default=3.0, help="simulated (= video) time (s)")
     p.add_argument("--fps", type=positive_float, default=30.0)
-    p.add_argument("--width", type=int, default=640, help="pixels (even)")
-    p.add_argument("--height", type=int, default=360, help="pixels (even)")
+    add_video_size_args(p)
     add_out_arg(p, "output .mp4", default="biped.mp4")
     add_physics_args(p)
     add_model_args(p)
@@ -45,7 +45,7 @@ def cmd_video(args) -> int:
     if Path(args.out).suffix.lower() != ".mp4":
         raise UsageError(f"--out must end in .mp4, got {args.out!r}")
     check_writable(args.out, "--out")  # before any simulation
-    check_size(args.width, args.height)
+    width, height = video_size_from_args(args)
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = run_config(args)
     spec = RolloutSpec(config=cfg, seconds=args.seconds, body=body, options=opts,
@@ -55,7 +55,7 @@ def cmd_video(args) -> int:
     line = pipeline_line(spec)  # loads the networks (and checks them) before simulating
     if line:
         print(line, flush=True)
-    info = record_video(spec, args.out, fps=args.fps, width=args.width, height=args.height)
+    info = record_video(spec, args.out, fps=args.fps, width=width, height=height)
     r = info["success"]
     print(f"{'walks' if r['success'] else 'fails (' + str(r['reason']) + ')'}; "
           f"simulated {spec.seconds:g} s in {info['simulate_seconds']:.1f} s, rendered "
