@@ -182,3 +182,98 @@ def test_screen_size_option(tmp_path, capsys):
     assert main(["video", "--height", "51", "-o", str(tmp_path / "x.mp4")]) == 2
     assert "--height" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hd.mp4"]
+
+
+# ----------------------------------------------------------------------------- a failing run
+
+FAIL_CFG = RunConfig(u0=6.0, ramp_deg=3.0, roughness=0.01)  # falls: low_hip at 1.58 s
+
+
+def _red_text(frame: np.ndarray) -> int:
+    """Pixels of the banner's red type in the frame's top rows."""
+    top = frame[: frame.shape[0] // 4].astype(int)
+    return int(((top[..., 0] > 200) & (top[..., 1] < 140) & (top[..., 2] < 130)).sum())
+
+
+@pytest.fixture(scope="module")
+def failing(tmp_path_factory):
+    out = tmp_path_factory.mktemp("failing") / "fall.mp4"
+    spec = RolloutSpec(config=FAIL_CFG, seconds=4.0)
+    info = record_video(spec, out, fps=FPS, width=W, height=H)
+    return out, info
+
+
+def test_failing_run_is_marked_and_ends_soon_after(failing):
+    """The reason and time drawn from the failure on; the video ends 1 s after it."""
+    out, info = failing
+    reason, t_fail = info["success"]["reason"], info["success"]["t_fail"]
+    assert reason == "low_hip" and 1.0 < t_fail < 2.5
+    assert info["failure"] == {"reason": reason, "t_fail": t_fail}
+    n = int(math.floor((t_fail + video.AFTER_FAILURE) * FPS + 1e-6))
+    frames = read_frames(out)
+    assert len(frames) == info["frames"] == n < 4.0 * FPS  # not the whole 4 s recording
+    assert info["video_seconds"] == pytest.approx(n / FPS)
+    first = int(math.ceil(t_fail * FPS - 1e-9))  # the first frame at or after the failure
+    assert all(_red_text(f) == 0 for f in frames[:first])
+    assert all(_red_text(f) > 30 for f in frames[first:])
+
+
+def test_failing_run_holds_the_picture_once_the_robot_is_down(failing):
+    """Never an empty floor: from the time the hip is down, the last frame with the robot in
+    view is held (only the clock changes); the robot is in the video's last frame."""
+    out, info = failing
+    held = info["held_from"]
+    assert held is not None and info["success"]["t_fail"] < held < info["video_seconds"]
+    frames = read_frames(out).astype(int)
+    k = int(round(held * FPS))
+    below = slice(H // 4, H)  # under the banner and the clock
+    assert np.abs(frames[-1][below] - frames[k][below]).mean() < 1.0  # held (codec noise)
+    assert np.abs(frames[k - 1][below] - frames[k - 8][below]).mean() > 1.0  # moving before
+    last = frames[-1][below]
+    robot = ((last[..., 0] > 140) & (last[..., 1] < 120) & (last[..., 2] < 90)) | (
+        (last[..., 2] > 180) & (last[..., 0] < 100))  # the orange and the blue leg
+    assert robot.sum() > 20
+
+
+def test_frame_plan_of_a_recorded_fall():
+    """frame_plan on a made-up recording: the hip falls below FLOOR_HIP after the failure."""
+    t = np.arange(0, 5.0, 0.01)
+    q = np.zeros((t.size, 6))
+    q[:, 1] = np.interp(t, [0, 1.0, 2.0, 5.0], [1.0, 1.0, 0.0, -0.5])  # down by 2 s
+    traj = {"t": t, "q": q, "meta": {"seconds": 5.0, "success": {
+        "success": False, "reason": "low_hip", "t_fail": 1.4}}}  # fmt: skip
+    plan = video.frame_plan(traj, 10, 5.0)
+    assert plan["failure"] == ("low_hip", 1.4) and plan["end"] == pytest.approx(2.4)
+    assert plan["idx"].size == 24
+    down = (1.0 - video.FLOOR_HIP) / 1.0 + 1.0  # the hip reaches FLOOR_HIP here (s)
+    k = int(np.ceil(down * 10 - 1e-9))
+    assert plan["held_from"] == pytest.approx(k / 10)
+    assert np.all(plan["idx"][k:] == plan["idx"][k - 1]) and t[plan["idx"][k - 1]] < down
+    assert video.frame_plan(traj, 10, 5.0, after_failure=None)["end"] == pytest.approx(5.0)
+    walk = {**traj, "meta": {"seconds": 5.0, "success": {"success": True, "reason": "ok"}}}
+    assert video.frame_plan(walk, 10, 5.0)["end"] == pytest.approx(5.0)  # held, not cut
+    q[:, 1] = 1.0
+    assert video.frame_plan({**walk, "q": q}, 10, 5.0)["held_from"] is None
+
+
+def test_video_renders_a_saved_rollout(tmp_path, capsys):
+    """`video traj.npz -o walk.mp4`: the saved rollout as it was simulated, marked the same;
+    a rollout option beside the file is refused."""
+    from biped_mj.cli import main
+
+    npz, mp4 = tmp_path / "fall.npz", tmp_path / "fall.mp4"
+    assert main(["rollout", "--u0", "6", "--ramp", "3", "--roughness", "0.01", "--seconds",
+                 "2.5", "--every", "83", "-o", str(npz)]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["video", str(npz), "--size", f"{W}x{H}", "-o", str(mp4)]) == 0
+    text = capsys.readouterr().out
+    assert "fails (low_hip at 1.58 s); the video ends at 2.5" in text and f"wrote {mp4}" in text
+    frames = read_frames(mp4)
+    assert len(frames) == int(math.floor(2.5 * FPS + 1e-6))  # min(the recording, fail + 1 s)
+    assert _red_text(frames[-1]) > 30 and _red_text(frames[0]) == 0
+    for extra in (["--u0", "5"], ["--controller", "zero"], ["--seconds", "1"]):
+        assert main(["video", str(npz), *extra, "-o", str(tmp_path / "x.mp4")]) == 2
+        err = capsys.readouterr().err
+        assert extra[0] in err and "saved rollout" in err and err.count("\n") == 1
+    assert main(["video", str(tmp_path / "none.npz"), "-o", str(tmp_path / "x.mp4")]) == 2
+    assert not (tmp_path / "x.mp4").exists()

@@ -6,9 +6,13 @@ API:
   ``traj.npz``): for each video frame at time k / fps the nearest recorded sample is posed
   (qpos from the absolute angles, ``mj_forward``: kinematics only, nothing is simulated) and
   rendered with :class:`mujoco.Renderer`.
-* :func:`record_video` (RolloutSpec -> MP4) runs the rollout with a recording step that covers
-  the frame rate, then renders it; returns the simulate and render timings.
-* :func:`add_video_args` / :func:`video_main`: the ``video`` sub-command's arguments and body.
+* :func:`frame_plan`: which sample each frame shows, where a failing run's video ends and
+  from when its picture is held (below, "A failing run").
+* :func:`biped_mj.experiments.rollout.record_video` (RolloutSpec -> MP4) runs the rollout with
+  a recording step that covers the frame rate, then renders it; returns the simulate and render
+  timings. The ``video`` sub-command (``biped_mj.cli.viz``) does either: ``video traj.npz``
+  renders a saved rollout.
+* :func:`setup_mediapy`: mediapy with the ffmpeg of imageio-ffmpeg (below).
 
 Frames and the slope. The model lives in the slope frame: x along the walking surface, z its
 normal, a ramp is tilted gravity and the ground stays z = 0 (the rough terrain is a heightfield
@@ -22,6 +26,15 @@ it is relative to the ground (only the camera moves). It is the same rotation as
 is a world camera added to the model (``video``) whose pose is written into ``model.cam_pos``
 / ``cam_quat`` every frame; its look-at point is (hip x, 0, ``look_height``) in the slope frame,
 so it tracks the hip along the slope without bobbing with it.
+
+A failing run. When the trajectory's ``meta`` records a failure of the success test (as
+``rollout.run`` writes it), every frame from the failure on carries its reason and time (a
+banner; every frame carries the time, top right), and the video ends ``after_failure``
+(1 s) after it instead of filming the rest of the recording. The picture is held on the
+last frame with the robot in view once its hip drops below ``FLOOR_HIP`` (the robot lies on
+the floor: its only ground contacts are the feet, so it would then sink through the floor) or
+rises out of the top of the view, or its state stops being finite: an empty floor is never
+filmed.
 
 Rendering cost. Software GL (Mesa llvmpipe) renders every pixel on the CPU, so shadows and
 reflections (scene flags ``mjRND_SHADOW``, ``mjRND_REFLECTION``) are off unless asked for, and
@@ -83,6 +96,21 @@ CAMERA = "video"
 #: look-at height above the ground (m) and vertical field of view (deg)
 DISTANCE, ELEVATION, LOOK_HEIGHT, FOVY = 2.3, -8.0, 0.65, 45.0
 MAX_SIZE = 4096
+#: a failing run's video goes on this long after the failure (s), then ends
+AFTER_FAILURE = 1.0
+#: hip height (m, above the slope) under which the robot lies on the floor: the picture is
+#: held from there on (the model's only ground contacts are the feet; the rest would sink)
+FLOOR_HIP = 0.15
+#: the success test's reasons, as the banner of a failing run's video says them
+REASON_TEXT = {
+    "slow": "too slow",
+    "low_hip": "hip too low",
+    "jump": "jumped too high",
+    "foot_above_hip": "a foot above the hip",
+    "nonfinite": "state not finite",
+    "unstable": "unstable state",
+    "diverged": "the simulation diverged",
+}
 #: headless backends tried in a child process when this process cannot render
 FALLBACK_BACKENDS = ("egl", "osmesa")
 _CHILD_ENV = "BIPED_MJ_VIDEO_CHILD"
@@ -185,6 +213,101 @@ def _poses(q: np.ndarray) -> np.ndarray:
     return q_to_qpos(q[good])
 
 
+def failure_of(meta: dict) -> tuple[str, float] | None:
+    """(reason, time in s) of the failure recorded in a trajectory's ``meta["success"]``
+    (None for a walk, or when nothing is recorded)."""
+    rec = meta.get("success")
+    if not isinstance(rec, dict) or rec.get("success", True):
+        return None
+    try:
+        t = float(rec.get("t_fail"))
+    except (TypeError, ValueError):
+        return None
+    return (str(rec.get("reason")), t) if math.isfinite(t) else None
+
+
+def frame_plan(traj: dict, fps: float, seconds: float | None = None,
+               after_failure: float | None = AFTER_FAILURE, distance: float = DISTANCE,
+               look_height: float = LOOK_HEIGHT) -> dict[str, Any]:  # fmt: skip
+    """What each video frame shows: ``idx`` (the recorded sample posed), ``t`` (its frame
+    time, s), ``failure`` (:func:`failure_of`), ``held_from`` (the first frame time whose
+    picture is held on the last one with the robot in view, None if none is) and ``end``
+    (s, the video's length). See the module docstring ("A failing run")."""
+    t = np.asarray(traj["t"], dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise BipedError("traj['t'] must be a non-empty 1-D array")
+    if seconds is None:
+        step = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        seconds = float(t[-1] - t[0]) + step
+    failure = failure_of(_meta(traj))
+    if failure is not None and after_failure is not None and failure[0] != "slow":
+        seconds = max(min(seconds, failure[1] - t[0] + after_failure), 1.0 / fps)
+    idx = frame_indices(t, fps, seconds)
+    ft = t[0] + np.arange(idx.size) / fps
+    q = np.asarray(traj["q"], dtype=float)[idx]
+    top = look_height + distance * math.tan(math.radians(FOVY / 2))  # the view's top edge
+    in_view = np.all(np.isfinite(q), axis=1) & (q[:, 1] >= FLOOR_HIP) & (q[:, 1] <= top)
+    held_from = None
+    if in_view[0] and not in_view.all():
+        k = int(np.argmin(in_view))
+        idx[k:] = idx[k - 1]
+        held_from = float(ft[k])
+    return {"idx": idx, "t": ft, "failure": failure, "held_from": held_from,
+            "end": idx.size / fps}  # fmt: skip
+
+
+def _font(size: int):
+    """A bold sans-serif TrueType font of ``size`` pixels (matplotlib's DejaVu Sans)."""
+    from matplotlib import font_manager
+    from PIL import ImageFont
+
+    path = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans",
+                                                             weight="bold"))  # fmt: skip
+    return ImageFont.truetype(path, size)
+
+
+def _marks(frame_t: float, plan: dict, after_failure: float | None) -> list[str]:
+    """The banner lines of the frame at ``frame_t``: the failure once it happened (a run that
+    is too slow: in its last ``after_failure`` seconds), then whether the picture is held."""
+    failure = plan["failure"]
+    if failure is None:
+        return []
+    reason, t_fail = failure
+    shown_from = t_fail - (after_failure or 0.0) if reason == "slow" else t_fail
+    if frame_t < shown_from - 1e-9:
+        return []
+    when = "at the end" if reason == "slow" else f"at {t_fail:.2f} s"
+    lines = [f"FAILS {when}: {reason} ({REASON_TEXT.get(reason, reason)})"]
+    if plan["held_from"] is not None and frame_t >= plan["held_from"] - 1e-9:
+        lines.append(f"picture held from {plan['held_from']:.2f} s: the robot is down")
+    return lines
+
+
+def _draw_marks(img: np.ndarray, frame_t: float, lines: list[str], fonts: tuple) -> np.ndarray:
+    """The frame with the time (top right) and the banner lines (top left) drawn on it, on
+    dark boxes, in type scaled with the frame's height."""
+    from PIL import Image, ImageDraw
+
+    big, small = fonts
+    pic = Image.fromarray(img)
+    draw = ImageDraw.Draw(pic, "RGBA")
+    pad = max(2, big.size // 4)
+    clock = f"t = {frame_t:.2f} s"
+    box = draw.textbbox((0, 0), clock, font=small)
+    x = pic.width - (box[2] - box[0]) - 3 * pad
+    draw.rectangle((x - pad, pad, pic.width - pad, 3 * pad + box[3]), fill=(0, 0, 0, 150))
+    draw.text((x, 2 * pad), clock, font=small, fill=(255, 255, 255, 255))
+    y = pad
+    for n, line in enumerate(lines):
+        font = big if n == 0 else small
+        box = draw.textbbox((0, 0), line, font=font)
+        draw.rectangle((pad, y, 3 * pad + box[2], y + 2 * pad + box[3]), fill=(0, 0, 0, 170))
+        draw.text((2 * pad, y + pad), line, font=font,
+                  fill=(255, 90, 80, 255) if n == 0 else (255, 255, 255, 255))  # fmt: skip
+        y += 2 * pad + box[3] + pad
+    return np.asarray(pic)
+
+
 def _new_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
     import mujoco
 
@@ -220,6 +343,8 @@ def render_traj(
     distance: float = DISTANCE,
     elevation: float = ELEVATION,
     look_height: float = LOOK_HEIGHT,
+    after_failure: float | None = AFTER_FAILURE,
+    marks: bool = True,
     progress: Callable[[int], Any] | None = None,
 ) -> dict[str, Any]:
     """Render a recorded trajectory to an MP4 (see the module docstring for the view).
@@ -236,12 +361,17 @@ def render_traj(
         shadows, reflections: MuJoCo scene flags (off: cheap on software GL).
         distance, elevation, look_height: camera distance (m), elevation (deg, < 0 looks
             down) and look-at height above the ground (m).
+        after_failure: a failing run's video ends this long after the failure (s); None:
+            the whole recording (the picture is still held once the robot is down).
+        marks: draw the time and, from a failure on, its reason and time on the frames.
         progress: called with the number of frames done, after each frame.
 
     Returns:
         ``frames``, ``render_seconds`` (posing + drawing + reading pixels), ``seconds``
         (wall time of the whole call: model, renderer, encoding included), ``ms_per_frame``,
-        ``path``, ``fps``, ``width``, ``height``, ``backend`` (the GL backend used).
+        ``path``, ``fps``, ``width``, ``height``, ``backend`` (the GL backend used),
+        ``failure`` (``{"reason", "t_fail"}`` or None), ``held_from`` (s or None) and
+        ``video_seconds`` (see :func:`frame_plan`).
     """
     import mujoco
 
@@ -261,12 +391,17 @@ def render_traj(
     if terrain is None:
         terrain = Terrain(float(meta.get("roughness") or 0.0),
                           int(meta.get("terrain_seed") or DEFAULT_SEED))  # fmt: skip
+    if after_failure is not None and not (math.isfinite(after_failure) and after_failure >= 0):
+        raise BipedError(f"after_failure must be a number of seconds >= 0, got {after_failure!r}")
     seconds = meta.get("seconds")
-    idx = frame_indices(traj["t"], fps, float(seconds) if seconds else None)
+    plan = frame_plan(traj, fps, float(seconds) if seconds else None, after_failure, distance,
+                      look_height)  # fmt: skip
+    idx = plan["idx"]
     qpos = _poses(traj["q"])
     opts = dict(fps=fps, width=width, height=height, ramp_deg=ramp_deg, shadows=shadows,
                 reflections=reflections, distance=distance, elevation=elevation,
-                look_height=look_height)  # fmt: skip
+                look_height=look_height, after_failure=after_failure, marks=marks)  # fmt: skip
+    fonts = (_font(max(12, round(height / 20))), _font(max(10, round(height / 26))))
 
     t_start = time.perf_counter()
     model = _build(meta, terrain, width, height)
@@ -296,6 +431,9 @@ def render_traj(
                 mujoco.mj_forward(model, data)
                 renderer.update_scene(data, camera=CAMERA)
                 img = renderer.render()
+                if marks:
+                    ft = float(plan["t"][k])
+                    img = _draw_marks(img, ft, _marks(ft, plan, after_failure), fonts)
                 timing["render"] += time.perf_counter() - t0
                 yield img
                 if progress is not None:
@@ -313,6 +451,10 @@ def render_traj(
         "width": width,
         "height": height,
         "backend": backend,
+        "failure": None if plan["failure"] is None else dict(
+            zip(("reason", "t_fail"), plan["failure"], strict=True)),
+        "held_from": plan["held_from"],
+        "video_seconds": plan["end"],
     }
 
 
