@@ -76,9 +76,14 @@ def test_self_describing_and_rebuild_replaces(built, capsys):
     before = (out / "torque.h5").stat().st_mtime_ns
     # the rule of every command: a successful run replaces its outputs (atomically); the
     # finished chunks in <out>/.build make the rebuild cheap
+    capsys.readouterr()
     assert main(args) == 0
     assert (out / "torque.h5").stat().st_mtime_ns != before
     assert (d / "grids" / "cpg_mujoco_train.csv").exists()
+    # every file written is named: the data sets, the grid results and maps, the kept chunks
+    text = capsys.readouterr().out
+    for f in sorted(p for p in d.rglob("*") if p.is_file() and p.name != "configs.csv"):
+        assert str(f) in text or str(out / ".build") in text, f
 
 
 def test_bad_arguments(tmp_path):

@@ -14,6 +14,9 @@ def test_tiny_search_and_resume(tmp_path, capsys):
     base = ["tune-cpg", "--out", str(out), "--popsize", "2", "--seconds", "0.1", "--u0", "4.5",
             "--ramps=0"]  # fmt: skip
     assert main(base + ["--generations", "1"]) == 0
+    text = capsys.readouterr().out  # both files it writes are named
+    assert f"wrote {out} (use it as --cpg-preset {out}) and {out}.state.pkl" in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["my_cpg.json", "my_cpg.json.state.pkl"]
     doc = json.loads(out.read_text())
     assert set(doc) == {"cpg", "provenance"}
     assert doc["provenance"]["settings"]["popsize"] == 2
