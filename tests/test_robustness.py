@@ -14,13 +14,13 @@ from biped_mj.physics.config import RunConfig, read_configs_csv
 from biped_mj.physics.model import ACT
 from biped_mj.physics.mujoco_engine import MujocoEngine
 from biped_mj.physics.params import Options
+from biped_mj.physics.step_kernel import height_at
 from biped_mj.physics.terrain import (
     CELL,
     N_CELLS,
     X_START,
     Terrain,
     height,
-    height_scalar,
     terrain_table,
     unit_heights,
 )
@@ -36,13 +36,13 @@ def table():
 
 
 @pytest.mark.parametrize("reading", ["step", "linear"])
-def test_height_scalar_matches_batched(table, reading):
+def test_height_of_one_position_matches_batched(table, reading):
+    """The compiled step's height (one simulation, one position) is the batched height."""
     x = np.linspace(X_START - 1.0, X_START + N_CELLS * CELL + 1.0, 4001)
     xs = np.stack([x, x + 0.0371])
     h = height(table, xs, reading)
     for b in range(2):
-        row = table[b].tolist()
-        want = [height_scalar(row, float(v), reading) for v in xs[b, ::37]]
+        want = [height_at(table, b, False, reading == "linear", float(v)) for v in xs[b, ::37]]
         np.testing.assert_array_equal(h[b, ::37], want)
     assert np.all(h[:, 0] == 0.0) and np.all(h[:, -1] == 0.0)  # flat outside the span
     assert np.all(height(table, np.full((2, 1), np.nan), reading) == 0.0)
@@ -227,19 +227,6 @@ def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
     assert (tmp_path / "f.png").stat().st_size > 1000
     assert "[32.1]" not in (tmp_path / "s.md").read_text()  # sub8_val: the paper's val numbers
     assert "[21.67]" in (tmp_path / "s.md").read_text()
-
-
-def test_cpg_peak_torques_and_limits():
-    from biped_mj.physics.config import Physics
-
-    cfgs = [RunConfig(u0=4.5), RunConfig(u0=6.0, ramp_deg=2.0), RunConfig(u0=1.0)]
-    peaks = rb.cpg_peak_torques(cfgs, physics=Physics.named("fast"), seconds=1.0)
-    assert peaks["configs"] == 3 and 1 <= peaks["walks"] <= 3
-    assert all(p > 1.0 for p in peaks["peak"])  # N m, every joint acts
-    doc = rb.torque_limits_doc(peaks, 0.25, "test", Physics.named("fast"))
-    np.testing.assert_allclose(doc["limits"], 0.25 * np.array(peaks["peak"]), rtol=1e-6)
-    with pytest.raises(BipedError, match="fraction"):
-        rb.torque_limits_doc(peaks, 0.0, "test", Physics())
 
 
 def test_paper_numbers_of_the_robustness_tables():

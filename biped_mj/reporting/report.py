@@ -317,6 +317,14 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     # ---------------------------------------------------------------- Tables 6 and 8
     def rough_rows(ctrls: tuple[str, ...]) -> list[Measured]:
         out = [m for m in rough if m.controller in ctrls]
+        # a full-grid cell (one terrain seed) carries the terrain-seed spread of the same
+        # controller, split and roughness on the quarter grids' three seeds
+        seeded = {(m.controller, m.split, f"{m.cond()['roughness']:g}"): m for m in out
+                  if m.spread is not None}  # fmt: skip
+        for m in out:
+            sub = seeded.get((m.controller, m.split, f"{m.cond()['roughness']:g}"))
+            if m.spread is None and sub is not None and (m.configs or 0) > (sub.configs or 0):
+                m.spread = sub.spread
         own = {(m.controller, m.split) for m in out if close(m.cond()["roughness"], 0.0)}
         for c in ctrls:  # the roughness-0 row from the flat-ground results, where the
             flat: list[Measured] = []  # rough-terrain file has none of its own
@@ -334,10 +342,13 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
         have = src.table("table6_8_rough.json") is not None
         sections.append(_section_numeric(
             item, rough_rows(ctrls), _protocol_json(src, "table6_8_rough.json"),
-            "Rough terrain: the selected controllers on terrains of rising roughness. The "
-            "roughness-0 row is the flat-ground result of the selected controllers (Tables 2, "
-            "5 and 7)" + ("." if have else "; the rough-terrain runs "
-                          "(`table6_8_rough.json`) are not there: not run.")))  # fmt: skip
+            "Rough terrain: the selected controllers on terrains of rising roughness. Where "
+            "a cell was run on a full grid (terrain seed 0) it is judged there, and +/- is the "
+            "sample standard deviation over terrain seeds 0-2 of the same cell on the "
+            "quarter grid. The roughness-0 row is the flat-ground result of the selected "
+            "controllers (Tables 2, 5 and 7) where the rough-terrain table has none"
+            + ("." if have else "; the rough-terrain runs (`table6_8_rough.json`) are not "
+               "there: not run.")))  # fmt: skip
 
     # ---------------------------------------------------------------- Table 7
     pos = [s for s in sels if s.scenario == "position"]
@@ -980,19 +991,23 @@ def _command(results: str | Path, out: Path) -> str:
 
 
 def write(results: str | Path, out: str | Path, figures: str | Path | None = None,
-          readme: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
-    """Build the report and write it, its figures (and the README block), atomically.
+          readme: str | Path | None = None,
+          docs: list[str | Path] = ()) -> dict[str, Any]:  # fmt: skip
+    """Build the report and write it, its figures (and the README block, and the generated
+    blocks of ``docs``: :mod:`biped_mj.reporting.blocks`), atomically.
 
-    Returns {"report": path, "figures": [paths], "readme": path or None, "status": {...}}.
+    Returns {"report": path, "figures": [paths], "readme": path or None, "docs": [paths],
+    "status": {...}}.
     """
-    from biped_mj.files import atomic_write_text
+    from biped_mj.files import atomic_write_text, shown_path
+    from biped_mj.reporting.blocks import render_file
 
     out = Path(out)
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
-    from biped_mj.files import shown_path
-
     rep = build(results, figures, link, shown_path(results))
+    src = Sources(results, shown_path(results))
+    new_docs = [(Path(d), render_file(d, src)[1]) for d in docs]
     text = markdown(rep, _command(results, out), link)
     new_readme = None
     if readme is not None:
@@ -1009,23 +1024,34 @@ def write(results: str | Path, out: str | Path, figures: str | Path | None = Non
     atomic_write_text(out, text)
     if new_readme is not None:
         atomic_write_text(readme, new_readme)
+    for d, body in new_docs:
+        atomic_write_text(d, body)
     return {"report": str(out), "figures": paths, "readme": None if readme is None else
-            str(readme), "status": rep.status()}  # fmt: skip
+            str(readme), "docs": [str(d) for d, _ in new_docs],
+            "status": rep.status()}  # fmt: skip
 
 
 def check(results: str | Path, out: str | Path, figures: str | Path | None = None,
-          readme: str | Path | None = None) -> list[str]:  # fmt: skip
-    """What a fresh build would change: the report, its figures, the README block (empty
-    list: up to date). Builds into a temporary folder; writes nothing in place."""
+          readme: str | Path | None = None,
+          docs: list[str | Path] = ()) -> list[str]:  # fmt: skip
+    """What a fresh build would change: the report, its figures, the README block, the
+    generated blocks of ``docs`` (empty list: up to date). Builds into a temporary folder;
+    writes nothing in place."""
     import tempfile
+
+    from biped_mj.files import shown_path
+    from biped_mj.reporting.blocks import render_file
 
     out = Path(out)
     figures = Path(figures) if figures is not None else out.parent / "figures" / "report"
     link = Path(os.path.relpath(figures, out.parent)).as_posix()
     stale = []
-    from biped_mj.files import shown_path
-
     rep = build(results, figures, link, shown_path(results))
+    src = Sources(results, shown_path(results))
+    for d in docs:
+        old, new = render_file(d, src)
+        if old != new:
+            stale.append(str(d))
     if not out.is_file() or out.read_text() != markdown(rep, _command(results, out), link):
         stale.append(str(out))
     with tempfile.TemporaryDirectory() as tmp:

@@ -4,14 +4,15 @@
 (``mj_step`` per step), so the per-step work that :func:`biped_mj.experiments.simulate.simulate`
 does around each step (controller, gates, anchors, ground) must happen inside ``mj_step``:
 :class:`NativeControl` installs ``mjcb_control`` and, at the start of every physics step, runs
-:meth:`biped_mj.suite.kernel.Kernel.run` with ``step=None`` (the suite kernel's own step
-preparation: fall check, touchdown anchors, hip-damping, knee-stop and ground gates at the
-step's predicted midpoint and, with the CPG, its torques; the same code as ``Physics.step``,
-held by ``tests/test_suite_kernel.py`` to :class:`~biped_mj.physics.mujoco_engine.MujocoEngine`).
-A discrete controller (the trained pipelines of :mod:`biped_mj.control.pipelines`, or any
-``control_dt`` controller) is called every ``control_dt`` on the step-start
-:class:`~biped_mj.physics.observation.Observation`, built with the engines' functions
-(:mod:`biped_mj.physics.geometry`, :mod:`biped_mj.physics.ground`), and its torques held.
+:meth:`biped_mj.suite.taga_biped.Physics.prepare_step` (the engine's compiled step rules without
+MuJoCo's step, :func:`biped_mj.physics.fused_step.run_data` with ``prepare_only``: fall check,
+touchdown anchors, hip-damping, knee-stop and ground gates at the step's predicted midpoint,
+with the CPG its step, the torque limit and the ankle gate; the same code as ``Physics.step``
+and :class:`~biped_mj.physics.mujoco_engine.MujocoEngine`). A discrete controller (the trained
+pipelines of :mod:`biped_mj.control.pipelines`, or any ``control_dt`` controller) is called
+every ``control_dt`` on the step-start :class:`~biped_mj.physics.observation.Observation`
+(:meth:`Physics.observation`, the engine's own), and its torques held
+(:meth:`Physics.set_control`).
 
 Which calls are step starts. MuJoCo calls ``mjcb_control`` in every ``mj_forward``, and RK4
 calls it again at each of its three later stages (times t + dt/2, t + dt/2, t + dt). The gates
@@ -27,48 +28,51 @@ every MjModel of the process) and ``mujoco.batch.Batch`` refuses Python callback
 :class:`~biped_mj.physics.mujoco_engine.MujocoEngine` and the sweeps drive controllers from
 :func:`~biped_mj.experiments.simulate.simulate`; this module is for the single-simulation case
 of an interactive viewer.
+
+:func:`launch` opens MuJoCo's viewer on the camera that follows the robot (``side``, or
+``slope`` on a ramp), through a model loader (:func:`viewer_loader`: the viewer honours the
+model's default camera only for a model it loads under a name), after
+:func:`~biped_mj.suite.display.require_display`.
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
-import numpy as np
 
 from biped_mj.errors import BipedError
-from biped_mj.physics import ground
-from biped_mj.physics.geometry import feet_from_q, qpos_to_q
 from biped_mj.physics.observation import Observation
-from biped_mj.physics.terrain import terrain_table
-from biped_mj.suite import kernel as _kernel
+from biped_mj.suite.display import require_display
 from biped_mj.suite.taga_biped import BipedConfig, Physics, Walk, make_physics
 
-__all__ = ["KEYS", "NativeControl", "launch", "observation", "ready_physics"]
+__all__ = [
+    "KEYS", "MODEL_NAME", "NativeControl", "camera_id", "launch", "observation",
+    "ready_physics", "tracking_camera", "viewer_loader",
+]  # fmt: skip
 
 #: the keys of MuJoCo's viewer that a first-time user needs
 KEYS = (
     "MuJoCo viewer: Space pause/run; Backspace reset, then 'Load key' home (Simulation panel) "
-    "for the paper's initial state; [ ] cycle cameras ('side' follows the robot; Esc: free "
-    "camera); Tab / Shift+Tab hide the panels; F1 help"
+    "for the paper's initial state; [ ] cycle cameras (it opens on the one following the "
+    "robot; Esc: free camera, Ctrl+A back to the robot); Tab / Shift+Tab hide the panels; "
+    "F1 help"
 )
+
+#: the name under which MuJoCo's viewer loads the model (see :func:`viewer_loader`)
+MODEL_NAME = "taga_biped"
+
+
+def tracking_camera(config: BipedConfig) -> str:
+    """The camera that follows the robot: ``slope`` (world view) on a ramp, else ``side``."""
+    return "slope" if config.run.ramp_deg else "side"
 
 
 def observation(physics: Physics) -> Observation:
-    """The step-start observation of ``physics`` (one row), as ``MujocoEngine.observe`` builds
-    it: q, qd (absolute angles), feet, ground forces with the anchors refreshed, contact."""
-    d, config = physics.data, physics.config
-    body = config.body
-    q = qpos_to_q(np.array(d.qpos))[None]
-    qd = qpos_to_q(np.array(d.qvel))[None]
-    p, v = feet_from_q(q, qd, body)
-    table = None if config.terrain.flat else terrain_table([config.terrain])
-    is_below = ground.below(p, table)
-    anchor = np.array(d.mocap_pos[:, [0, 2]])[None]
-    ground.refresh_anchors(anchor, p, is_below)
-    fg = ground.forces(p, v, anchor, is_below, body.kg, body.bg)
-    return Observation(float(d.time), q, qd, p, v, fg.reshape(1, 4), is_below, body)
+    """The step-start observation of ``physics`` (one row), as ``MujocoEngine.observe`` makes
+    it (:meth:`Physics.observation`)."""
+    return physics.observation()
 
 
 class NativeControl:
@@ -84,16 +88,14 @@ class NativeControl:
 
     def __init__(self, physics: Physics, controller: Any = None) -> None:
         config = physics.config
-        if controller is not None and config.cpg is not None:
+        if controller is not None and config.cpg:
             raise BipedError("this physics runs the CPG itself: give no controller, or build "
                              "it with cpg=False")  # fmt: skip
         if controller is not None and getattr(controller, "physics_rate", False):
-            raise BipedError("a physics-rate controller runs in the kernel: configure the "
+            raise BipedError("a physics-rate controller runs inside the physics: configure the "
                              "physics with its CPG parameters instead")  # fmt: skip
         self.physics = physics
         self.model, self.data = physics.model.ptr, physics.data.ptr
-        self.kernel = _kernel.Kernel(config.body, config.options, config.terrain,
-                                     config.torque_limit, config.cpg, config.criteria)  # fmt: skip
         self.controller = controller
         self.dt = float(self.model.opt.timestep)
         self.every = (1 if controller is None else
@@ -128,13 +130,9 @@ class NativeControl:
         self._prepared = t
         if self.controller is not None:
             k = int(round(t / self.dt))
-            if k % self.every == 0:
-                tr = np.asarray(self.controller(observation(self.physics)), dtype=float)
-                lim = self.kernel.torque_limit
-                tr = tr.reshape(6) if math.isinf(lim) else np.clip(tr.reshape(6), -lim, lim)
-                d.userdata[_kernel.ACTION] = tr
-                d.ctrl[_kernel.TORQUE] = tr
-        self.kernel.run(m, d, 1, step=None)
+            if k % self.every == 0:  # held (and clipped to the limit) from here
+                self.physics.set_control(self.controller(self.physics.observation()))
+        self.physics.prepare_step()
         # this mj_forward computed the positions before calling us: redo them with the
         # anchors (mocap) just written, or the step's first RK4 stage would see the old ones
         mujoco.mj_fwdPosition(m, d)
@@ -166,17 +164,46 @@ def ready_physics(config: BipedConfig) -> Physics:
     return physics
 
 
-def launch(config: BipedConfig, controller: Any = None, camera: str = "side") -> None:
-    """Open MuJoCo's viewer (:func:`mujoco.viewer.launch`, blocking; needs a display) on the
-    biped of ``config``, walking with its CPG or ``controller``, on the tracking camera."""
+def camera_id(model: mujoco.MjModel, name: str) -> int:
+    """The id of the camera ``name`` of ``model``; :class:`BipedError` if it has none."""
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
+    if cam < 0:
+        names = [model.camera(i).name for i in range(model.ncam)]
+        raise BipedError(f"the model has no camera {name!r} (cameras: {', '.join(names)})")
+    return cam
+
+
+def viewer_loader(physics: Physics, camera: str) -> Callable[[], tuple]:
+    """The model loader for :func:`mujoco.viewer.launch` that opens it on ``camera``.
+
+    MuJoCo's viewer (simulate) aims its camera at the model's default camera
+    (``vis.global.cameraid``: a fixed camera when it names one, else the free camera) only when
+    it loads a model under a new file name (simulate.cc, "align and scale view unless reloading
+    the same file"), and ``launch(model, data)`` loads it under none: the viewer then opened on
+    its default free camera, aimed at the floor, and the robot appeared only after ``]``. This
+    loader sets the model's default camera to ``camera`` and returns ``physics``' own model and
+    data (those the control callback acts on) under :data:`MODEL_NAME`, so the viewer opens on
+    it. A reload (the viewer's "Reload") returns them again under the same name and keeps the
+    user's camera.
+    """
+    m, d = physics.model.ptr, physics.data.ptr
+    m.vis.global_.cameraid = camera_id(m, camera)  # MuJoCo's default camera for viewers
+
+    def load() -> tuple[mujoco.MjModel, mujoco.MjData, str]:
+        return m, d, MODEL_NAME
+
+    return load
+
+
+def launch(config: BipedConfig, controller: Any = None, camera: str | None = None) -> None:
+    """Open MuJoCo's viewer (:func:`mujoco.viewer.launch`, blocking; needs a display,
+    :func:`~biped_mj.suite.display.require_display`) on the biped of ``config``, walking with
+    its CPG or ``controller``, on ``camera`` (default :func:`tracking_camera`)."""
+    require_display()
     import mujoco.viewer
 
     physics = ready_physics(config)
-    m, d = physics.model.ptr, physics.data.ptr
-    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-    if cam < 0:
-        raise BipedError(f"the model has no camera {camera!r}")
-    m.vis.global_.cameraid = cam  # MuJoCo's default camera for viewers (-1 = free)
+    load = viewer_loader(physics, camera or tracking_camera(config))
     print(KEYS, flush=True)
     with NativeControl(physics, controller):
-        mujoco.viewer.launch(m, d)
+        mujoco.viewer.launch(loader=load)

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from biped_mj.suite import native
+from biped_mj.suite.display import require_display
 from biped_mj.suite.native import observation
 
 __all__ = ["KEYS", "controller_policy", "launch", "tracking_camera"]
@@ -30,8 +32,9 @@ KEYS = (
 
 
 def tracking_camera(env: Any) -> str:
-    """The camera that follows the robot: ``slope`` (world view) on a ramp, else ``side``."""
-    return "slope" if env.task.config.ramp_deg else "side"
+    """The camera that follows the robot: ``slope`` (world view) on a ramp, else ``side``
+    (:func:`biped_mj.suite.native.tracking_camera`, the same for both viewers)."""
+    return native.tracking_camera(env.task.config)
 
 
 def controller_policy(env: Any, make: Callable[[], Any]) -> Callable[[Any], np.ndarray]:
@@ -51,12 +54,13 @@ def controller_policy(env: Any, make: Callable[[], Any]) -> Callable[[Any], np.n
 
 def launch(env: Any, policy: Callable[[Any], np.ndarray] | None, camera: str | None = None,
            title: str = "biped-mj", width: int = 1280, height: int = 720) -> None:  # fmt: skip
-    """Open dm_control's viewer on ``env`` (blocking; needs a display), running, on ``camera``
-    (default :func:`tracking_camera`), after printing :data:`KEYS`."""
-    from dm_control.viewer import application
-
+    """Open dm_control's viewer on ``env`` (blocking; needs a display,
+    :func:`~biped_mj.suite.display.require_display`), running, on ``camera`` (default
+    :func:`tracking_camera`), after printing :data:`KEYS`."""
+    require_display()
     cam = camera or tracking_camera(env)
-    cam_id = env.physics.model.name2id(cam, "camera")
+    cam_id = native.camera_id(env.physics.model.ptr, cam)
+    from dm_control.viewer import application  # imports GLFW's window code: after the checks
 
     class _TrackingApplication(application.Application):
         """dm_control's Application, switched to the tracking camera at every (re)load."""
