@@ -22,6 +22,7 @@ import pytest
 
 from biped_mj.cli import main, make_parser
 from biped_mj.control.cpg import is_preset_file
+from biped_mj.learning.shipped import shipped_file
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -33,6 +34,8 @@ EXPENSIVE = {"datasets build", "train", "tune-pid", "robustness", "view"}
 INPUTS = ("checkpoint", "replacement", "pid_json", "data", "configs", "configs_train",
           "configs_val", "configs_test", "aggregate_from", "init_from", "limits", "traj",
           "path", "runs", "inputs")  # fmt: skip
+#: the destinations that may name a shipped network or PID settings instead of a path
+SHIPPED = ("checkpoint", "replacement", "pid_json", "aggregate_from", "init_from")
 SECONDS = "0.3"
 
 
@@ -94,12 +97,15 @@ def parse(argv: list[str]):
 
 
 def inputs_of(argv: list[str]) -> list[str]:
-    """The input files and folders the command names (a preset file too)."""
+    """The input files and folders the command names (a preset file too), less the shipped
+    networks and PID settings it names by name (``--checkpoint position``)."""
     ns = parse(argv)
     found = []
     for dest in INPUTS:
         v = getattr(ns, dest, None)
-        found += [str(x) for x in (v if isinstance(v, list) else [v]) if x is not None]
+        kind = "pid" if dest == "pid_json" else "network"
+        found += [str(x) for x in (v if isinstance(v, list) else [v]) if x is not None
+                  and not (dest in SHIPPED and shipped_file(x, kind) is not None)]  # fmt: skip
     if argv[0] == "results":
         found.append(ns.cpg)
     if getattr(ns, "cpg_preset", None) and is_preset_file(ns.cpg_preset):
