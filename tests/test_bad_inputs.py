@@ -371,7 +371,8 @@ def test_ctrl_c_in_a_grid_says_a_rerun_resumes(tmp_path):
     argv = [sys.executable, "-c", code, "grid", "--configs", "cfg.csv", "--out", "o.csv",
             "--seconds", "3", "--chunk", "1", "--threads", "1"]  # fmt: skip
     proc = subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)  # fmt: skip
+                            text=True,  # Ctrl-C's default, even under a shell that ignores it
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     parts = tmp_path / "o.csv.parts"
     deadline = time.monotonic() + 240
     seen = False
@@ -397,6 +398,26 @@ def test_ctrl_c_in_a_grid_says_a_rerun_resumes(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "6 configurations" in done.stdout and (tmp_path / "o.csv").is_file()
     assert not parts.exists()  # the parts go once the results are written
+
+
+def test_ctrl_c_wrapped_by_a_c_call_is_still_an_interrupt():
+    """A Ctrl-C that lands in a C call which wraps it (numba's dispatch turns it into a
+    SystemError) still ends the command as interrupted, not with a traceback."""
+    from biped_mj import cli
+
+    def wrapping_call():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)  # the handler runs here
+        except KeyboardInterrupt as e:
+            raise SystemError("returned a result with an exception set") from e
+
+    with pytest.raises(KeyboardInterrupt) as caught, cli._sigterm_raises():
+        wrapping_call()
+    assert isinstance(caught.value.__cause__, SystemError)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    with pytest.raises(SystemError), cli._sigterm_raises():  # no signal: a bug stays one
+        raise SystemError("a bug")
 
 
 def test_datasets_build_offers_no_physics_mode(w, capsys):

@@ -62,6 +62,7 @@ class Terminated(BaseException):
 
 
 _terminated = threading.Event()
+_interrupted = threading.Event()
 
 
 def _raise_terminated(signum, frame):
@@ -69,22 +70,37 @@ def _raise_terminated(signum, frame):
     raise Terminated(f"signal {signum}")
 
 
+def _raise_interrupted(signum, frame):
+    _interrupted.set()  # likewise: numba's dispatch turns it into a SystemError
+    raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
 def _sigterm_raises():
-    """Turn SIGTERM into :class:`Terminated` while the block runs (main thread only)."""
+    """Turn SIGTERM into :class:`Terminated` while the block runs (main thread only), and
+    keep Ctrl-C a KeyboardInterrupt even where a C call (ctypes, numba) wraps it in another
+    exception (SIGINT's handler is replaced only where it is Python's default one)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    own_int = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if own_int:
+        signal.signal(signal.SIGINT, _raise_interrupted)
     _terminated.clear()
+    _interrupted.clear()
     try:
         yield
     except BaseException as e:
         if _terminated.is_set() and not isinstance(e, Terminated):
             raise Terminated("signal 15") from e
+        if _interrupted.is_set() and not isinstance(e, KeyboardInterrupt | Terminated):
+            raise KeyboardInterrupt from e
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if own_int:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 class _Parser(argparse.ArgumentParser):
