@@ -52,8 +52,9 @@ has() { [[ "$steps" == *" $1 "* ]]; }
 threads=(--threads "${THREADS:-0}")
 
 if has data; then
+  # (no PHYSICS_ARGS: the data sets are recorded in the exact mode only)
   run biped-mj datasets build --out data_wide --splits train --cpg-preset wide \
-    --pid-json checkpoints/pid.json "${PHYSICS_ARGS[@]}"
+    --pid-json checkpoints/pid.json
 fi
 if has torque; then
   run biped-mj train --scenario torque --data data_wide/torque.h5 --arch c1 --l2 "$torque_l2" \
