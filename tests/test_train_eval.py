@@ -299,8 +299,14 @@ def test_pipeline_checks_channels(runs) -> None:
         TorqueNN(runs["position"], CONFIGS[:1])
     with pytest.raises(ValueError, match="replacement"):
         make_factory("nn+nn", runs["position"])
-    with pytest.raises(ValueError, match="position network"):
+    with pytest.raises(ValueError, match="position network") as e:
         make_factory("nn+pid", runs["torque"])
+    # where the checkpoint belongs, not its 32 input names
+    assert "is the torque pipeline's network (the --checkpoint of torque), trained on the " \
+        "'torque' data set, not the position network of nn+pid" in str(e.value)
+    assert "Feed1" not in str(e.value) and len(str(e.value)) < 300
+    with pytest.raises(ValueError, match="not the PID replacement of nn\\+nn"):
+        make_factory("nn+nn", runs["position"], runs["torque"])
 
 
 def test_position_reference_matches_sequence_forward(runs) -> None:
@@ -686,7 +692,7 @@ def test_rollout_pipeline_bad_combinations_exit_2(runs, tmp_path, monkeypatch, c
 
 
 def test_video_with_network_pipeline(runs, tmp_path, capsys) -> None:
-    import imageio_ffmpeg
+    from biped_mj.viz.video import setup_mediapy
 
     out = tmp_path / "nn.mp4"
     rc = main(["video", *_pipeline_args(runs, "nn+pid"), "--u0", "4.5", "--seconds", "0.1",
@@ -694,7 +700,7 @@ def test_video_with_network_pipeline(runs, tmp_path, capsys) -> None:
     assert rc == 0
     text = capsys.readouterr().out
     assert text.startswith("nn+pid: ") and "wrote" in text
-    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 2
+    assert setup_mediapy().read_video(out).shape[0] == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nn.mp4"]
     bad = tmp_path / "bad.mp4"
     assert main(["video", "--controller", "nn+pid", "-o", str(bad)]) == 2

@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from biped_mj.cli import main
 from biped_mj.control.cpg import CPGParams
 
 
-def test_tiny_search_and_resume(tmp_path):
-    out = tmp_path / "wide.json"
+def test_tiny_search_and_resume(tmp_path, capsys):
+    out = tmp_path / "my_cpg.json"
     base = ["tune-cpg", "--out", str(out), "--popsize", "2", "--seconds", "0.1", "--u0", "4.5",
             "--ramps=0"]  # fmt: skip
     assert main(base + ["--generations", "1"]) == 0
+    text = capsys.readouterr().out  # both files it writes are named
+    assert f"wrote {out} (use it as --cpg-preset {out}) and {out}.state.pkl" in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["my_cpg.json", "my_cpg.json.state.pkl"]
     doc = json.loads(out.read_text())
     assert set(doc) == {"cpg", "provenance"}
     assert doc["provenance"]["settings"]["popsize"] == 2
@@ -20,7 +24,31 @@ def test_tiny_search_and_resume(tmp_path):
     CPGParams.load(out)  # loadable as a preset file
     assert main(base + ["--generations", "2"]) == 0  # resumes: one more generation
     assert len(json.loads(out.read_text())["provenance"]["history"]) == 3
+    capsys.readouterr()
     assert main(base + ["--generations", "2", "--popsize", "3"]) == 2  # other settings: refused
+    err = capsys.readouterr().err
+    assert "popsize: 2 (saved) vs 3 (now)" in err and "--no-resume" in err and len(err) < 400
+
+
+def test_tuned_preset_file_drives_a_rollout(tmp_path, capsys, monkeypatch):
+    """What tune-cpg wrote is a --cpg-preset: the rollout runs those parameters (issue 31)."""
+    import numpy as np
+
+    monkeypatch.chdir(tmp_path)
+    tuned = CPGParams().with_overrides({"p_hf": 21.0, "a1": 1.7})
+    tuned.save("my_cpg.json", {"method": "by hand"})  # the tune-cpg output's format
+    assert main(["rollout", "--cpg-preset", "my_cpg.json", "--seconds", "0.02",
+                 "-o", "t.npz"]) == 0  # fmt: skip
+    with np.load("t.npz") as z:
+        meta = json.loads(str(z["meta"]))
+    assert meta["cpg"] == tuned.with_overrides({"u0": 4.5}).to_dict() != CPGParams().to_dict()
+    capsys.readouterr()
+    for bad, why in (("wide.json", "no such file"), ("widee", "unknown CPG preset")):
+        assert main(["rollout", "--cpg-preset", bad, "--seconds", "0.02", "-o", "u.npz"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--cpg-preset" in err and bad in err and why in err
+        assert "taga, wide" in err  # the shipped names
+    assert not Path("u.npz").exists()
 
 
 def test_wide_preset_is_shipped_and_differs_from_taga():

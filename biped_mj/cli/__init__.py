@@ -26,6 +26,7 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 #: the user's own MUJOCO_GL (None: unset). Commands render off-screen through EGL by default;
 #: ``view`` opens windows, for which dm_control needs GLFW (see biped_mj.cli.view).
@@ -61,6 +62,7 @@ class Terminated(BaseException):
 
 
 _terminated = threading.Event()
+_interrupted = threading.Event()
 
 
 def _raise_terminated(signum, frame):
@@ -68,22 +70,37 @@ def _raise_terminated(signum, frame):
     raise Terminated(f"signal {signum}")
 
 
+def _raise_interrupted(signum, frame):
+    _interrupted.set()  # likewise: numba's dispatch turns it into a SystemError
+    raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
 def _sigterm_raises():
-    """Turn SIGTERM into :class:`Terminated` while the block runs (main thread only)."""
+    """Turn SIGTERM into :class:`Terminated` while the block runs (main thread only), and
+    keep Ctrl-C a KeyboardInterrupt even where a C call (ctypes, numba) wraps it in another
+    exception (SIGINT's handler is replaced only where it is Python's default one)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    own_int = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if own_int:
+        signal.signal(signal.SIGINT, _raise_interrupted)
     _terminated.clear()
+    _interrupted.clear()
     try:
         yield
     except BaseException as e:
         if _terminated.is_set() and not isinstance(e, Terminated):
             raise Terminated("signal 15") from e
+        if _interrupted.is_set() and not isinstance(e, KeyboardInterrupt | Terminated):
+            raise KeyboardInterrupt from e
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if own_int:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -114,11 +131,35 @@ def main(argv: list[str] | None = None) -> int:
         print(f"biped-mj {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(f"\ninterrupted{_resume_note(args)}", file=sys.stderr)  # off a progress bar's line
         return 130
     except Terminated:
-        print("terminated", file=sys.stderr)
+        print(f"\nterminated{_resume_note(args)}", file=sys.stderr)
         return 143
+
+
+def _resume_note(args) -> str:
+    """What an interrupted command kept and that rerunning it resumes ('' for a command that
+    does not resume, or one run with --no-resume)."""
+    if getattr(args, "no_resume", False):
+        return "; it ran with --no-resume, so a rerun starts afresh"
+    cmd = args.command
+    out = getattr(args, "out", None)
+    if cmd in ("grid", "eval") and not getattr(args, "select", None):
+        kept = f"its finished chunks ({out}.parts/)" if out else None
+    elif cmd == "eval":
+        kept = "the results of the checkpoints already evaluated (--eval-dir, default RUN/eval)"
+    elif cmd == "tune-cpg":
+        kept = f"its finished generations ({out}.state.pkl)"
+    elif cmd == "datasets" and getattr(args, "action", None) == "build":
+        kept = f"its finished chunks ({Path(out) / '.build'}/)"
+    elif cmd == "train":
+        kept = "the checkpoints in its run directory"
+    elif cmd == "robustness":
+        kept = f"its finished cells ({args.root}) and chunks ({args.parts})"
+    else:
+        return ""
+    return f"; {kept} are kept: rerunning the same command resumes from them" if kept else ""
 
 
 def _one_line(e: BaseException) -> str:

@@ -132,7 +132,7 @@ def parse_assignments(items: list[str], what: str) -> dict[str, str]:
 
 def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "taga"):
     """(BodyParams, Options, CPGParams) from ``--set NAME=VALUE`` and ``--option NAME=VALUE``."""
-    from biped_mj.control.cpg import CPGParams, preset
+    from biped_mj.control.cpg import CPGParams
     from biped_mj.physics.params import BodyParams, Options, apply_body_overrides
 
     body_names = {f.name for f in dataclasses.fields(BodyParams)}
@@ -169,11 +169,23 @@ def build_model_params(sets: list[str], options: list[str], cpg_preset: str = "t
             opt_vals[k] = v
     body = apply_body_overrides(BodyParams(), body_vals)
     opts = Options(**opt_vals)
-    cpg = preset(cpg_preset).with_overrides(cpg_vals)
+    cpg = cpg_preset_arg(cpg_preset).with_overrides(cpg_vals)
     return body, opts, cpg
 
 
-PRESET_HELP = "CPG parameter set (taga, wide, ...)"
+def cpg_preset_arg(text: str):
+    """The CPGParams of ``--cpg-preset``: a shipped preset's name or a preset file
+    (:func:`biped_mj.control.cpg.preset`); a UsageError naming the option otherwise."""
+    from biped_mj.control.cpg import preset
+
+    try:
+        return preset(text)
+    except BipedError as e:
+        raise UsageError(f"--cpg-preset: {e}") from None
+
+
+PRESET_HELP = ("CPG parameter set: a shipped preset's name (taga, the default; wide) or a "
+               "preset file (.json or .toml, e.g. what tune-cpg --out wrote)")
 
 
 def add_model_args(p: argparse.ArgumentParser, preset_help: str = PRESET_HELP) -> None:
@@ -186,7 +198,7 @@ def add_model_args(p: argparse.ArgumentParser, preset_help: str = PRESET_HELP) -
 
 
 def add_cpg_preset_arg(p: argparse.ArgumentParser, help: str = PRESET_HELP) -> None:
-    p.add_argument("--cpg-preset", default="taga", help=help)
+    p.add_argument("--cpg-preset", default="taga", metavar="NAME|FILE", help=help)
 
 
 # ----------------------------------------------------------------------------- shared options
@@ -228,10 +240,16 @@ def add_out_arg(p: argparse.ArgumentParser, help: str, default: str | None = Non
     p.add_argument("--out", "-o", default=default, required=required, help=help)
 
 
+#: what the reference engine costs, for the help of the commands that offer it (measured
+#: on this project's 2-core machine: a 2 s rollout in 16-18 s of CPU, mujoco's in about 1 s)
+REFERENCE_COST = ("the NumPy reference is slow: about 8 s of CPU per simulated second for one "
+                  "rollout, 10-20x mujoco's")
+
+
 def add_engine_arg(p: argparse.ArgumentParser,
                    engines: tuple[str, ...] = ("mujoco", "reference")) -> None:  # fmt: skip
     p.add_argument("--engine", choices=engines, default="mujoco",
-                   help="mujoco, or the reference engine (the exact mode only)"
+                   help=f"mujoco, or the reference engine (the exact mode only; {REFERENCE_COST})"
                    if "reference" in engines else None)  # fmt: skip
 
 
@@ -304,6 +322,55 @@ def sweep_settings(args):
                          nthread=args.threads, resume=not args.no_resume,
                          backend=args.backend, ray_address=args.ray_address,
                          task_size=args.task_size)  # fmt: skip
+
+
+#: the video frame size by default (pixels, width x height), and the larger one offered for
+#: a screen (``--size 1280x720``)
+VIDEO_SIZE, SCREEN_SIZE = (640, 360), (1280, 720)
+
+
+def video_size(text: str) -> tuple[int, int]:
+    """argparse type of ``--size``: ``WIDTHxHEIGHT`` in pixels, both even (H.264 yuv420p)."""
+    from biped_mj.viz.video import check_size
+
+    w, sep, h = text.lower().partition("x")
+    try:
+        size = (int(w), int(h))
+    except ValueError:
+        size = None
+    if not sep or size is None:
+        raise argparse.ArgumentTypeError(f"not WIDTHxHEIGHT (e.g. 1280x720): {text!r}")
+    try:
+        check_size(*size)
+    except BipedError as e:
+        raise argparse.ArgumentTypeError(f"{e} in {text!r}") from None
+    return size
+
+
+def add_video_size_args(p: argparse.ArgumentParser) -> None:
+    """``--size WxH`` and its overrides ``--width``, ``--height`` (read by
+    :func:`video_size_from_args`)."""
+    g = p.add_argument_group("frame size")
+    g.add_argument("--size", type=video_size, default=VIDEO_SIZE, metavar="WxH",
+                   help=f"pixels, even (default {VIDEO_SIZE[0]}x{VIDEO_SIZE[1]}; "
+                        f"{SCREEN_SIZE[0]}x{SCREEN_SIZE[1]} for a screen, about twice the "
+                        "rendering time on a CPU)")  # fmt: skip
+    g.add_argument("--width", type=positive_int, default=None, help="override --size's width")
+    g.add_argument("--height", type=positive_int, default=None,
+                   help="override --size's height")
+
+
+def video_size_from_args(args) -> tuple[int, int]:
+    """(width, height) of :func:`add_video_size_args`' options, checked."""
+    from biped_mj.viz.video import check_size
+
+    w = args.width if args.width is not None else args.size[0]
+    h = args.height if args.height is not None else args.size[1]
+    try:
+        check_size(w, h)
+    except BipedError as e:
+        raise UsageError(f"--{str(e).split()[0]}: {e}") from None
+    return w, h
 
 
 def add_config_args(p: argparse.ArgumentParser) -> None:
@@ -400,6 +467,47 @@ def pipeline_line(spec) -> str | None:
     if d.get("pid"):
         text += " + PID " + ", ".join(f"{k}={v}" for k, v in d["pid"].items())
     return f"{spec.controller}: {text}"
+
+
+def verdict_text(record: dict) -> str:
+    """A run's verdict from its success record: ``walks``, ``fails (low_hip at 1.58 s)``, or
+    ``fails (slow)`` (decided at the end of the run)."""
+    if record["success"]:
+        return "walks"
+    if record["reason"] == "slow":
+        return "fails (slow)"
+    return f"fails ({record['reason']} at {float(record['t_fail']):.2f} s)"
+
+
+def failures_text(rows) -> str:
+    """The failed runs of result rows by reason, most frequent first ("failures: low_hip 12,
+    jump 3"), or "no failures"; a walk (reason ``ok``) is no failure."""
+    from collections import Counter
+
+    counts = Counter(r["reason"] for r in rows if r["reason"] != "ok")
+    if not counts:
+        return "no failures"
+    return "failures: " + ", ".join(f"{k} {v}" for k, v in counts.most_common())
+
+
+def rerun_command(path: str | Path) -> str:
+    """The shell command that opens a .rrd file from here: ``rerun FILE`` when the ``rerun``
+    on PATH is this environment's, else the one beside this Python (a virtual environment's
+    ``bin/rerun``, relative to the working folder when it is inside it)."""
+    import os
+    import shlex
+    import shutil
+
+    here = Path(sys.executable).parent / "rerun"
+    on_path = shutil.which("rerun")
+    if not here.is_file() or (on_path and os.path.samefile(on_path, here)):
+        program = "rerun"
+    else:
+        try:
+            program = str(here.relative_to(Path.cwd()))
+        except ValueError:
+            program = str(here)
+    return f"{shlex.quote(program)} {shlex.quote(str(path))}"
 
 
 def progress_bar(total: int, desc: str):
