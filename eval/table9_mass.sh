@@ -17,11 +17,16 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_lib.sh"
 grids=${GRIDS:-sub4_train,sub4_val,sub4_test}
+full=${FULL_GRIDS-train,val,test}  # the paper's grids (FULL_GRIDS= skips them)
 levels=${MASS_SCALES:-1.0,1.05,1.1,1.15,1.2,1.25,1.3}
 controllers=${CONTROLLERS:-cpg,torque,nn+pid,nn+nn}
 physics=$PHYSICS  # eval/_lib.sh: exact unless PHYSICS=fast (the committed tables: fast)
 threads=${THREADS:-1}
-grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations) in $physics physics; the paper's numbers are on its full grids (1240 / 900 / 930)."
+full_note=""
+if [ -n "$full" ]; then
+  full_note=" and the paper's full grids $full (1240 / 900 / 930 configurations)"
+fi
+grid_note="Grids: $grids (sub4 = every 4th u0 and ramp of the paper's grid: 80 / 64 / 64 configurations)$full_note in $physics physics; the paper's numbers are on its full grids."
 if [ "${CONFIRM:-0}" = 1 ]; then
   # exact-mode confirmation on sub8_train (every 8th point: a subset of sub4_train): the CPG
   # and the torque network at x1.2, the CPG at x1.3 (three cells)
@@ -30,8 +35,13 @@ if [ "${CONFIRM:-0}" = 1 ]; then
   run biped-mj robustness "${exact[@]}" --controllers cpg,torque --levels 1.2
   run biped-mj robustness "${exact[@]}" --controllers cpg --levels 1.3
 fi
-run biped-mj robustness --table 9 --controllers "$controllers" --grids "$grids" \
-  --levels "$levels" "${PHYSICS_ARGS[@]}" --threads "$threads" \
-  --note "$grid_note" --summary-command "GRIDS=$grids PHYSICS=$physics eval/table9_mass.sh" \
+cells=(--table 9 --controllers "$controllers" --levels "$levels" "${PHYSICS_ARGS[@]}"
+  --threads "$threads" --summary out/table9_cells)
+run biped-mj robustness "${cells[@]}" --grids "$grids"
+if [ -n "$full" ]; then
+  run biped-mj robustness "${cells[@]}" --grids "$full"
+fi
+run biped-mj robustness --table 9 --report-only --note "$grid_note" \
+  --summary-command "GRIDS=$grids FULL_GRIDS=$full PHYSICS=$physics eval/table9_mass.sh" \
   --note "The paper's Table 9 levels and numbers are not legible in its text; its claims (Sec. 4.4) are compared in the report." \
   --confirm docs/results/robustness_exact

@@ -186,10 +186,12 @@ def test_dry_run_same_both_ways(sandbox):
 
 def test_dry_run_quotes_arguments(sandbox):
     repo, env = sandbox
-    proc = _bash(repo, {**env, "DRY_RUN": "1", "GRIDS": "val 'x'"}, "eval/table6_8_rough.sh")
+    proc = _bash(repo, {**env, "DRY_RUN": "1", "GRIDS": "val 'x'", "FULL_GRIDS": ""},
+                 "eval/table6_8_rough.sh")
     assert proc.returncode == 0, proc.stderr
-    (cmd,) = _commands(proc.stdout)
-    assert cmd[cmd.index("--grids") + 1] == "val 'x'"
+    cells, summary = _commands(proc.stdout)  # the sub4 cells, then the table from every cell
+    assert cells[cells.index("--grids") + 1] == "val 'x'"
+    assert "--report-only" in summary and "GRIDS=val 'x' FULL_GRIDS=" in " ".join(summary)
 
 
 def test_physics_mode_reaches_every_simulating_command(sandbox):
@@ -230,7 +232,7 @@ def test_real_run_finds_biped_mj(sandbox, tmp_path, where):
     """On PATH first, else $VIRTUAL_ENV/bin, else <repo>/.venv/bin; the commands run."""
     repo, env = sandbox
     env = {**env, "STUB_LOG": str(tmp_path / "log"), "GRIDS": "val,test", "MASS_SCALES": "1,1.2",
-           "PHYSICS": "fast"}
+           "PHYSICS": "fast", "FULL_GRIDS": ""}
     env["PATH"] = os.pathsep.join([str(_tool_dir(tmp_path / "bin2", ("mkdir",))), env["PATH"]])
     _stub(repo / ".venv" / "bin", "venv")
     if where in ("path", "virtualenv"):
@@ -240,7 +242,9 @@ def test_real_run_finds_biped_mj(sandbox, tmp_path, where):
     proc = _bash(repo, env, "eval/table9_mass.sh")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == ""
-    (line,) = (tmp_path / "log").read_text().splitlines()
-    assert line.startswith(f"{where} robustness --table 9 --controllers cpg,torque,nn+pid,nn+nn "
-                           "--grids val,test --levels 1,1.2 --physics fast --threads 1 --note ")
-    assert line.endswith(" --confirm docs/results/robustness_exact")
+    cells, summary = (tmp_path / "log").read_text().splitlines()
+    assert cells.startswith(f"{where} robustness --table 9 --controllers cpg,torque,nn+pid,nn+nn "
+                            "--levels 1,1.2 --physics fast --threads 1 ")
+    assert cells.endswith(" --grids val,test")
+    assert summary.startswith(f"{where} robustness --table 9 --report-only --note ")
+    assert summary.endswith(" --confirm docs/results/robustness_exact")
