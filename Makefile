@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	# the CPU build on disk: a bare `torch` would pull a several-GB CUDA build
 	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e '.[dev,ray,gym]'
+	$(PY) -m pip install --quiet -e '.[dev,ray,gym,rl]'
 	touch $(STAMP)
 
 demo: $(STAMP)
