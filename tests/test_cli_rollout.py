@@ -227,3 +227,15 @@ def test_rerun_command_is_one_that_works_here(tmp_path, monkeypatch):
     assert rerun_command("a b.rrd") == f"{env / 'rerun'} 'a b.rrd'"
     monkeypatch.setenv("PATH", str(env))  # activated: the plain name works
     assert rerun_command("walk.rrd") == "rerun walk.rrd"
+
+
+def test_top_level_help_and_every_command_help(capsys):
+    """`biped-mj --help` and each command's --help print (a docstring's "%" once broke it)."""
+    from biped_mj.cli import main
+    from biped_mj.cli.registry import COMMANDS
+
+    for argv in [["--help"]] + [[name, "--help"] for name in COMMANDS]:
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 0, argv
+        assert "usage: biped-mj" in capsys.readouterr().out

@@ -45,6 +45,7 @@ COMMAND_MODULES = (
     "biped_mj.cli.datasets",
     "biped_mj.cli.tune_pid",
     "biped_mj.cli.train",
+    "biped_mj.cli.rl",
     "biped_mj.cli.eval",
     "biped_mj.cli.results",
     "biped_mj.cli.report",
@@ -114,7 +115,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="biped-mj", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, (add_args, fn) in COMMANDS.items():
-        p = sub.add_parser(name, help=(fn.__doc__ or "").strip().split("\n")[0])
+        # argparse %-formats help strings: a docstring's "25 %" must reach it as "25 %%"
+        first = (fn.__doc__ or "").strip().split("\n")[0].replace("%", "%%")
+        p = sub.add_parser(name, help=first)
         add_args(p)
     return parser
 

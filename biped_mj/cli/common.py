@@ -429,10 +429,11 @@ def add_controller_args(p: argparse.ArgumentParser) -> None:
     ``--torques``, ``--checkpoint``, ``--replacement`` and ``--pid-*`` options."""
     from biped_mj.experiments.rollout import CONTROLLERS
 
-    p.add_argument("--controller", choices=CONTROLLERS, default="cpg",
+    p.add_argument("--controller", choices=(*CONTROLLERS, "policy"), default="cpg",
                    help="cpg: Taga's CPG; zero; constant: --torques; torque: torque network; "
                         "nn+pid: position network + PID; nn+nn: position network + "
-                        "PID-replacement network")  # fmt: skip
+                        "PID-replacement network; policy: a PPO policy of train-rl (rollout "
+                        "only; then video/rerun the saved .npz)")  # fmt: skip
     p.add_argument("--torques", default=None,
                    help='Tr1..Tr6 (N m) for --controller constant, e.g. "10,-10,5,-5,0,0"')
     p.add_argument("--checkpoint", default=None,
@@ -450,6 +451,10 @@ def controller_fields(args) -> dict[str, Any]:
     if args.torques and args.controller != "constant":
         raise UsageError(f"--torques only applies to --controller constant, not "
                          f"{args.controller!r}")  # fmt: skip
+    if args.controller == "policy":
+        raise UsageError("--controller policy: simulate it with `biped-mj rollout --controller "
+                         "policy --checkpoint RUN -o traj.npz`, then `biped-mj video traj.npz` "
+                         "or `biped-mj rerun traj.npz`")  # fmt: skip
     return {"controller": args.controller,
             "torques": parse_torques(args.torques) if args.torques else (0.0,) * 6,
             "checkpoint": args.checkpoint, "replacement": args.replacement,

@@ -60,9 +60,10 @@ from biped_mj.files import atomic_write_text, check_writable, check_writable_dir
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--pipeline", choices=PIPELINES, required=True,
+    p.add_argument("--pipeline", choices=(*PIPELINES, "policy"), required=True,
                    help="torque: torque net; nn+pid: position net + PID; nn+nn: position net + "
-                        "PID-replacement net")  # fmt: skip
+                        "PID-replacement net; policy: a PPO policy of train-rl "
+                        "(docs/rl.md)")  # fmt: skip
     p.add_argument("--checkpoint", required=True,
                    help="checkpoint file or run directory (torque or position network), or "
                         f"{SHIPPED_HELP}")  # fmt: skip
@@ -183,9 +184,62 @@ def _cmd_select(args, pid, body, opts) -> int:
     return 0
 
 
+def _cmd_policy(args) -> int:
+    """``--pipeline policy``: a PPO policy (biped_mj.gym.ppo) through the vector env."""
+    from biped_mj.gym import ppo
+
+    for flag in ("replacement", "mse", "map", "track", "epochs"):
+        if getattr(args, flag):
+            raise UsageError(f"--{flag} does not apply to --pipeline policy")
+    if args.engine != "mujoco" or args.backend != "local":
+        raise UsageError("--pipeline policy runs on the mujoco engine, locally")
+    physics = physics_from_args(args)
+    fixed = fixed_settings(args)
+    try:
+        if args.select:
+            run_dir = Path(args.checkpoint)
+            if not run_dir.is_dir():
+                raise UsageError(f"--select needs a run directory as --checkpoint, got {run_dir}")
+            if args.grids and (args.grid or args.configs):
+                raise UsageError("give the selection sets either with --grids or with "
+                                 "--grid/--configs")  # fmt: skip
+            table = Path(args.out) if args.out else None
+            if table is not None:
+                check_writable(table, "--out")
+            ppo.select_policy(run_dir, config_sets(args.grids or args.grid or args.configs
+                                                   or "sub2_val", fixed),
+                              physics, table, config_sets(args.final, fixed),
+                              seconds=args.seconds, log=lambda t: print(t, flush=True))
+            return 0
+        if not (args.grid or args.configs):
+            raise UsageError("give --grid NAME or --configs FILE.csv (or --select)")
+        if not args.out:
+            raise UsageError("--out is required (results .csv or .h5)")
+        out = Path(args.out)
+        if out.suffix not in (".csv", ".h5", ".hdf5"):
+            raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
+        check_writable(out, "--out")
+        policy = ppo.load_policy(args.checkpoint)
+    except FileNotFoundError as e:
+        raise UsageError(str(e)) from None
+    label, cfgs = config_set(args.grid or args.configs, fixed)
+    print(f"policy: {policy.path} ({policy.settings.variant}, {policy.env_steps:,} env-steps) "
+          f"on {label} ({len(cfgs)} configurations, {args.seconds:g} s, {physics.mode})",
+          flush=True)  # fmt: skip
+    t0 = time.time()
+    rows, reused = ppo.evaluate_to_file(policy, label, cfgs, out, physics, args.seconds,
+                                        reuse=not args.no_resume)  # fmt: skip
+    sc = score(rows)
+    print(score_line(f"policy on {label}", sc, time.time() - t0, reused)
+          + f"; {failures_text(rows)}; wrote {out}")
+    return 0
+
+
 @register("eval", _eval_args)
 def cmd_eval(args) -> int:
     """Run the success test of a trained pipeline on configurations (or select a checkpoint)."""
+    if args.pipeline == "policy":
+        return _cmd_policy(args)
     _check_common(args)
     pid = pid_from_args(args)
     body, opts, _ = build_model_params(args.set, args.option, args.cpg_preset)

@@ -44,6 +44,43 @@ def _rollout_args(p: argparse.ArgumentParser) -> None:
 DEFAULT_OUT = "traj.npz"
 
 
+def _policy_rollout(args, out: Path | None) -> int:
+    """``--controller policy``: one episode of a PPO policy (biped_mj.gym.ppo) in the
+    vector env, saved as a trajectory."""
+    from biped_mj.experiments.rollout import save_npz
+    from biped_mj.gym.ppo import load_policy, policy_rollout
+
+    if args.engine != "mujoco":
+        raise UsageError("--controller policy runs on the mujoco engine")
+    if not args.checkpoint:
+        raise UsageError("--controller policy needs --checkpoint (a train-rl run or policy file)")
+    try:
+        policy = load_policy(args.checkpoint)
+    except FileNotFoundError as e:
+        raise UsageError(str(e)) from None
+    print(f"policy: {policy.path} ({policy.settings.variant}, {policy.env_steps:,} env-steps)",
+          flush=True)
+    bar = progress_bar(int(round(args.seconds / 0.01)), "policy rollout")
+    traj = policy_rollout(policy, run_config(args), physics_from_args(args), args.seconds,
+                          progress=lambda k: bar.update(1))
+    bar.close()
+    wrote = []
+    if out is not None:
+        save_npz(out, traj)
+        wrote.append(f"{out} ({len(traj['t'])} frames)")
+    if args.plot:
+        from biped_mj.viz.plots import gait_plot
+
+        gait_plot(traj, args.plot)
+        wrote.append(str(args.plot))
+    import json
+
+    r = json.loads(str(traj["meta"]))["success"]
+    print(f"policy: {verdict_text(r)}; mean speed {r['mean_speed']:.3f} m/s, min hip height "
+          f"{r['min_height']:.3f} m; wrote {' and '.join(wrote)}")  # fmt: skip
+    return 0
+
+
 @register("rollout", _rollout_args)
 def cmd_rollout(args) -> int:
     """Simulate one configuration with either engine and save the trajectory (.npz)."""
@@ -59,6 +96,8 @@ def cmd_rollout(args) -> int:
         check_writable(out, "--out")  # before any simulation
     if args.plot:
         check_writable(args.plot, "--plot")
+    if args.controller == "policy":
+        return _policy_rollout(args, out)
     body, opts, cpg = build_model_params(args.set, args.option, args.cpg_preset)
     cfg = run_config(args)
     spec = RolloutSpec(engine=args.engine, config=cfg, seconds=args.seconds, every=args.every,

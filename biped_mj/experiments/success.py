@@ -253,6 +253,20 @@ class SuccessMonitor:
         return v
 
     @property
+    def min_height(self) -> np.ndarray:
+        """(n,) the lowest hip height above the terrain so far (m), a read-only view."""
+        v = self._min_h.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def max_jump(self) -> np.ndarray:
+        """(n,) the highest jump so far (m), a read-only view."""
+        v = self._max_j.view()
+        v.flags.writeable = False
+        return v
+
+    @property
     def n_alive(self) -> int:
         return int(np.count_nonzero(self._alive))
 

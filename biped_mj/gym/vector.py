@@ -61,6 +61,12 @@ class TagaBipedVectorEnv(VectorEnv):
         num_envs: the number of environments.
         max_episode_steps: truncate episodes after this many steps (``make_vec`` passes the
             registered 1000); the earlier of it and ``time_limit`` applies.
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (Gymnasium's default) or
+            ``AutoresetMode.SAME_STEP`` (or their values ``"NextStep"``, ``"SameStep"``): an
+            environment whose episode ends is reset in the same step, which returns the new
+            episode's first observation and puts the last one in ``info["final_obs"]`` and
+            the last info in ``info["final_info"]`` (masks ``_final_obs``, ``_final_info``),
+            the semantics Stable-Baselines3's ``VecEnv`` needs (:mod:`biped_mj.gym.sb3`).
         nthread: the engine's worker threads (1; 0 = all cores; the same bits for any).
 
     The engine is made for any configuration: per-simulation masses and a terrain table for
@@ -82,7 +88,17 @@ class TagaBipedVectorEnv(VectorEnv):
                  ctrl_cost_weight: float = 0.1, time_limit: float = core.TIME_LIMIT,
                  max_episode_steps: int | None = None, cpg_params: Any = None,
                  render_mode: str | None = None, width: int = 480, height: int = 360,
-                 nthread: int = 1) -> None:  # fmt: skip
+                 nthread: int = 1,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 ) -> None:
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise BipedError(f"autoreset_mode must be NextStep or SameStep, got "
+                             f"{autoreset_mode!r}")  # fmt: skip
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
         if not (isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs >= 1):
             raise BipedError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.settings = s = core.EnvSettings(
@@ -241,7 +257,31 @@ class TagaBipedVectorEnv(VectorEnv):
         self._x1 = x1.copy()
         self._x1_start[resetting] = x1[resetting]
         self._autoreset = terminated | truncated
+        if self.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP and self._autoreset.any():
+            obs, info = self._reset_now(obs, info)
         return obs, reward, terminated, truncated, info
+
+    def _reset_now(self, obs: np.ndarray, info: dict[str, Any]) -> tuple[np.ndarray,
+                                                                          dict[str, Any]]:
+        """SAME_STEP autoreset: the environments whose episode just ended start their next
+        one now (what NEXT_STEP does at the next step); their last observation and info go
+        to ``final_obs`` and ``final_info``."""
+        n, eng, done = self.num_envs, self._engine, self._autoreset
+        final_info = {**info, "config": self._config_info()}
+        keep = ~done[eng.ids]
+        eng.select(keep)
+        if self._cpg is not None:
+            self._cpg.select(keep)
+        idx = np.flatnonzero(done)
+        self._start(idx, [self._default_draw.draw(self._rng(int(i))) for i in idx])
+        new = self._observe()
+        x1 = self._q[:, 0]
+        self._x1[done] = self._x1_start[done] = x1[done]
+        self._autoreset = np.zeros(n, dtype=bool)
+        out = {**info, "config": self._config_info(), "_config": np.ones(n, dtype=bool),
+               "final_obs": np.where(done[:, None], obs, 0.0), "_final_obs": done.copy(),
+               "final_info": final_info, "_final_info": done.copy()}  # fmt: skip
+        return np.where(done[:, None], new, obs), out
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """Each environment's frame, (height, width, 3) uint8 (the single environment's
@@ -353,7 +393,7 @@ class TagaBipedVectorEnv(VectorEnv):
         step_kernel.observe(eng.qpos, eng.qvel, np.arange(n), anchor, table, flat,
                             o.terrain == "linear", o.terrain_contact == "anchor", b.l1, b.l2,
                             b.kg, b.bg, q, qd, p, v, contact, fg)  # fmt: skip
-        self._q = q
+        self._q, self._qd, self._fg = q, qd, fg
         ground = core.hip_ground(self._table, q[:, 0], o.terrain)
         cpg_u = cpg_v = None
         if self._cpg is not None:
