@@ -96,6 +96,7 @@ from biped_mj.files import (
     check_writable_dir,
     plain,
     provenance,
+    shown_path,
 )
 from biped_mj.physics.config import PHYSICS_MODES, Physics
 from biped_mj.physics.params import DT
@@ -148,7 +149,7 @@ def tree_state() -> dict[str, Any]:
 
     changed = [ln for ln in git("status", "--porcelain").splitlines() if ln.strip()]
     diff = git("diff", "HEAD", "--", "biped_mj")
-    return {"code_root": str(CODE_ROOT), "changed": changed,
+    return {"code_root": shown_path(CODE_ROOT), "changed": changed,
             "biped_mj_diff_sha1": hashlib.sha1(diff.encode()).hexdigest()[:16],
             "biped_mj_dirty": bool(diff.strip())}  # fmt: skip
 

@@ -277,14 +277,26 @@ def shown_path(path: str | os.PathLike[str]) -> str:
     return p.as_posix()
 
 
+def _shown_argument(arg: str) -> str:
+    """An argument of a recorded command, an absolute path (``/x/data/torque.h5`` or
+    ``--data=/x/data/torque.h5``) shown as :func:`shown_path` shows it."""
+    head, value = "", arg
+    if arg.startswith("-") and "=" in arg:
+        head, value = arg.split("=", 1)
+        head += "="
+    return head + shown_path(value) if value.startswith("/") else arg
+
+
 def command_line(argv: list[str] | None = None) -> str:
-    """The ``biped-mj ...`` command of this process, shell-quoted ("" when not run from one)."""
+    """The ``biped-mj ...`` command of this process, shell-quoted ("" when not run from one).
+    An absolute path among its arguments is named as committed files name it (relative to the
+    repository root or the working folder when inside them: :func:`shown_path`)."""
     argv = sys.argv if argv is None else argv
     if not argv:
         return ""
     prog = Path(argv[0]).name
     head = ["biped-mj"] if prog in ("biped-mj", "__main__.py") else [prog]
-    return shlex.join(head + list(argv[1:]))
+    return shlex.join(head + [_shown_argument(a) for a in argv[1:]])
 
 
 def provenance(**extra: Any) -> dict[str, Any]:

@@ -310,6 +310,25 @@ def test_aggregate_round_adds_patterns_and_resumes(dataset, tmp_path):
     assert _agg(dataset, out, 2, "--fall-margin", "0.1") == 2
 
 
+def test_aggregation_records_shown_paths_and_resumes_an_absolute_manifest(
+    dataset, tmp_path, monkeypatch
+):
+    """The manifest names the data set as committed files name paths (relative to the
+    working folder here, ``files.shown_path``), and a run whose manifest holds the absolute
+    path (as written before) still resumes."""
+    monkeypatch.chdir(dataset.parent)
+    out = tmp_path / "shown"
+    assert _agg(dataset, out, 1) == 0
+    doc = json.loads((out / "aggregate.json").read_text())
+    assert doc["settings"]["data"] == dataset.name
+    assert read_round_data(out / "round_01" / "data.h5")["attrs"]["data"] == dataset.name
+    doc["settings"]["data"] = str(dataset.resolve())
+    (out / "aggregate.json").write_text(json.dumps(doc, indent=1) + "\n")
+    assert _agg(dataset, out, 2) == 0
+    rounds = json.loads((out / "aggregate.json").read_text())["rounds"]
+    assert [r["round"] for r in rounds] == [0, 1, 2]
+
+
 @pytest.mark.parametrize("argv", [
     ["--aggregate", "0"], ["--aggregate", "-1"], ["--aggregate", "x"], ["--aggregate", "1.5"],
     ["--aggregate", "1", "--scenario", "position"],

@@ -26,6 +26,7 @@ from biped_mj.files import (
     plain,
     provenance,
     read_json,
+    repository_root,
 )
 
 
@@ -207,3 +208,17 @@ def test_command_line_is_shell_quoted() -> None:
     assert command_line(["/x/biped_mj/cli/__main__.py", "grid"]) == "biped-mj grid"
     assert command_line(["pytest", "-q"]) == "pytest -q"
     assert command_line([]) == ""
+
+
+def test_command_line_shows_absolute_paths_inside_the_checkout() -> None:
+    """A recorded command names a path in the checkout relative to it, never the machine's
+    absolute path; a path outside it stays as given."""
+    root = repository_root()
+    assert root is not None
+    data = str(root / "data" / "torque.h5")
+    assert command_line(["biped-mj", "train", "--data", data, f"--out={root}/runs/x"]) == (
+        "biped-mj train --data data/torque.h5 --out=runs/x"
+    )
+    assert command_line(["biped-mj", "mse", "/elsewhere/x.pt", "-q"]) == (
+        "biped-mj mse /elsewhere/x.pt -q"
+    )

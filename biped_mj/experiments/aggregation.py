@@ -463,19 +463,20 @@ class AggregationPlan:
         return float(self.collect.beta * self.beta_decay ** (r - 1))
 
     def settings(self, data_created: Any) -> dict[str, Any]:
-        """What must not change when a run resumes (everything but ``rounds``)."""
-        from biped_mj.files import plain
+        """What must not change when a run resumes (everything but ``rounds``); the data set
+        and round 0's network named as committed files name them (``files.shown_path``)."""
+        from biped_mj.files import plain, shown_path
 
         digest = hashlib.sha1(json.dumps([c.to_dict() for c in self.configs], default=str,
                                          sort_keys=True).encode()).hexdigest()[:16]  # fmt: skip
         return plain({
-            "data": str(Path(self.data_path).resolve()), "data_created": data_created,
+            "data": shown_path(self.data_path), "data_created": data_created,
             "configs": self.configs_label, "n_configs": len(self.configs),
             "configs_sha1": digest, "collect": self.collect.to_dict(),
             "beta_decay": self.beta_decay, "train_config": self.train_config.to_dict(),
             "round_epochs": self.round_epochs,
             "net_config": None if self.net_config is None else self.net_config.to_dict(),
-            "round0": None if self.round0 is None else str(Path(self.round0).resolve()),
+            "round0": None if self.round0 is None else shown_path(self.round0),
             "round0_sha256": None if self.round0 is None else sha256_file(self.round0),
             "warm_start": self.warm_start,
             "select_sets": [lb for lb, _ in self.select_sets],
@@ -489,7 +490,7 @@ def round_dir(out: Path, r: int) -> Path:
 
 
 def _load_manifest(plan: AggregationPlan, settings: dict[str, Any]) -> dict[str, Any]:
-    from biped_mj.files import differences, read_json
+    from biped_mj.files import differences, read_json, shown_path
 
     path = Path(plan.out) / MANIFEST
     if not path.exists():
@@ -499,6 +500,10 @@ def _load_manifest(plan: AggregationPlan, settings: dict[str, Any]) -> dict[str,
         raise BipedError(f"{path} is not an aggregation manifest; use a new --out")
     old = json.loads(json.dumps(doc.get("settings")))
     new = json.loads(json.dumps(settings))
+    if isinstance(old, dict):  # a manifest written before the paths were shown: absolute ones
+        for key in ("data", "round0"):
+            if isinstance(old.get(key), str):
+                old[key] = shown_path(old[key])
     if old != new:
         raise BipedError(f"{plan.out} holds an aggregation run with other settings "
                          f"({differences(old, new)}); rerun with those or use a new "
@@ -525,7 +530,7 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
     the manifest (settings and one record per round)."""
     from biped_mj.control.cpg import CPGParams
     from biped_mj.control.pipelines import LoadedNet, body_from, options_from
-    from biped_mj.files import atomic_write_bytes, provenance
+    from biped_mj.files import atomic_write_bytes, provenance, shown_path
     from biped_mj.learning.dataset_files import read_dataset
     from biped_mj.learning.nets import NetConfig
     from biped_mj.learning.scaling import MinMaxScaling
@@ -611,7 +616,7 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         # paths in the manifest are relative to the run directory (it may move)
         done[0] = {"round": 0, "checkpoint": str(path0.relative_to(out)),
                    "sha256": sha256_file(path0),
-                   "source": str(plan.round0) if plan.round0 else "trained",
+                   "source": shown_path(plan.round0) if plan.round0 else "trained",
                    "patterns": int(x0.shape[0]), "added": 0}  # fmt: skip
         doc["rounds"] = [done[k] for k in sorted(done)]
         _save_manifest(out, doc)
@@ -639,10 +644,11 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
             got = collect(net, plan.configs, spec, cpg_params, body, options, samples,
                           round_index=r, progress=progress, desc=f"round {r} rollouts",
                           nthread=plan.nthread)  # fmt: skip
-            rattrs = {"round": r, "checkpoint": str(prev), "checkpoint_sha256": sha256_file(prev),
+            rattrs = {"round": r, "checkpoint": shown_path(prev),
+                      "checkpoint_sha256": sha256_file(prev),
                       "collect": spec.to_dict(), "configs": plan.configs_label,
                       "cpg_params": cpg_params.to_dict(), "options": options.__dict__,
-                      "body": body.__dict__, "data": str(Path(plan.data_path).resolve()),
+                      "body": body.__dict__, "data": shown_path(plan.data_path),
                       "seconds_per_sample": CONTROL_DT, "samples": samples,
                       "filter": "biped_mj.learning.decimate.design() (as torque.h5)",
                       "wall_seconds": round(time.time() - t0, 1),
@@ -666,8 +672,8 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         y = np.concatenate([y0, *extra_y])
         m = np.concatenate([np.ones(x0.shape[:2], np.float32), *extra_m])
         cfg = TrainConfig.from_dict({**plan.train_config.to_dict(), "epochs": plan.round_epochs})
-        md = {**metadata, "aggregation": {"round": r, "from": str(prev),
-                                          "data": [str(round_dir(out, k) / "data.h5")
+        md = {**metadata, "aggregation": {"round": r, "from": shown_path(prev),
+                                          "data": [shown_path(round_dir(out, k) / "data.h5")
                                                    for k in range(1, r + 1)],
                                           "beta": spec.beta, "noise": spec.noise,
                                           "warm_start": plan.warm_start},

@@ -44,7 +44,7 @@ import numpy as np
 
 from biped_mj import __version__
 from biped_mj.errors import BipedError
-from biped_mj.files import atomic_path, git_commit, plain
+from biped_mj.files import atomic_path, git_commit, plain, shown_path
 from biped_mj.learning.names import SCENARIOS
 from biped_mj.learning.scaling import MinMaxScaling
 
@@ -516,7 +516,7 @@ def clip_outputs(src: str | os.PathLike[str], dst: str | os.PathLike[str],
     if np.any(~(lim > 0)):
         raise ValueError(f"limits must be > 0, got {dict(limits)}")
     clipped = {c: float(v) for c, v in zip(d.output_names, lim, strict=True)}
-    source = {"path": str(d.path), "created": d.provenance.get("created")}
+    source = {"path": shown_path(d.path), "created": d.provenance.get("created")}
     if Path(dst).is_file():
         try:
             old = read_dataset(dst).meta
@@ -528,7 +528,7 @@ def clip_outputs(src: str | os.PathLike[str], dst: str | os.PathLike[str],
     for name in d.splits:
         x, y, cols = d.physical(name)
         splits[name] = SplitData(x, np.clip(y, -lim, lim), cols)
-    meta = {**d.meta, "clipped_outputs": clipped, "clipped_from": str(d.path),
+    meta = {**d.meta, "clipped_outputs": clipped, "clipped_from": shown_path(d.path),
             "clipped_source": source}  # fmt: skip
     return write_dataset(dst, d.scenario, splits, d.input_names, d.output_names, d.input_units,
                          d.output_units, d.scaling_in, d.scaling_out, meta=meta,

@@ -4,7 +4,7 @@ a running ``biped-mj datasets build`` (read-only), assembled as
 the split, ``write_dataset``). The val and test chunks did not exist yet, so the file has the
 train split only.
 
-    python docs/results/aggregation/assemble_train_split.py /work/main/data/.build \\
+    python docs/results/aggregation/assemble_train_split.py data/.build \\
         out/torque_train.h5
 """
 

@@ -6,9 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/../../.."
 g=${1:-val}; mode=${2:-fast}
 here=docs/results/kernel_speed
-[ -d /tmp/biped_old ] || git worktree add /tmp/biped_old 7be9ac5
-PYTHONPATH=/tmp/biped_old ${PY:-.venv/bin/python} $here/t3.py /tmp/old_$g.npy "$g" "$mode" 1
-PYTHONPATH=. ${PY:-.venv/bin/python} $here/t3.py /tmp/new_$g.npy "$g" "$mode" 1
+[ -d out/biped_old ] || git worktree add out/biped_old 7be9ac5
+PYTHONPATH=out/biped_old ${PY:-.venv/bin/python} $here/t3.py out/old_$g.npy "$g" "$mode" 1
+PYTHONPATH=. ${PY:-.venv/bin/python} $here/t3.py out/new_$g.npy "$g" "$mode" 1
 ${PY:-.venv/bin/python} -c "
-import numpy as np; a=np.load('/tmp/old_$g.npy'); b=np.load('/tmp/new_$g.npy')
+import numpy as np; a=np.load('out/old_$g.npy'); b=np.load('out/new_$g.npy')
 print('verdicts agree', (a==b).mean(), a.sum(), b.sum())"
