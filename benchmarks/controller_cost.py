@@ -28,7 +28,7 @@ import numpy as np
 
 from biped_mj.control.pipelines import make_factory
 from biped_mj.experiments.grid import SweepSettings, cpg_factory, grid_points, run_grid
-from biped_mj.physics.config import Physics, RunConfig
+from biped_mj.physics.config import PhysicsMode, RunConfig
 
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
@@ -65,7 +65,7 @@ def main() -> None:
         factory = make()
         t0 = time.perf_counter()
         res = run_grid(cfgs, factory, SweepSettings(seconds=args.seconds, nthread=args.threads),
-                       Physics(), progress=False, desc=name)  # fmt: skip
+                       PhysicsMode(), progress=False, desc=name)  # fmt: skip
         wall = time.perf_counter() - t0
         rate = res.sim_steps / wall
         base = rate if base is None else base

@@ -98,7 +98,7 @@ from biped_mj.files import (
     provenance,
     shown_path,
 )
-from biped_mj.physics.config import PHYSICS_MODES, Physics
+from biped_mj.physics.config import PHYSICS_MODES, PhysicsMode
 from biped_mj.physics.params import DT
 
 #: the checkout the package was imported from (``PYTHONPATH=<snapshot>`` runs a clean copy)
@@ -110,10 +110,10 @@ CHECKPOINTS = {"nn+pid": "checkpoints/position.pt", "torque": "checkpoints/torqu
 COMMITTED = {"cpg": "cpg_mujoco_{grid}.csv", "nn+pid": "nn_pid_{grid}_full.csv"}
 DEFAULT_GRIDS = {"cpg": "train,val,test", "nn+pid": "train,val,test",
                  "torque": "sub2_val,sub2_test"}  # fmt: skip
-MODES: dict[str, Physics] = {
-    "exact": Physics.named("exact"),
-    "fast": Physics.named("fast"),
-    "half": Physics.named("exact", dt=DT / 2),  # the exact mode at dt/2 (noise floor)
+MODES: dict[str, PhysicsMode] = {
+    "exact": PhysicsMode.named("exact"),
+    "fast": PhysicsMode.named("fast"),
+    "half": PhysicsMode.named("exact", dt=DT / 2),  # the exact mode at dt/2 (noise floor)
 }
 TARGETS = {"agreement_pct": 95.0, "abs_rate_diff_pts": 1.5, "speed": 8.0}
 TOL = 1e-6  #: u0 / ramp match between a committed file and a grid

@@ -38,7 +38,7 @@ from pathlib import Path
 from biped_mj.control.pipelines import make_factory
 from biped_mj.experiments.grid import SweepSettings, cpg_factory, grid_configs, run_grid
 from biped_mj.files import atomic_write_text, provenance
-from biped_mj.physics.config import Physics
+from biped_mj.physics.config import PhysicsMode
 from biped_mj.physics.fused_step import stage_timers_off
 from biped_mj.physics.mujoco_engine import MujocoEngine
 
@@ -47,7 +47,7 @@ CPP_SECONDS_PER_ROLLOUT = 0.47  #: serial C++ reimplementation, RK4 1e-4 s, one 
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
-def raw_rate(n: int, physics: Physics, nthread: int, seconds: float = 0.05,
+def raw_rate(n: int, physics: PhysicsMode, nthread: int, seconds: float = 0.05,
              timers: bool = False) -> tuple[float, float]:  # fmt: skip
     """Best of three (wall, CPU) sim-steps/s of a Batch of n bipeds stepped in C, ``seconds``
     each (CPU: this process's CPU time, all threads; robust to other jobs on the cores), with
@@ -119,7 +119,7 @@ def main() -> None:
     for controller in args.controllers.split(","):
         fac = factory(controller)
         for mode in args.modes.split(","):
-            phys = Physics.named(mode)
+            phys = PhysicsMode.named(mode)
             slots = min(args.chunk, len(cfgs))
             before, before_cpu = raw_rate(slots, phys, args.threads)
             before_d, _ = raw_rate(slots, phys, args.threads, timers=True)

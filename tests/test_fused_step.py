@@ -20,7 +20,7 @@ from biped_mj.experiments.grid import cpg_factory
 from biped_mj.experiments.simulate import ConstantController, simulate
 from biped_mj.experiments.sweep import sweep
 from biped_mj.physics import step_kernel
-from biped_mj.physics.config import Physics, RunConfig, make_engine
+from biped_mj.physics.config import PhysicsMode, RunConfig, make_engine
 from biped_mj.physics.mujoco_engine import MujocoEngine
 from biped_mj.physics.terrain import Terrain
 
@@ -239,7 +239,7 @@ MIXED = [RunConfig(u0=4.5), RunConfig(u0=2.0, ramp_deg=5.0), RunConfig(u0=6.0, r
 def test_sweep_verdicts_equal_batches_of_their_own_to_the_bit(controller, nthread):
     """The sweep (checks in the compiled loop, slots refilled) against simulate() of one
     batch (the one-step API): every record the same bits, as its own clock runs alike."""
-    phys = Physics.named("fast")
+    phys = PhysicsMode.named("fast")
     if controller == "cpg":
         factory = cpg_factory()
     else:

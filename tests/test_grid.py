@@ -34,7 +34,7 @@ from biped_mj.experiments.grid import (
     write_results,
 )
 from biped_mj.experiments.success import SuccessCriteria
-from biped_mj.physics.config import CONFIG_COLUMNS, Physics, RunConfig, make_engine
+from biped_mj.physics.config import CONFIG_COLUMNS, PhysicsMode, RunConfig, make_engine
 from biped_mj.viz.maps import success_map
 
 CONFIGS = [RunConfig(u0=4.0, ramp_deg=0.0), RunConfig(u0=6.0, ramp_deg=2.0),
@@ -61,7 +61,7 @@ def _assert_rows_equal(r1, r2, tol: float = 0.0) -> None:
         assert not bad, bad
 
 
-EXACT = Physics()
+EXACT = PhysicsMode()
 
 
 def _sweep(**kw) -> SweepSettings:
@@ -207,7 +207,7 @@ def test_run_grid_argument_errors():
         with pytest.raises(ValueError, match=what):
             _sweep(**bad)
     with pytest.raises(ValueError, match="exact mode"):
-        run_grid(CONFIGS, cpg_factory(), _sweep(engine="reference"), Physics.named("fast"),
+        run_grid(CONFIGS, cpg_factory(), _sweep(engine="reference"), PhysicsMode.named("fast"),
                  progress=False)  # fmt: skip
 
 

@@ -27,7 +27,7 @@ from biped_mj.experiments.simulate import ZeroController, simulate
 from biped_mj.gym import core
 from biped_mj.gym.env import TagaBipedEnv
 from biped_mj.gym.vector import TagaBipedVectorEnv
-from biped_mj.physics.config import Physics, RunConfig, make_engine
+from biped_mj.physics.config import PhysicsMode, RunConfig, make_engine
 
 WALK = biped_mj.gym.IDS["walk"]
 FALLS = ("low_hip", "foot_above_hip", "jump", "nonfinite", "unstable", "diverged")
@@ -49,7 +49,7 @@ def episode(env, actions, seed=None, options=None):
 def engine_q(run: RunConfig, controller, seconds: float, mode: str = "exact"):
     """simulate(MujocoEngine) of one configuration: q (T, 6) every 10 ms from t = 0, and the
     SuccessResult."""
-    ph = Physics.named(mode)
+    ph = PhysicsMode.named(mode)
     eng = make_engine("mujoco", [run], nthread=1, dt=ph.dt, integrator=ph.integrator)
     res = simulate(eng, controller, seconds, record_every=int(round(0.01 / ph.dt)))
     return res.recording.arrays()["q"][:, 0], res.success
@@ -71,7 +71,7 @@ def test_ids_make_and_make_vec():
     env = gymnasium.make("biped_mj.gym:biped_mj/TagaBiped-rough-v0", physics="fast")
     _, info = env.reset()
     assert info["config"]["roughness"] == 0.01
-    assert env.unwrapped.settings.physics == Physics.named("fast")
+    assert env.unwrapped.settings.physics == PhysicsMode.named("fast")
     vec = gymnasium.make_vec(WALK, num_envs=3, vectorization_mode="vector_entry_point")
     assert isinstance(vec.unwrapped, TagaBipedVectorEnv) and vec.num_envs == 3
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP

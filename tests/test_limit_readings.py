@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from biped_mj.experiments import robustness as rb
-from biped_mj.physics.config import Physics, RunConfig
+from biped_mj.physics.config import PhysicsMode, RunConfig
 
-FAST = Physics.named("fast")
+FAST = PhysicsMode.named("fast")
 
 
 @pytest.fixture(scope="module")

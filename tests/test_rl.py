@@ -17,7 +17,7 @@ from biped_mj.experiments.grid import SweepSettings, cpg_factory, grid_configs, 
 from biped_mj.gym import ppo  # noqa: E402
 from biped_mj.gym.sb3 import Sb3VecEnv  # noqa: E402
 from biped_mj.gym.vector import TagaBipedVectorEnv  # noqa: E402
-from biped_mj.physics.config import Physics, RunConfig  # noqa: E402
+from biped_mj.physics.config import PhysicsMode, RunConfig  # noqa: E402
 
 
 @pytest.mark.parametrize(("cpg", "limit"), [("residual", 0.05), ("none", 2.0)])
@@ -89,7 +89,7 @@ def test_zero_residual_policy_is_the_cpg_on_a_grid() -> None:
     rows = ppo.evaluate_policy(lambda o: np.zeros((o.shape[0], 6)), cfgs, cpg="residual",
                                physics="fast", env_kwargs={"task": "walk", "time_limit": 3.0})
     res = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=3.0, nthread=1, resume=False),
-                   Physics.named("fast"))
+                   PhysicsMode.named("fast"))
     assert [r["success"] for r in rows] == [int(r["success"]) for r in res.rows]
     assert [r["reason"] for r in rows] == [r["reason"] for r in res.rows]
     assert 0 < ppo.walks(rows) < len(rows)

@@ -191,9 +191,9 @@ def test_summary_rows_mean_spread_and_cpg_ratio():
 
 def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
     from biped_mj.experiments.grid import SweepSettings
-    from biped_mj.physics.config import Physics
+    from biped_mj.physics.config import PhysicsMode
 
-    sweep, fast = SweepSettings(seconds=0.05, nthread=1), Physics.named("fast")
+    sweep, fast = SweepSettings(seconds=0.05, nthread=1), PhysicsMode.named("fast")
     ctrls = {"cpg": rb.ControllerSpec("cpg", "cpg")}
     cells = rb.table_cells("6_8", ["cpg"], ["sub8_val", "sub8_test"], [0.0, 0.01], [0, 1])
     root = tmp_path / "res"
@@ -210,7 +210,7 @@ def test_run_cells_resumes_cell_by_cell_and_summarises(tmp_path):
                             log=str)) == 1  # another job: not complete  # fmt: skip
     rb.run_cells(cells, ctrls, sweep, fast, None, None, root, tmp_path / "parts", log=str)
     ex_cells = rb.table_cells("6_8", ["cpg"], ["sub16_val"], [0.01], [1])
-    rb.run_cells(ex_cells, ctrls, sweep, Physics(), None, None, tmp_path / "ex",
+    rb.run_cells(ex_cells, ctrls, sweep, PhysicsMode(), None, None, tmp_path / "ex",
                  tmp_path / "parts", log=str)  # fmt: skip
     doc = summaries.summarise(root, "6_8", "cmd", tmp_path / "s.json", tmp_path / "s.md",
                               figure=tmp_path / "f.png", confirm_root=tmp_path / "ex")

@@ -22,7 +22,7 @@ from dm_control.rl import control
 from biped_mj import suite
 from biped_mj.control.cpg import CPGParams
 from biped_mj.errors import BipedError
-from biped_mj.physics.config import Physics, RunConfig
+from biped_mj.physics.config import PhysicsMode, RunConfig
 from biped_mj.physics.params import INITIAL_ANGLES, INITIAL_HIP, Options
 from biped_mj.physics.terrain import Terrain
 from biped_mj.suite import taga_biped
@@ -81,7 +81,7 @@ def test_registry_and_timing_of_a_loaded_task():
     assert env.physics.model.opt.timestep == 5e-4
     assert env.physics.model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert env.control_timestep() == pytest.approx(CONTROL_DT) and env._n_sub_steps == 20
-    assert env.task.config.physics == Physics.named("fast")
+    assert env.task.config.physics == PhysicsMode.named("fast")
 
 
 def test_unknown_domain_and_task():
@@ -242,7 +242,7 @@ def test_xml_route_refuses_a_model_without_or_against_its_configuration():
         (taga_biped.BipedConfig(run=RunConfig(ramp_deg=5.0)), "gravity"),
         (taga_biped.BipedConfig(run=RunConfig(mass_scale=1.2)), "mass"),
         (taga_biped.BipedConfig(run=RunConfig(roughness=0.02)), "rough terrain"),
-        (taga_biped.BipedConfig(physics=Physics.named("fast")), "integrator"),
+        (taga_biped.BipedConfig(physics=PhysicsMode.named("fast")), "integrator"),
     ]:
         with pytest.raises(BipedError, match=match):
             taga_biped.Physics.from_xml_string(xml.replace(text, taga_biped.config_to_json(wrong)))

@@ -33,7 +33,7 @@ from biped_mj import suite
 from biped_mj.control.cpg import CPG, CPGParams
 from biped_mj.experiments import agreement
 from biped_mj.experiments.simulate import ConstantController, ZeroController, simulate
-from biped_mj.physics.config import Physics, RunConfig, make_engine
+from biped_mj.physics.config import PhysicsMode, RunConfig, make_engine
 from biped_mj.physics.mujoco_engine import MujocoEngine
 from biped_mj.physics.terrain import Terrain
 
@@ -75,7 +75,7 @@ def run_pair(run: RunConfig, cpg: bool, physics: str = "exact", seconds: float =
         samples["qd"].append(qd)
         samples["u"].append(env.physics.cpg_state()[0])
         samples["torque"].append(env.physics.torques())
-    mode = Physics.named(physics)
+    mode = PhysicsMode.named(physics)
     engine = make_engine("mujoco", [run], nthread=1, dt=mode.dt, integrator=mode.integrator)
     if cpg:
         ctrl = CPG(CPGParams(u0=run.u0), n=1)
@@ -225,7 +225,7 @@ def test_fall_matches_simulate(run, physics):
     ts = env.reset()
     while not ts.last():
         ts = env.step(np.zeros(6))
-    mode = Physics.named(physics)
+    mode = PhysicsMode.named(physics)
     engine = make_engine("mujoco", [run], nthread=1, dt=mode.dt, integrator=mode.integrator)
     res = simulate(engine, ZeroController(), 3.0).success
     assert res.reason[0] in FALLS

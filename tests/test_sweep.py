@@ -16,7 +16,7 @@ import pytest
 from biped_mj.experiments.grid import SweepSettings, cpg_factory, run_grid
 from biped_mj.experiments.simulate import ConstantController, simulate
 from biped_mj.experiments.sweep import ControllerGroups, sweep
-from biped_mj.physics.config import Physics, RunConfig, make_engine
+from biped_mj.physics.config import PhysicsMode, RunConfig, make_engine
 
 KEYS = ("success", "reason", "mean_speed", "min_height", "max_jump", "t_fail")
 
@@ -45,7 +45,7 @@ MIXED = [RunConfig(u0=4.5), RunConfig(u0=2.0, ramp_deg=5.0), RunConfig(u0=6.0, r
 
 @pytest.mark.parametrize("mode", ["exact", "fast"])
 def test_cpg_sweep_equals_batches_of_their_own(mode):
-    phys = Physics.named(mode)
+    phys = PhysicsMode.named(mode)
     seconds = 0.6 if mode == "exact" else 3.0
     want = reference(MIXED, cpg_factory(), seconds, phys)
     assert not all(r["success"] for r in want) and any(r["success"] for r in want)
@@ -60,7 +60,7 @@ def test_discrete_controller_groups_refill_with_their_own_clock():
         return ConstantController(np.array([10.0, -10.0, 5.0, -5.0, 0.0, 0.0]))
 
     cfgs = [RunConfig(u0=4.5, ramp_deg=r) for r in (-6.0, -2.0, 0.0, 3.0, 6.0)]
-    phys = Physics.named("fast")
+    phys = PhysicsMode.named("fast")
     want = reference(cfgs, factory, 1.0, phys)
     got, _ = sweep(cfgs, factory, 1.0, slots=2, physics=phys)
     assert_same(want, got)
@@ -139,10 +139,10 @@ def test_torque_groups_share_one_network_step():
 
 def test_run_grid_results_do_not_depend_on_slots_or_task_size(tmp_path):
     cfgs = MIXED[:6]
-    a = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=0.6, chunk=6), Physics(),
+    a = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=0.6, chunk=6), PhysicsMode(),
                  progress=False).rows  # fmt: skip
-    b = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=0.6, chunk=2, task_size=4), Physics(),
-                 progress=False, parts_dir=tmp_path / "p").rows  # fmt: skip
+    b = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=0.6, chunk=2, task_size=4),
+                 PhysicsMode(), progress=False, parts_dir=tmp_path / "p").rows  # fmt: skip
     for x, y in zip(a, b, strict=True):
         assert x["success"] == y["success"] and x["reason"] == y["reason"]
         assert abs(x["mean_speed"] - y["mean_speed"]) <= 1e-12

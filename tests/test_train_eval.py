@@ -31,7 +31,7 @@ from biped_mj.experiments.grid import SweepSettings, read_results, run_grid
 from biped_mj.experiments.simulate import simulate
 from biped_mj.learning.dataset_files import SplitData, write_dataset
 from biped_mj.learning.scaling import MinMaxScaling
-from biped_mj.physics.config import Physics, RunConfig, make_engine
+from biped_mj.physics.config import PhysicsMode, RunConfig, make_engine
 from biped_mj.physics.params import BodyParams, Options
 
 CONFIGS = [RunConfig(u0=4.5, ramp_deg=0.0), RunConfig(u0=6.0, ramp_deg=2.0),
@@ -272,9 +272,9 @@ def test_torque_nn_batch_independent_with_failures(runs) -> None:
 
     cfgs = [RunConfig(u0=4.5), RunConfig(u0=6.0, ramp_deg=3.0), RunConfig(u0=3.0, ramp_deg=-2)]
     f = make_factory("torque", runs["torque"] / "ckpt_epoch000003.pt")
-    together = run_grid(cfgs, f, SweepSettings(seconds=1.0, chunk=3, nthread=1), Physics(),
+    together = run_grid(cfgs, f, SweepSettings(seconds=1.0, chunk=3, nthread=1), PhysicsMode(),
                         progress=False).rows  # fmt: skip
-    alone = run_grid(cfgs, f, SweepSettings(seconds=1.0, chunk=1, nthread=1), Physics(),
+    alone = run_grid(cfgs, f, SweepSettings(seconds=1.0, chunk=1, nthread=1), PhysicsMode(),
                      progress=False).rows  # fmt: skip
     # (the untrained network of the fixture makes these sims jump at 0.74-0.98 s, so they are
     # dropped mid-run; select() itself is checked exactly in test_torque_nn_inputs_...)
@@ -370,7 +370,7 @@ def test_position_pipelines_closed_loop(runs, pipeline) -> None:
 
     seconds = 0.1
     res = run_grid(CONFIGS[:2], factory, SweepSettings(seconds=seconds, chunk=1, nthread=1),
-                   Physics(), progress=False)  # fmt: skip
+                   PhysicsMode(), progress=False)  # fmt: skip
     assert [(r["u0"], r["ramp_deg"]) for r in res.rows] == [(c.u0, c.ramp_deg) for c in CONFIGS[:2]]
     for r in res.rows:  # a verdict of the success test, consistent with itself
         assert r["reason"] in REASONS

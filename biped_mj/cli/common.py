@@ -4,7 +4,7 @@ and every option that more than one command takes (``--seconds``, ``--threads``,
 
 Library functions never see an argparse Namespace: these helpers turn the options into the
 library's typed values (:class:`~biped_mj.physics.config.RunConfig`,
-:class:`~biped_mj.physics.config.Physics`, :class:`~biped_mj.experiments.grid.SweepSettings`,
+:class:`~biped_mj.physics.config.PhysicsMode`, :class:`~biped_mj.experiments.grid.SweepSettings`,
 body, options, CPG and PID settings), and bad values into an argparse error or a
 :class:`~biped_mj.errors.UsageError` (one line, exit 2).
 """
@@ -208,7 +208,7 @@ def add_cpg_preset_arg(p: argparse.ArgumentParser, help: str = PRESET_HELP) -> N
 # status 2. A command adds an option with its add_* helper; where its purpose differs, it may
 # pick its own default (``--seconds``: a 3 s video, a 60 s viewer episode) and help, never its
 # own type. The translation into the library's typed values is here too: the physics group
-# -> :class:`~biped_mj.physics.config.Physics` (:func:`physics_from_args`), the sweep options
+# -> :class:`~biped_mj.physics.config.PhysicsMode` (:func:`physics_from_args`), the sweep options
 # -> :class:`~biped_mj.experiments.grid.SweepSettings` (:func:`sweep_settings`).
 
 #: the default of every ``--threads``: 0, all cores (MuJoCo; for ``train``, torch's default).
@@ -301,11 +301,11 @@ def add_sweep_args(p: argparse.ArgumentParser,
 
 
 def physics_from_args(args):
-    """The :class:`~biped_mj.physics.config.Physics` of :func:`add_physics_args`' options;
+    """The :class:`~biped_mj.physics.config.PhysicsMode` of :func:`add_physics_args`' options;
     the reference engine integrates only the exact mode."""
-    from biped_mj.physics.config import Physics
+    from biped_mj.physics.config import PhysicsMode
 
-    phys = Physics.named(args.physics, args.integrator, args.dt)
+    phys = PhysicsMode.named(args.physics, args.integrator, args.dt)
     if getattr(args, "engine", "mujoco") == "reference" and not phys.is_exact:
         raise UsageError(f"the reference engine integrates the exact mode (RK4 at 1e-4 s) only; "
                          f"--physics {args.physics} / --integrator / --dt apply to --engine "

@@ -560,11 +560,11 @@ def run_rounds(plan: AggregationPlan, progress: bool = True, log: Callable[[str]
         if plan.select_sets:
             from biped_mj.experiments.evaluation import SelectionSpec, select_checkpoint
             from biped_mj.experiments.grid import SweepSettings
-            from biped_mj.physics.config import Physics
+            from biped_mj.physics.config import PhysicsMode
 
             spec = SelectionSpec(pipeline="torque", run_dir=rdir, body=body, options=options,
                                  sweep=SweepSettings(seconds=10.0, nthread=plan.nthread),
-                                 physics=plan.select_physics or Physics.named("fast"),
+                                 physics=plan.select_physics or PhysicsMode.named("fast"),
                                  selection_sets=plan.select_sets, final_sets=[], mse=False)
             select_checkpoint(spec, log=log)
             return rdir / "selected.pt"

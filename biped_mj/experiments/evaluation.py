@@ -69,7 +69,7 @@ from biped_mj.files import (
     plain,
     provenance,
 )
-from biped_mj.physics.config import Physics
+from biped_mj.physics.config import PhysicsMode
 
 PIPELINE_NAMES = PIPELINES
 GRID_NAMES = ("train", "val", "test")
@@ -289,13 +289,13 @@ def config_sets(text: str | None, fixed: dict[str, Any]) -> list[tuple[str, list
     return sets
 
 
-def _config_digest(cfgs: list) -> str:
+def config_digest(cfgs: list) -> str:
     text = json.dumps([c.to_dict() for c in cfgs], default=str, sort_keys=True)
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
 def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: SweepSettings,
-                    physics: Physics, body, opts) -> dict[str, Any]:  # fmt: skip
+                    physics: PhysicsMode, body, opts) -> dict[str, Any]:  # fmt: skip
     """What identifies one evaluation (stored in its results header; a rerun of the same job
     reuses the file)."""
     return {
@@ -303,7 +303,7 @@ def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: Sweep
         "controller": getattr(factory, "description", None),
         "set": label,
         "n": len(cfgs),
-        "configs_sha1": _config_digest(cfgs),
+        "configs_sha1": config_digest(cfgs),
         "seconds": sweep.seconds,
         "engine": sweep.engine,
         "physics": physics.to_dict(),
@@ -313,7 +313,7 @@ def job_description(pipeline: str, factory, label: str, cfgs: list, sweep: Sweep
 
 
 def run_evaluation(factory, cfgs: list, out: Path, job: dict[str, Any], sweep: SweepSettings,
-                   physics: Physics, body, opts, label: str, map_path: Path | None = None,
+                   physics: PhysicsMode, body, opts, label: str, map_path: Path | None = None,
                    reuse: bool = True, progress: bool = False):  # fmt: skip
     """Run (or, when ``out`` holds the same job, reuse) one evaluation; returns
     ``(rows, wall_seconds, reused)``. Writes ``out`` (and the map) atomically."""
@@ -389,7 +389,7 @@ class SelectionSpec:
     body: Any = None
     options: Any = None
     sweep: SweepSettings = field(default_factory=SweepSettings)
-    physics: Physics = field(default_factory=Physics)
+    physics: PhysicsMode = field(default_factory=PhysicsMode)
     selection_sets: list = field(default_factory=list)
     track_sets: list = field(default_factory=list)
     final_sets: list = field(default_factory=list)

@@ -7,7 +7,7 @@ these spacings: 900 and 930 remain, as in the paper). Values are ``numpy.linspac
 endpoints included.
 
 The runner, :func:`run_grid`, takes how to sweep (:class:`SweepSettings`) and the physics
-(:class:`~biped_mj.physics.config.Physics`) whole. With the MuJoCo engine it is a
+(:class:`~biped_mj.physics.config.PhysicsMode`) whole. With the MuJoCo engine it is a
 :func:`~biped_mj.experiments.sweep.sweep`: ``chunk`` simulations in lockstep (one
 ``mujoco.batch.Batch``, all cores), each slot taking the next configuration as soon as its
 simulation falls or ends, so the batch stays full; diverging simulations are isolated.
@@ -36,7 +36,7 @@ from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import simulate
 from biped_mj.experiments.success import SuccessCriteria
 from biped_mj.files import atomic_path, atomic_write_text, differences, plain, read_json
-from biped_mj.physics.config import CONFIG_COLUMNS, Physics, RunConfig, make_engine
+from biped_mj.physics.config import CONFIG_COLUMNS, PhysicsMode, RunConfig, make_engine
 from biped_mj.physics.params import DT, BodyParams, Options
 
 
@@ -146,7 +146,7 @@ def cpg_factory(params=None, options: Options | None = None) -> ControllerFactor
 @dataclass(frozen=True)
 class SweepSettings:
     """How a set of configurations is swept (what is simulated is the configurations, the
-    model, the controller and the :class:`~biped_mj.physics.config.Physics`, passed beside).
+    model, the controller and the :class:`~biped_mj.physics.config.PhysicsMode`, passed beside).
 
     Attributes:
         engine: ``"mujoco"`` or ``"reference"`` (the exact mode only, locally).
@@ -199,7 +199,7 @@ def run_grid(
     configs: Sequence[RunConfig],
     controller_factory: ControllerFactory,
     sweep: SweepSettings,
-    physics: Physics,
+    physics: PhysicsMode,
     *,
     body: BodyParams | None = None,
     options: Options | None = None,
@@ -440,24 +440,27 @@ def _check_parts_manifest(parts: Path, configs, seconds, engine, chunk, factory,
 # ----------------------------------------------------------------------------- files
 
 
-def write_results(path: str | Path, result: GridResult, meta: dict[str, Any]) -> None:
-    """CSV (one row per configuration, ``# key: value`` header lines) or HDF5, atomically."""
+def write_results(path: str | Path, result: GridResult, meta: dict[str, Any],
+                  extra_columns: Sequence[str] = ()) -> None:  # fmt: skip
+    """CSV (one row per configuration, ``# key: value`` header lines) or HDF5, atomically;
+    ``extra_columns``: numeric columns after the standard ones (e.g. a gait's counts)."""
     path = Path(path)
+    columns = list(RESULT_COLUMNS) + [c for c in extra_columns if c not in RESULT_COLUMNS]
     if path.suffix == ".csv":
         with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
             for k, v in meta.items():
                 f.write(f"# {k}: {json.dumps(v, default=str)}\n")
-            w = csv.DictWriter(f, fieldnames=list(RESULT_COLUMNS), extrasaction="ignore")
+            w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
             w.writeheader()
             for r in result.rows:
-                w.writerow({k: _fmt(r.get(k)) for k in RESULT_COLUMNS})
+                w.writerow({k: _fmt(r.get(k)) for k in columns})
     elif path.suffix in (".h5", ".hdf5"):
         import h5py
 
         with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
             for k, v in meta.items():
                 f.attrs[k] = json.dumps(v, default=str)
-            for col in RESULT_COLUMNS:
+            for col in columns:
                 vals = [r.get(col) for r in result.rows]
                 if col == "reason":
                     f[col] = np.array([str(v) for v in vals], dtype=h5py.string_dtype())

@@ -15,19 +15,19 @@ import numpy as np
 
 from biped_mj.control.pid import DEFAULT_PID, PIDTracker, parse_gains  # noqa: F401 (re-exported)
 from biped_mj.errors import BipedError
-from biped_mj.physics.config import Physics
+from biped_mj.physics.config import PhysicsMode
 from biped_mj.physics.params import DT
 
 
 def run_pid(refs, configs, body, options, settings, seconds=10.0, record=False, progress=None,
-            physics: Physics | None = None):  # fmt: skip
+            physics: PhysicsMode | None = None):  # fmt: skip
     """Simulate the PID tracking refs on configs; (result, physics-rate recording or None).
 
     A recording (for the data sets) is made in the exact mode only."""
     from biped_mj.experiments.simulate import simulate
     from biped_mj.physics.config import make_engine
 
-    physics = physics or Physics()
+    physics = physics or PhysicsMode()
     if record and not physics.is_exact:
         raise BipedError("PID data are recorded in the exact mode (the decimation filter is "
                          "designed for 10 kHz)")  # fmt: skip
@@ -90,7 +90,7 @@ def build_pid_split(refs, walked, body, options, settings, seconds, progress=Tru
 
 
 def pid_success(refs, configs, body, options, settings, seconds=10.0,
-                physics: Physics | None = None) -> np.ndarray:  # fmt: skip
+                physics: PhysicsMode | None = None) -> np.ndarray:  # fmt: skip
     """Which simulations walk with the PID tracking ``refs`` (n,) bool."""
     res, _ = run_pid(refs, configs, body, options, settings, seconds, physics=physics)
     return res.success.success

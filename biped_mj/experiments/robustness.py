@@ -39,7 +39,7 @@ from biped_mj.experiments.grid import (
     write_results,
 )
 from biped_mj.files import plain, provenance, sha256_file
-from biped_mj.physics.config import Physics
+from biped_mj.physics.config import PhysicsMode
 from biped_mj.physics.terrain import PAPER_ROUGHNESS
 
 #: The controllers of every table, in the paper's column order.
@@ -222,7 +222,7 @@ def table_cells(table: str, controllers: Sequence[str], grids: Sequence[str],
     return out
 
 
-def cell_job(cell: Cell, factory, sweep: SweepSettings, physics: Physics, body, options,
+def cell_job(cell: Cell, factory, sweep: SweepSettings, physics: PhysicsMode, body, options,
              spec: ControllerSpec) -> dict[str, Any]:  # fmt: skip
     """What identifies a cell's result (a file holding the same job is complete)."""
     cfgs = cell.configs()
@@ -245,7 +245,7 @@ def is_complete(path: Path, job: dict[str, Any]) -> bool:
 
 
 def run_cells(cells: Sequence[Cell], controllers: dict[str, ControllerSpec],
-              sweep: SweepSettings, physics: Physics, body, options, root: str | Path,
+              sweep: SweepSettings, physics: PhysicsMode, body, options, root: str | Path,
               parts_root: str | Path = "out/robustness.parts", cpg_params=None,
               log: Callable[[str], None] = print, dry_run: bool = False) -> list[Cell]:  # fmt: skip
     """Run every cell whose results file is not complete; returns the cells run.
@@ -365,13 +365,13 @@ def cpg_torque_statistics(configs: Sequence, cpg_params=None, body=None, options
     what every reading of Table 10's limit needs (:class:`TorqueStatistics`)."""
     from biped_mj.control.cpg import CPG, preset
     from biped_mj.experiments.simulate import simulate
-    from biped_mj.physics.config import Physics, make_engine
+    from biped_mj.physics.config import PhysicsMode, make_engine
     from biped_mj.physics.params import BodyParams, Options
 
     configs = list(configs)
     if not configs:
         raise BipedError("no configurations for the CPG's torque statistics")
-    physics = physics or Physics()
+    physics = physics or PhysicsMode()
     body, options = body or BodyParams(), options or Options()
     params = cpg_params or preset("taga")
     n = len(configs)

@@ -30,7 +30,7 @@ from biped_mj.control.pipelines import PIPELINES
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import ConstantController, SimResult, ZeroController, simulate
 from biped_mj.files import atomic_write_bytes, plain, provenance
-from biped_mj.physics.config import Physics, RunConfig, make_engine
+from biped_mj.physics.config import PhysicsMode, RunConfig, make_engine
 from biped_mj.physics.geometry import q_to_x
 from biped_mj.physics.params import BodyParams, Options
 
@@ -65,7 +65,7 @@ class RolloutSpec:
     options: Options = field(default_factory=Options)
     cpg: CPGParams = field(default_factory=CPGParams)
     torques: tuple[float, ...] = (0.0,) * 6
-    physics: Physics = field(default_factory=Physics)
+    physics: PhysicsMode = field(default_factory=PhysicsMode)
     checkpoint: str | Path | None = None
     replacement: str | Path | None = None
     pid: dict[str, Any] | None = None

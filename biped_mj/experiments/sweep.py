@@ -45,7 +45,7 @@ import numpy as np
 from biped_mj.errors import BipedError
 from biped_mj.experiments.simulate import check_every_steps
 from biped_mj.experiments.success import SuccessCriteria, SuccessMonitor
-from biped_mj.physics.config import Physics, RunConfig, config_torque_limits
+from biped_mj.physics.config import PhysicsMode, RunConfig, config_torque_limits
 from biped_mj.physics.fused_step import DIVERGED, OVER, RUNNING, Checks
 from biped_mj.physics.observation import Observation
 from biped_mj.physics.params import BodyParams, Options, initial_q
@@ -115,7 +115,7 @@ def sweep(
     body: BodyParams | None = None,
     options: Options | None = None,
     criteria: SuccessCriteria | None = None,
-    physics: Physics | None = None,
+    physics: PhysicsMode | None = None,
     nthread: int = 0,
     done: Callable[[list[int], list[dict[str, Any]]], None] | None = None,
     progress: Callable[[int], None] | None = None,
@@ -147,7 +147,7 @@ def sweep(
         raise BipedError("no configurations to run")
     if int(slots) != slots or slots < 1:
         raise BipedError(f"slots must be an integer >= 1, got {slots!r}")
-    physics = physics or Physics()
+    physics = physics or PhysicsMode()
     body, options = body or BodyParams(), options or Options()
     dt = physics.dt
     nsteps = int(round(seconds / dt))

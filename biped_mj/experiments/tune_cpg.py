@@ -29,7 +29,7 @@ import numpy as np
 from biped_mj import __version__
 from biped_mj.errors import BipedError
 from biped_mj.files import atomic_write_bytes, check_writable, differences, plain, provenance
-from biped_mj.physics.config import Physics, RunConfig
+from biped_mj.physics.config import PhysicsMode, RunConfig
 
 #: parameters searched by default (the rest of the CPG stays at its preset's values)
 FREE = ("p_hf", "p_he", "p_kf", "p_ke", "p_af", "p_ae",
@@ -92,7 +92,7 @@ class TuneSettings:
     seed: int = 1
     bound: float = 1.0  #: |log(value / start)| <= bound (a factor e)
     survival_weight: float = 0.1
-    physics: Physics = Physics()  #: integrator and physics step of every evaluation
+    physics: PhysicsMode = PhysicsMode()  #: integrator and physics step of every evaluation
 
     def configs(self) -> list[RunConfig]:
         return [RunConfig(u0=float(u), ramp_deg=float(r)) for u in self.u0 for r in self.ramps]
@@ -124,7 +124,7 @@ def evaluate_population(base, settings: TuneSettings, start, xs, body, options, 
     allcfg = cfgs * len(xs)
     cpgs = [CPG(candidate_params(base, settings, start, x), n=len(cfgs),
                 u0=np.array([c.u0 for c in cfgs]), options=options) for x in xs]  # fmt: skip
-    phys = getattr(settings, "physics", Physics())  # a search state saved before modes existed
+    phys = getattr(settings, "physics", PhysicsMode())  # a search state saved before modes existed
     eng = make_engine("mujoco", allcfg, body, options, phys.dt, integrator=phys.integrator,
                       nthread=nthread)
     res = simulate(eng, CPGBank(cpgs), settings.seconds).success

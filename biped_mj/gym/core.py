@@ -158,7 +158,7 @@ class EnvSettings:
     cpg: str = "none"
     action_scale: str = "unit"
     torque_scale: tuple[float, ...] = TORQUE_SCALE
-    physics: _config.Physics = dataclasses.field(default_factory=_config.Physics)
+    physics: _config.PhysicsMode = dataclasses.field(default_factory=_config.PhysicsMode)
     cpg_params: _cpg.CPGParams = dataclasses.field(default_factory=_cpg.CPGParams)
     options: Mapping[str, Any] | None = None
     forward_reward_weight: float = 1.0
@@ -184,10 +184,10 @@ class EnvSettings:
                              f"N m), got {self.torque_scale!r}")  # fmt: skip
         object.__setattr__(self, "torque_scale", tuple(float(s) for s in scale))
         if isinstance(self.physics, str):
-            object.__setattr__(self, "physics", _config.Physics.named(self.physics))
-        elif not isinstance(self.physics, _config.Physics):
+            object.__setattr__(self, "physics", _config.PhysicsMode.named(self.physics))
+        elif not isinstance(self.physics, _config.PhysicsMode):
             raise BipedError(f"physics must be a mode name {tuple(_config.PHYSICS_MODES)} or "
-                             f"a biped_mj.physics.config.Physics, got {self.physics!r}")
+                             f"a biped_mj.physics.config.PhysicsMode, got {self.physics!r}")
         steps = STEP_SECONDS / self.physics.dt
         if abs(steps - round(steps)) > 1e-9:
             raise BipedError(f"the physics step {self.physics.dt} s must divide the 10 ms "

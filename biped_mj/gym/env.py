@@ -47,7 +47,7 @@ class TagaBipedEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             cost); default :data:`biped_mj.gym.core.TORQUE_SCALE` = (800, 800, 120, 120, 600,
             600), the CPG's peak torques on the training grid rounded up.
         physics: ``exact`` (RK4 at 1e-4 s, the paper's model) or ``fast`` (implicitfast at
-            5e-4 s), or a :class:`biped_mj.physics.config.Physics`.
+            5e-4 s), or a :class:`biped_mj.physics.config.PhysicsMode`.
         options: the default reset options (a reset without options, as an autoreset, uses
             them; :func:`biped_mj.gym.core.parse_options`), e.g. ``{"grid": "train"}``.
         forward_reward_weight, healthy_reward, ctrl_cost_weight: the reward's weights,

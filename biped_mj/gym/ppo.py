@@ -51,6 +51,15 @@ from biped_mj.gym import core
 from biped_mj.physics.config import RunConfig
 
 VARIANTS = ("scratch", "residual")
+#: the observation's foot contacts (r_contact, l_contact; docs/gym.md)
+CONTACT_COLUMNS = [i for i, (name, _, _) in enumerate(core.observation_layout("none"))
+                   if name in ("r_contact", "l_contact")]  # fmt: skip
+#: the gait counts start after the start-up (s)
+GAIT_FROM = 1.0
+#: touchdowns per foot that make a run "two-legged" (:func:`two_legged`)
+MIN_TOUCHDOWNS = 3
+#: the gait columns the policy's result files carry beside the sweeps' columns
+GAIT_COLUMNS = ("touchdowns_r", "touchdowns_l")
 #: the checkpoint file's format tag
 FORMAT = "biped_mj.rl_policy/1"
 #: the settings a resumed run must share with the saved one (the others may change: steps)
@@ -323,8 +332,11 @@ def evaluate_policy(policy: Policy | Callable[[np.ndarray], np.ndarray],
     paper's initial state in the vector env (the policy's own env settings; ``physics`` may
     differ from the training's), judged as the sweeps judge. Returns one result row per
     configuration, in order: the configuration's fields and ``success``, ``reason``,
-    ``mean_speed`` (m/s), ``min_height`` (m), ``max_jump`` (m), ``t_fail`` (s, failures).
-    ``progress(k)`` is called with the number of configurations finished so far."""
+    ``mean_speed`` (m/s), ``min_height`` (m), ``max_jump`` (m), ``t_fail`` (s, failures),
+    and the gait's ``touchdowns_r``, ``touchdowns_l``: how often each foot came down (its
+    contact began) after the first second (:data:`GAIT_FROM`), which tells a two-legged gait
+    from a hop on one leg (the success test does not). ``progress(k)`` is called with the
+    number of configurations finished so far."""
     from biped_mj.gym.vector import TagaBipedVectorEnv
 
     kwargs = dict(policy.settings.env_kwargs()) if isinstance(policy, Policy) else {}
@@ -341,8 +353,16 @@ def evaluate_policy(policy: Policy | Callable[[np.ndarray], np.ndarray],
         obs, _ = env.reset(seed=0, options={"config": chunk})
         out: list[dict[str, Any] | None] = [None] * k
         done = np.zeros(k, dtype=bool)
+        contact = obs[:, CONTACT_COLUMNS] > 0.5
+        downs = np.zeros((k, 2), dtype=np.int64)
+        step = 0
         while not done.all():
             obs, _, term, trunc, info = env.step(policy(obs))
+            step += 1
+            now = obs[:, CONTACT_COLUMNS] > 0.5
+            if step * core.STEP_SECONDS > GAIT_FROM:
+                downs[~done] += (now & ~contact)[~done]
+            contact = now
             ended = (term | trunc) & ~done
             for i in np.flatnonzero(ended):
                 out[i] = {**chunk[i].to_dict(), "success": int(bool(info["success"][i])),
@@ -350,7 +370,9 @@ def evaluate_policy(policy: Policy | Callable[[np.ndarray], np.ndarray],
                           "mean_speed": float(info["mean_speed"][i]),
                           "min_height": float(env._monitor.min_height[i]),
                           "max_jump": float(env._monitor.max_jump[i]),
-                          "t_fail": float(info["t_fail"][i]) if term[i] else None}  # fmt: skip
+                          "t_fail": float(info["t_fail"][i]) if term[i] else None,
+                          "touchdowns_r": int(downs[i, 0]),
+                          "touchdowns_l": int(downs[i, 1])}  # fmt: skip
             done |= ended
         env.close()
         rows += out  # type: ignore[arg-type]
@@ -361,6 +383,12 @@ def evaluate_policy(policy: Policy | Callable[[np.ndarray], np.ndarray],
 
 def walks(rows: Sequence[dict[str, Any]]) -> int:
     return int(sum(int(r["success"]) for r in rows))
+
+
+def two_legged(row: dict[str, Any], least: int = MIN_TOUCHDOWNS) -> bool:
+    """Whether a result row's run came down on both feet at least ``least`` times each
+    after the first second (the CPG's walk: about 9 touchdowns per foot in 9 s)."""
+    return min(row.get("touchdowns_r", 0), row.get("touchdowns_l", 0)) >= least
 
 
 # ----------------------------------------------------------------------------- training
@@ -537,14 +565,14 @@ def policy_job(policy: Policy, label: str, configs: Sequence[RunConfig], physics
                seconds: float) -> dict[str, Any]:  # fmt: skip
     """What identifies one evaluation of a policy (its results header; a rerun of the same
     job reuses the file)."""
-    from biped_mj.experiments.evaluation import _config_digest
+    from biped_mj.experiments.evaluation import config_digest
     from biped_mj.files import sha256_file, shown_path
 
     mode = physics.to_dict() if hasattr(physics, "to_dict") else {"mode": str(physics)}
     return plain({"pipeline": "policy", "checkpoint": shown_path(policy.path),
                   "checkpoint_sha256": sha256_file(policy.path),
                   "variant": policy.settings.variant, "env_steps": policy.env_steps,
-                  "set": label, "n": len(configs), "configs_sha1": _config_digest(list(configs)),
+                  "set": label, "n": len(configs), "configs_sha1": config_digest(list(configs)),
                   "seconds": float(seconds), "physics": mode})  # fmt: skip
 
 
@@ -566,7 +594,7 @@ def evaluate_to_file(policy: Policy, label: str, configs: Sequence[RunConfig], o
                            env_kwargs={"time_limit": float(seconds)}, progress=progress)
     wall = time.time() - t0
     meta = {**provenance(), "job": job, "wall_seconds": round(wall, 2)}
-    write_results(out, GridResult(list(configs), rows, wall, 0), meta)
+    write_results(out, GridResult(list(configs), rows, wall, 0), meta, GAIT_COLUMNS)
     return rows, False
 
 

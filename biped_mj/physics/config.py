@@ -26,10 +26,10 @@ INTEGRATOR_NAMES = ("RK4", "implicitfast", "Euler")
 
 
 @dataclass(frozen=True)
-class Physics:
+class PhysicsMode:
     """How the MuJoCo engine integrates the model: a named mode, the integrator and the step.
 
-    ``Physics()`` is the exact mode. :meth:`named` builds a mode with optional overrides; a
+    ``PhysicsMode()`` is the exact mode. :meth:`named` builds a mode with optional overrides; a
     mode whose integrator or step differs from its name's is recorded as ``"custom"``.
     Controllers keep their own rates whatever the step (networks and PID at their
     ``control_dt``; the CPG is integrated at the physics step).
@@ -55,7 +55,7 @@ class Physics:
 
     @classmethod
     def named(cls, mode: str = "exact", integrator: str | None = None,
-              dt: float | None = None) -> Physics:  # fmt: skip
+              dt: float | None = None) -> PhysicsMode:  # fmt: skip
         """The mode ``mode`` (``exact``/``fast``), with the integrator or step overridden."""
         if mode not in PHYSICS_MODES:
             raise BipedError(f"physics mode must be one of {(*PHYSICS_MODES,)}, got {mode!r}")
@@ -66,7 +66,7 @@ class Physics:
         return cls(mode if same else "custom", integ, step)
 
     @classmethod
-    def of(cls, integrator: str = "RK4", dt: float = DT) -> Physics:
+    def of(cls, integrator: str = "RK4", dt: float = DT) -> PhysicsMode:
         """The mode of an integrator and step: its name when it is a named mode, else custom."""
         for name, (integ, step) in PHYSICS_MODES.items():
             if (integ, step) == (integrator, dt):

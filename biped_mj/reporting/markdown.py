@@ -334,7 +334,11 @@ def seeds_table(doc: dict[str, Any]) -> str:
             out.append(f"| {label} | {sel.get('epoch', '-')} | {walks} | "
                        + " | ".join(_seed_cell(x["grids"].get(s)) for s in SPLITS) + " |")
         st = net["stats"]
-        if st:
+        if len(net["seeds"]) < 2:
+            out += ["", "Only the shipped seed: the other seeds of this protocol were not run "
+                    "(see `train/seeds.sh` for their cost), so this network has no spread "
+                    "yet."]  # fmt: skip
+        elif st:
             out.append("| mean +- sd | | | " + " | ".join(
                 "-" if s not in st else f"{_spread(st[s], 'pct')}, {_spread(st[s], 'ratio')}"
                 for s in SPLITS) + " |")

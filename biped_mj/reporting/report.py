@@ -108,6 +108,8 @@ class Report:
     sections: list[Section]
     headline: list[str]
     figures: dict[str, Callable[[Path], None]]  #: file name -> draws it
+    #: the sections beyond the paper's items (the RL baseline), Markdown lines
+    extra: list[str] = field(default_factory=list)
 
     def status(self) -> dict[str, str]:
         return {s.item: s.status for s in self.sections}
@@ -543,7 +545,29 @@ def build(results: str | Path, figures: str | Path, figures_link: str,
     sections.sort(key=lambda s: paper.ORDER.index(s.item))
     headline, head_fig = _headline(src, cpg_full, full, chosen, rough)
     figs["headline.png"] = head_fig
-    return Report(sections, headline, figs)
+    return Report(sections, headline, figs, _rl_lines(results, figs, figures_link))
+
+
+def _rl_lines(results: str | Path, figs: dict[str, Callable[[Path], None]],
+              figures_link: str) -> list[str]:  # fmt: skip
+    """The RL baseline's section (docs/rl.md), when its result files exist."""
+    from biped_mj.files import read_json
+    from biped_mj.reporting import rl
+
+    s = rl.summary(results)
+    if s is None:
+        return []
+    cost_file = Path(results) / "rl" / "imitation_cost.json"
+    cost = read_json(cost_file, "imitation cost") if cost_file.is_file() else {}
+    fig = rl.curve_figure(s, results)
+
+    def draw(path: Path) -> None:
+        from biped_mj.viz.maps import rl_curve
+
+        rl_curve(path, **fig)
+
+    figs["rl_curve.png"] = draw
+    return rl.markdown(s, f"{figures_link}/rl_curve.png") + rl.cost_lines(cost)
 
 
 def _table2_train(src: Sources) -> list[str]:
@@ -932,6 +956,8 @@ def markdown(rep: Report, command: str, figures_link: str) -> str:
                 f"**Status: {s.status}** ({s.detail}).", ""]  # fmt: skip
         out += s.lines
         out.append("")
+    if rep.extra:
+        out += ["## Beyond the paper: reinforcement learning", "", *rep.extra]
     text = "\n".join(out)
     return re.sub(r"\n{3,}", "\n\n", text).rstrip("\n") + "\n"
 

@@ -156,14 +156,14 @@ class BipedConfig:
     run: RunConfig = field(default_factory=RunConfig)
     cpg: bool = False
     cpg_params: _cpg.CPGParams = field(default_factory=_cpg.CPGParams)
-    physics: _config.Physics = field(default_factory=_config.Physics)
+    physics: _config.PhysicsMode = field(default_factory=_config.PhysicsMode)
     body: BodyParams = field(default_factory=BodyParams)
     options: Options = field(default_factory=Options)
     criteria: SuccessCriteria = DEFAULT_CRITERIA
 
     def __post_init__(self) -> None:
         for name, kind in (("run", RunConfig), ("cpg_params", _cpg.CPGParams),
-                           ("physics", _config.Physics), ("body", BodyParams),
+                           ("physics", _config.PhysicsMode), ("body", BodyParams),
                            ("options", Options), ("criteria", SuccessCriteria)):  # fmt: skip
             if not isinstance(getattr(self, name), kind):
                 raise BipedError(f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
@@ -198,13 +198,13 @@ def _cpg_params(cpg_params) -> _cpg.CPGParams:
     )
 
 
-def _physics_mode(physics) -> _config.Physics:
-    if isinstance(physics, _config.Physics):
+def _physics_mode(physics) -> _config.PhysicsMode:
+    if isinstance(physics, _config.PhysicsMode):
         return physics
     if isinstance(physics, str):
-        return _config.Physics.named(physics)
+        return _config.PhysicsMode.named(physics)
     raise BipedError(f"physics must be a mode name {tuple(_config.PHYSICS_MODES)} or a "
-                     f"biped_mj.physics.config.Physics, got {physics!r}")  # fmt: skip
+                     f"biped_mj.physics.config.PhysicsMode, got {physics!r}")  # fmt: skip
 
 
 def _make_config(ramp_deg=0.0, roughness=0.0, terrain_seed=DEFAULT_SEED, u0=None,
@@ -234,7 +234,7 @@ def config_from_json(text: str) -> BipedConfig:
         config = BipedConfig(
             run=RunConfig(**d.pop("run")), cpg=d.pop("cpg"),
             cpg_params=_cpg.CPGParams.from_dict(d.pop("cpg_params")),
-            physics=_config.Physics(**d.pop("physics")), body=BodyParams(**d.pop("body")),
+            physics=_config.PhysicsMode(**d.pop("physics")), body=BodyParams(**d.pop("body")),
             options=Options(**d.pop("options")), criteria=SuccessCriteria(**d.pop("criteria")),
         )  # fmt: skip
         if d:
@@ -646,7 +646,7 @@ def walk(u0=None, mass_scale=1.0, torque_limit=_INF, cpg=False, cpg_params=None,
         to it.
       cpg_params: CPGParams, a dict of overrides or a preset name (default Taga's values).
       physics: the physics mode, ``"exact"`` (RK4 at 1e-4 s, the paper's model) or ``"fast"``
-        (implicitfast at 5e-4 s), or a :class:`biped_mj.physics.config.Physics`.
+        (implicitfast at 5e-4 s), or a :class:`biped_mj.physics.config.PhysicsMode`.
       init_noise: std (rad, <= 0.2) of a perturbation of the initial limb angles (0 = the
         paper's deterministic initial state).
       time_limit: episode length (s).

@@ -123,3 +123,42 @@ def selection_plot(path: Path, rows, labels, final_labels, best_epoch, title: st
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
+
+
+def rl_curve(path: str | Path, curves: dict[str, tuple[Sequence[float], Sequence[float]]],
+             levels: dict[str, float], n: int, grid: str = "sub4_val",
+             marks: dict[str, float] | None = None) -> None:  # fmt: skip
+    """The RL learning curves: walks on ``grid`` (of ``n`` configurations) against
+    environment steps, one line per variant (``curves``: name -> (env-steps, walks)), the
+    other controllers' walks on the same grid drawn across (``levels``: name -> walks), and
+    each variant's selected checkpoint marked (``marks``: name -> env-steps)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=120)
+    colors = {}
+    for name, (steps, walks) in curves.items():
+        (line,) = ax.plot(np.asarray(steps) / 1e6, walks, marker="o", ms=3, lw=1.6, label=name)
+        colors[name] = line.get_color()
+        if marks and name in marks:
+            i = int(np.argmin(np.abs(np.asarray(steps) - marks[name])))
+            ax.plot([steps[i] / 1e6], [walks[i]], marker="*", ms=13, c=line.get_color(),
+                    mec="k", zorder=5)
+    styles = ["--", ":", "-.", (0, (5, 1)), (0, (1, 1))]
+    for i, (name, w) in enumerate(levels.items()):
+        ax.axhline(w, ls=styles[i % len(styles)], c="0.35", lw=1.1)
+        ax.annotate(f"{name} {w:g}", (1.0, w), xycoords=("axes fraction", "data"),
+                    xytext=(-4, 2), textcoords="offset points", ha="right", fontsize=8,
+                    color="0.25")
+    ax.set_xlabel("environment steps (millions; 10 ms each)")
+    ax.set_ylabel(f"walks on {grid} (of {n})")
+    ax.set_ylim(-1, n + 2)
+    ax.set_title(f"PPO learning curves: walks of the deterministic policy on {grid}")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
