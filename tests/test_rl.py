@@ -174,3 +174,41 @@ def test_policy_rollout_is_a_trajectory_the_viewers_read(tmp_path) -> None:
     loaded = load_traj(tmp_path / "t.npz")
     assert loaded["meta"]["variant"] == "residual"
     assert "cpg_u" in loaded
+
+
+def test_the_report_section_counts_the_result_files(tmp_path) -> None:
+    """reporting.rl reads what eval/rl_ppo.sh writes: the walks, the CPG on the same
+    configurations, the two-legged count and the learning curve, from the files alone."""
+    import shutil
+
+    from biped_mj.experiments.grid import GridResult, write_results
+    from biped_mj.reporting import rl
+
+    run = tmp_path / "run"
+    ppo.train(_tiny(steps=512), run, progress=False)
+    pol = ppo.load_policy(run)
+    res = tmp_path / "results"
+    (res / "rl").mkdir(parents=True)
+    shutil.copy(run / "curve.csv", res / "rl" / "residual_curve.csv")
+    shutil.copy(run / "run.json", res / "rl" / "residual_run.json")
+    counts = {}
+    for g in ("train", "val", "test"):
+        cfgs = grid_configs(f"sub8_{g}")
+        rows, _ = ppo.evaluate_to_file(pol, g, cfgs, res / "rl" / f"residual_{g}_fast.csv",
+                                       "fast", seconds=2.0)
+        cpg = run_grid(cfgs, cpg_factory(), SweepSettings(seconds=2.0, nthread=1, resume=False),
+                       PhysicsMode.named("fast"))
+        write_results(res / f"cpg_mujoco_{g}_fast.csv", cpg, {"job": "test"})
+        counts[g] = (ppo.walks(rows), len(rows), int(sum(r["success"] for r in cpg.rows)),
+                     sum(ppo.two_legged(r) and r["success"] for r in rows))
+    s = rl.summary(res)
+    d = s["variants"]["residual"]
+    for g, (w, n, c, two) in counts.items():
+        assert (d["grids"][g]["walks"], d["grids"][g]["n"], d["grids"][g]["cpg"]) == (w, n, c)
+        assert d["grids"][g]["two_legged"] == two
+    assert [r["env_steps"] for r in d["curve"]] == [512]
+    text = "\n".join(rl.markdown(s))
+    w, n, _, _ = counts["val"]
+    assert f"{w}/{n} ({100 * w / n:.2f} %" in text
+    fig = rl.curve_figure(s, res)
+    assert fig["curves"]["PPO residual"] == ([512], [d["curve"][0]["walks"]])
