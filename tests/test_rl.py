@@ -181,7 +181,7 @@ def test_the_report_section_counts_the_result_files(tmp_path) -> None:
     configurations, the two-legged count and the learning curve, from the files alone."""
     import shutil
 
-    from biped_mj.experiments.grid import GridResult, write_results
+    from biped_mj.experiments.grid import write_results
     from biped_mj.reporting import rl
 
     run = tmp_path / "run"
