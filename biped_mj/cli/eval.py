@@ -184,6 +184,19 @@ def _cmd_select(args, pid, body, opts) -> int:
     return 0
 
 
+def _results_out(args) -> Path:
+    """One evaluation's configurations given and its results file, checked before any work."""
+    if not (args.grid or args.configs):
+        raise UsageError("give --grid NAME or --configs FILE.csv (or --select)")
+    if not args.out:
+        raise UsageError("--out is required (results .csv or .h5)")
+    out = Path(args.out)
+    if out.suffix not in (".csv", ".h5", ".hdf5"):
+        raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
+    check_writable(out, "--out")
+    return out
+
+
 def _cmd_policy(args) -> int:
     """``--pipeline policy``: a PPO policy (biped_mj.gym.ppo) through the vector env."""
     from biped_mj.gym import ppo
@@ -211,14 +224,7 @@ def _cmd_policy(args) -> int:
                               physics, table, config_sets(args.final, fixed),
                               seconds=args.seconds, log=lambda t: print(t, flush=True))
             return 0
-        if not (args.grid or args.configs):
-            raise UsageError("give --grid NAME or --configs FILE.csv (or --select)")
-        if not args.out:
-            raise UsageError("--out is required (results .csv or .h5)")
-        out = Path(args.out)
-        if out.suffix not in (".csv", ".h5", ".hdf5"):
-            raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
-        check_writable(out, "--out")
+        out = _results_out(args)
         policy = ppo.load_policy(args.checkpoint)
     except FileNotFoundError as e:
         raise UsageError(str(e)) from None
@@ -248,14 +254,7 @@ def cmd_eval(args) -> int:
     if args.grids or args.track or args.epochs:
         raise UsageError("--grids, --track and --epochs are for --select; give --grid or "
                          "--configs")  # fmt: skip
-    if not (args.grid or args.configs):
-        raise UsageError("give --grid NAME or --configs FILE.csv (or --select)")
-    if not args.out:
-        raise UsageError("--out is required (results .csv or .h5)")
-    out = Path(args.out)
-    if out.suffix not in (".csv", ".h5", ".hdf5"):
-        raise UsageError(f"--out must end in .csv or .h5, got {args.out!r}")
-    check_writable(out, "--out")
+    out = _results_out(args)
     sweep, physics = sweep_settings(args), physics_from_args(args)
     label, cfgs = config_set(args.grid or args.configs, fixed_settings(args))
     net = LoadedNet.load(args.checkpoint)

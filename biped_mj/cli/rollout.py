@@ -47,7 +47,6 @@ DEFAULT_OUT = "traj.npz"
 def _policy_rollout(args, out: Path | None) -> int:
     """``--controller policy``: one episode of a PPO policy (biped_mj.gym.ppo) in the
     vector env, saved as a trajectory."""
-    from biped_mj.experiments.rollout import save_npz
     from biped_mj.gym.ppo import load_policy, policy_rollout
 
     if args.engine != "mujoco":
@@ -64,27 +63,33 @@ def _policy_rollout(args, out: Path | None) -> int:
     traj = policy_rollout(policy, run_config(args), physics_from_args(args), args.seconds,
                           progress=lambda k: bar.update(1))
     bar.close()
+    import json
+
+    _report("policy", json.loads(str(traj["meta"]))["success"], traj, out, args.plot)
+    return 0
+
+
+def _report(engine: str, r: dict, traj: dict, out: Path | None, plot: str | None) -> None:
+    """Write the trajectory and the gait plot asked for; print the verdict and the files."""
+    from biped_mj.experiments.rollout import save_npz
+
     wrote = []
     if out is not None:
         save_npz(out, traj)
         wrote.append(f"{out} ({len(traj['t'])} frames)")
-    if args.plot:
+    if plot:
         from biped_mj.viz.plots import gait_plot
 
-        gait_plot(traj, args.plot)
-        wrote.append(str(args.plot))
-    import json
-
-    r = json.loads(str(traj["meta"]))["success"]
-    print(f"policy: {verdict_text(r)}; mean speed {r['mean_speed']:.3f} m/s, min hip height "
+        gait_plot(traj, plot)
+        wrote.append(str(plot))
+    print(f"{engine}: {verdict_text(r)}; mean speed {r['mean_speed']:.3f} m/s, min hip height "
           f"{r['min_height']:.3f} m; wrote {' and '.join(wrote)}")  # fmt: skip
-    return 0
 
 
 @register("rollout", _rollout_args)
 def cmd_rollout(args) -> int:
     """Simulate one configuration with either engine and save the trajectory (.npz)."""
-    from biped_mj.experiments.rollout import RolloutSpec, run, save_npz
+    from biped_mj.experiments.rollout import RolloutSpec, run
 
     # the trajectory is written when asked for, or by default when nothing else is
     out = Path(args.out) if args.out else (None if args.plot else Path(DEFAULT_OUT))
@@ -109,16 +114,5 @@ def cmd_rollout(args) -> int:
     bar = progress_bar(int(round(spec.seconds / spec.dt)), f"{args.engine} rollout")
     traj, res = run(spec, progress=bar.update)
     bar.close()
-    wrote = []
-    if out is not None:
-        save_npz(out, traj)
-        wrote.append(f"{out} ({len(traj['t'])} frames)")
-    if args.plot:
-        from biped_mj.viz.plots import gait_plot
-
-        gait_plot(traj, args.plot)
-        wrote.append(str(args.plot))
-    r = res.success.to_records()[0]
-    print(f"{args.engine}: {verdict_text(r)}; mean speed {r['mean_speed']:.3f} m/s, min hip height "
-          f"{r['min_height']:.3f} m; wrote {' and '.join(wrote)}")  # fmt: skip
+    _report(args.engine, res.success.to_records()[0], traj, out, args.plot)
     return 0

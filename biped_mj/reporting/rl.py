@@ -31,23 +31,16 @@ MIN_TOUCHDOWNS = 3
 
 
 def _rows(path: Path) -> list[dict[str, Any]] | None:
+    """A results CSV's rows (numbers parsed), or a learning curve's; None: no such file."""
+    from biped_mj.experiments.grid import read_results
+
     if not path.is_file():
         return None
+    if not path.name.endswith("_curve.csv"):
+        return read_results(path)
     with open(path, newline="") as f:
-        lines = [ln for ln in f if not ln.startswith("#")]
-    out = []
-    for r in csv.DictReader(lines):
-        row: dict[str, Any] = {}
-        for k, v in r.items():
-            if k in ("reason", "checkpoint"):
-                row[k] = v
-            else:
-                try:
-                    row[k] = float(v) if v not in ("", None) else math.nan
-                except ValueError:
-                    row[k] = v
-        out.append(row)
-    return out
+        return [{k: (v if k == "checkpoint" else float(v) if v else math.nan)
+                 for k, v in r.items()} for r in csv.DictReader(f)]
 
 
 def _walks(rows: list[dict[str, Any]]) -> int:
