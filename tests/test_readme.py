@@ -29,7 +29,7 @@ README = ROOT / "README.md"
 #: the mark of a line that needs what no line above makes
 NEEDS = re.compile(r"\bneeds\b")
 #: sub-commands only parsed, never run here: long even when shrunk (and with data sets)
-EXPENSIVE = {"datasets build", "train", "tune-pid", "robustness", "view"}
+EXPENSIVE = {"datasets build", "train", "train-rl", "tune-pid", "robustness", "view"}
 #: the argument destinations that name an input file or folder
 INPUTS = ("checkpoint", "replacement", "pid_json", "data", "configs", "configs_train",
           "configs_val", "configs_test", "aggregate_from", "init_from", "limits", "traj",

@@ -336,7 +336,7 @@ HIST_MAX = 2000.0
 PERCENTILES = (99.0, 99.9)
 #: the reading of "25 % of the highest joint torques generated" Table 10 uses (Decision D9 of
 #: docs/model.md; :func:`limit_readings` names every reading)
-DEFAULT_READING = "physics-successful-peak-per_joint"
+DEFAULT_READING = "physics-all-peak-per_joint"
 JOINTS = ("Tr1", "Tr2", "Tr3", "Tr4", "Tr5", "Tr6")
 
 
