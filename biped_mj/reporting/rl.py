@@ -83,14 +83,16 @@ def summary(results: str | Path) -> dict[str, Any] | None:
     out: dict[str, Any] = {"variants": {}, "imitation": {}, "cpg": {}}
     for g in GRIDS:
         if cpg[g] is not None:
-            out["cpg"][g] = {"walks": _walks(cpg[g]), "n": len(cpg[g])}
+            out["cpg"][g] = {"walks": _walks(cpg[g]), "n": len(cpg[g]),
+                             "mean_speed": _walk_speed(cpg[g])}  # fmt: skip
     for k, per in imitation.items():
         out["imitation"][k] = {}
         for g, rows in per.items():
             if rows is None:
                 continue
             out["imitation"][k][g] = {"walks": _walks(rows), "n": len(rows),
-                                      "cpg": _on_same(rows, cpg[g])}  # fmt: skip
+                                      "cpg": _on_same(rows, cpg[g]),
+                                      "mean_speed": _walk_speed(rows)}  # fmt: skip
     for v in VARIANTS:
         curve = _rows(base / f"{v}_curve.csv")
         if curve is None:
@@ -107,8 +109,7 @@ def summary(results: str | Path) -> dict[str, Any] | None:
                 continue
             d["grids"][g] = {"walks": _walks(rows), "n": len(rows), "cpg": _on_same(rows, cpg[g]),
                              "two_legged": _two_legged(rows),
-                             "mean_speed": _mean([r["mean_speed"] for r in rows
-                                                  if int(r["success"])])}  # fmt: skip
+                             "mean_speed": _walk_speed(rows)}  # fmt: skip
             ex = _rows(base / f"{v}_sub4_{g}_exact.csv")
             if ex is not None:
                 by = {config_key(r): r for r in rows}
@@ -138,9 +139,20 @@ def summary(results: str | Path) -> dict[str, Any] | None:
     return out if out["variants"] else None
 
 
+def _walk_speed(rows: list[dict[str, Any]]) -> float | None:
+    """The mean speed (m/s) of the runs that walk."""
+    return _mean([r["mean_speed"] for r in rows if int(r["success"])])
+
+
 def _mean(xs: list[float]) -> float | None:
     xs = [x for x in xs if math.isfinite(x)]
     return sum(xs) / len(xs) if xs else None
+
+
+def _speeds(per: dict[str, Any]) -> str:
+    """The mean walking speeds of train / val / test (m/s)."""
+    return " / ".join("-" if per.get(g, {}).get("mean_speed") is None else
+                      f"{per[g]['mean_speed']:.2f}" for g in GRIDS)  # fmt: skip
 
 
 def _pct(w: int | None, n: int) -> str:
@@ -168,26 +180,25 @@ def markdown(s: dict[str, Any], figure_link: str | None = None) -> list[str]:
     out += ["**Full grids, fast mode.** Walks (success rate), ratio to the CPG on the same "
             "configurations; *two-legged*: walks in which each foot came down at least "
             f"{MIN_TOUCHDOWNS} times after the first second (the success test does not ask "
-            "for it); speed: the mean speed of the walks.", "",
+            "for it); speed: the mean speed of the walks (train / val / test).", "",
             "| controller | train | val | test | two-legged (train / val / test) | mean speed "
             "(m/s) |", "|---|---|---|---|---|---|"]
     cpg = s["cpg"]
     if cpg:
         out.append("| CPG | " + " | ".join(
             f"{cpg[g]['walks']}/{cpg[g]['n']} ({_pct(cpg[g]['walks'], cpg[g]['n'])})"
-            if g in cpg else "-" for g in GRIDS) + " | - | - |")  # fmt: skip
+            if g in cpg else "-" for g in GRIDS) + f" | - | {_speeds(cpg)} |")  # fmt: skip
     for k, per in s["imitation"].items():
         out.append(f"| {k} (imitation) | " + " | ".join(
             f"{per[g]['walks']}/{per[g]['n']} ({_pct(per[g]['walks'], per[g]['n'])}, "
             f"{_ratio(per[g]['walks'], per[g]['cpg'])})" if g in per else "-"
-            for g in GRIDS) + " | - | - |")  # fmt: skip
+            for g in GRIDS) + f" | - | {_speeds(per)} |")  # fmt: skip
     for v, d in s["variants"].items():
         gr = d["grids"]
         if not gr:
             continue
         tl = " / ".join(str(gr[g]["two_legged"]) if g in gr else "-" for g in GRIDS)
-        speeds = [gr[g]["mean_speed"] for g in GRIDS if g in gr and gr[g]["mean_speed"]]
-        speed = f"{sum(speeds) / len(speeds):.2f}" if speeds else "-"
+        speed = _speeds(gr)
         cells = " | ".join(f"{gr[g]['walks']}/{gr[g]['n']} ({_pct(gr[g]['walks'], gr[g]['n'])}, "
                            f"{_ratio(gr[g]['walks'], gr[g]['cpg'])})" if g in gr else "-"
                            for g in GRIDS)  # fmt: skip
