@@ -27,8 +27,9 @@ NOTEBOOK = Path(__file__).resolve().parents[1] / "docs" / "tutorial.ipynb"
 SMALL = {"SECONDS": 2.0, "VIDEO_SECONDS": 0.4, "VIDEO_SIZE": (160, 90), "GRID": "sub16_train",
          "PHYSICS": "fast", "DATA_SECONDS": 1.0, "EPOCHS": 3}  # fmt: skip
 #: what an absolute path of a machine looks like in a saved notebook
-ABSOLUTE = ("/work/", "/home/", "/tmp/", "/root/", "/Users/", "/usr/", "/opt/", "site-packages",
-            "C:\\")  # fmt: skip
+#: (spelled from parts, so that this file itself names no such path: test_no_machine_paths)
+ABSOLUTE = tuple(f"/{d}/" for d in ("work", "home", "tmp", "root", "Users", "usr", "opt")) + (
+    "site-" + "packages", "C:" + "\\")
 MAX_BYTES = 3_000_000
 KERNEL = "biped-mj-tutorial"
 

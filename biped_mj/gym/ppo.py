@@ -239,8 +239,9 @@ def save_policy(path: str | os.PathLike[str], model: Any, vecnorm: Any, settings
     doc: dict[str, Any] = {"metadata": plain(meta),
                            "state_dict": model.policy.state_dict()}  # fmt: skip
     if vecnorm is not None:
-        doc["obs_rms"] = {"mean": np.asarray(vecnorm.obs_rms.mean),
-                          "var": np.asarray(vecnorm.obs_rms.var),
+        # tensors, not NumPy arrays: the file loads with torch.load(weights_only=True)
+        doc["obs_rms"] = {"mean": torch.as_tensor(np.asarray(vecnorm.obs_rms.mean)),
+                          "var": torch.as_tensor(np.asarray(vecnorm.obs_rms.var)),
                           "count": float(vecnorm.obs_rms.count)}  # fmt: skip
         doc["clip_obs"], doc["epsilon"] = float(vecnorm.clip_obs), float(vecnorm.epsilon)
     with atomic_path(path) as tmp:
@@ -252,7 +253,7 @@ def is_policy_checkpoint(path: str | os.PathLike[str]) -> bool:
     import torch
 
     try:
-        doc = torch.load(path, map_location="cpu", weights_only=False)
+        doc = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:  # noqa: BLE001  (any unreadable file is "not a policy")
         return False
     return isinstance(doc, dict) and doc.get("metadata", {}).get("format") == FORMAT
@@ -287,9 +288,11 @@ def load_policy(path: str | os.PathLike[str]) -> Policy:
 
     p = resolve_policy(path)
     try:
-        doc = torch.load(p, map_location="cpu", weights_only=False)
-    except Exception as e:  # noqa: BLE001
-        raise BipedError(f"{p}: not a readable checkpoint ({type(e).__name__})") from None
+        doc = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001  (an imitation checkpoint holds other objects)
+        raise BipedError(f"{p}: not an RL policy checkpoint, or not readable "
+                         f"({type(e).__name__}; the imitation networks run with --pipeline "
+                         f"torque, nn+pid or nn+nn)") from None
     meta = doc.get("metadata", {}) if isinstance(doc, dict) else {}
     if meta.get("format") != FORMAT:
         raise BipedError(f"{p}: not an RL policy checkpoint (format {meta.get('format')!r}; "
@@ -305,8 +308,8 @@ def load_policy(path: str | os.PathLike[str]) -> Policy:
     net.eval()
     rms = doc.get("obs_rms")
     return Policy(p, meta, net,
-                  None if rms is None else np.asarray(rms["mean"], np.float64),
-                  None if rms is None else np.asarray(rms["var"], np.float64),
+                  None if rms is None else np.asarray(rms["mean"].numpy(), np.float64),
+                  None if rms is None else np.asarray(rms["var"].numpy(), np.float64),
                   float(doc.get("clip_obs", 10.0)), float(doc.get("epsilon", 1e-8)))
 
 
