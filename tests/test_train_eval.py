@@ -164,7 +164,9 @@ def test_cli_choices_build_networks_and_pipelines(tmp_path) -> None:
         architecture("c9", 32, 6)
 
     pipelines = _choices(_subcommand(parser, "eval"), "pipeline")
-    assert set(pipelines) == {"torque", "nn+pid", "nn+nn"}
+    # the network pipelines, and the RL policies of train-rl (biped_mj.gym.ppo)
+    assert set(pipelines) == {"torque", "nn+pid", "nn+nn", "policy"}
+    pipelines = tuple(p for p in pipelines if p != "policy")
     for p in pipelines:  # a known pipeline goes on to load its (missing) checkpoint
         with pytest.raises(FileNotFoundError):
             make_factory(p, tmp_path / "missing.pt")

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The RL baseline (issue 30): PPO (Stable-Baselines3) on the batched vector env, two variants,
-# each selected as the imitation networks are (most walks on sub2_val, fast mode).
+# Beyond Table 2's test, the RL baseline (issue 30): PPO (Stable-Baselines3) on the batched
+# vector env, two variants, each selected as the imitation networks are (sub2_val, fast mode).
 #
 #   scratch    the action is the six torques (Box(-1, 1) x (800, 800, 120, 120, 600, 600) N m)
 #   residual   the action is added to Taga's CPG torque at every physics step
