@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The RL baseline under Table 2's test and Tables 6/8 and 9's conditions (issue 30): each
 # selected policy (checkpoints/rl/<variant>.pt, train/rl_ppo.sh) on the paper's three full
-# grids in the fast mode, confirmed in the exact mode on the sub4 grids, on rough ground (0.01 and 0.02 m, terrain seed 0, full grids, as
-# Tables 6/8's full-grid cells) and at mass x1.2 (sub4 grids, as Table 9's cells); then the
-# summary beside the CPG and the imitation networks.
+# grids in the fast mode, confirmed in the exact mode on the sub4 grids, on rough ground
+# (0.01 and 0.02 m, terrain seed 0, full grids, as Tables 6/8's full-grid cells) and at mass
+# x1.2 (sub4 grids, as Table 9's cells); then the summary beside the CPG and the imitation
+# networks.
 #
 # Outputs:  docs/results/rl/<variant>_<grid>_fast.csv, <variant>_sub4_<grid>_exact.csv,
 #           <variant>_<grid>_r<level>_fast.csv, <variant>_sub4_<grid>_m1.2_fast.csv,
