@@ -737,6 +737,10 @@ def _seed_spread(src: Sources) -> list[str]:
             if v is None:
                 cells.append("-")
                 continue
+            if n < 2:  # the shipped seed alone: no spread, nothing to be below
+                cells.append(f"{v['mean_pct']:.2f} % (the shipped seed only; its other seeds "
+                             f"not run yet); paper {v['paper_pct']:g} %")  # fmt: skip
+                continue
             sd = "" if v.get("sd_pct") is None else f" +- {v['sd_pct']:.2f}"
             text = f"{v['mean_pct']:.2f}{sd} % [{v['min_pct']:.2f} - {v['max_pct']:.2f}]"
             if v.get("mean_ratio") is not None:
