@@ -205,6 +205,13 @@ def _as_bool(a: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     return a
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (it changes as ``a`` does)."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
 class SuccessMonitor:
     """Online judge of n simulations, updated from the simulation's step loop.
 
@@ -248,23 +255,17 @@ class SuccessMonitor:
     @property
     def alive(self) -> np.ndarray:
         """(n,) bool, False once a sim failed (a read-only view; it changes with updates)."""
-        v = self._alive.view()
-        v.flags.writeable = False
-        return v
+        return _read_only(self._alive)
 
     @property
     def min_height(self) -> np.ndarray:
         """(n,) the lowest hip height above the terrain so far (m), a read-only view."""
-        v = self._min_h.view()
-        v.flags.writeable = False
-        return v
+        return _read_only(self._min_h)
 
     @property
     def max_jump(self) -> np.ndarray:
         """(n,) the highest jump so far (m), a read-only view."""
-        v = self._max_j.view()
-        v.flags.writeable = False
-        return v
+        return _read_only(self._max_j)
 
     @property
     def n_alive(self) -> int:
