@@ -405,6 +405,16 @@ def test_ctrl_c_wrapped_by_a_c_call_is_still_an_interrupt():
     SystemError) still ends the command as interrupted, not with a traceback."""
     from biped_mj import cli
 
+    # the premise: Python's own SIGINT handler (a shell that starts pytest in the background
+    # hands it SIGINT ignored, and the command then leaves Ctrl-C to that disposition)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _ctrl_c_checks(cli)
+    finally:
+        signal.signal(signal.SIGINT, inherited)
+
+
+def _ctrl_c_checks(cli) -> None:
     def wrapping_call():
         try:
             os.kill(os.getpid(), signal.SIGINT)
