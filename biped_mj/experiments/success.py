@@ -506,3 +506,14 @@ def evaluate(
         if not mon._alive.any():
             break
     return mon.result(float(t[-1]) if t_end is None else float(t_end))
+
+
+#: touchdowns per foot after the first second that make a run two-legged (:func:`two_legged`)
+MIN_TOUCHDOWNS = 3
+
+
+def two_legged(row: dict[str, Any], least: int = MIN_TOUCHDOWNS) -> bool:
+    """Whether a result row's run came down on both feet at least ``least`` times each after
+    the first second (its ``touchdowns_r``, ``touchdowns_l``; the CPG's walk: about 9 per foot
+    in 9 s). The success test does not ask for it: a hop on one leg can pass it."""
+    return min(row.get("touchdowns_r", 0), row.get("touchdowns_l", 0)) >= least

@@ -46,6 +46,7 @@ import numpy as np
 
 from biped_mj.errors import BipedError
 from biped_mj.experiments.grid import grid_configs, is_grid_name
+from biped_mj.experiments.success import two_legged  # noqa: F401  (the gait rule of these rows)
 from biped_mj.files import atomic_path, atomic_write_text, plain, provenance, read_json
 from biped_mj.gym import core
 from biped_mj.physics.config import RunConfig
@@ -56,8 +57,6 @@ CONTACT_COLUMNS = [i for i, (name, _, _) in enumerate(core.observation_layout("n
                    if name in ("r_contact", "l_contact")]  # fmt: skip
 #: the gait counts start after the start-up (s)
 GAIT_FROM = 1.0
-#: touchdowns per foot that make a run "two-legged" (:func:`two_legged`)
-MIN_TOUCHDOWNS = 3
 #: the gait columns the policy's result files carry beside the sweeps' columns
 GAIT_COLUMNS = ("touchdowns_r", "touchdowns_l")
 #: the checkpoint file's format tag
@@ -248,17 +247,6 @@ def save_policy(path: str | os.PathLike[str], model: Any, vecnorm: Any, settings
         torch.save(doc, tmp)
 
 
-def is_policy_checkpoint(path: str | os.PathLike[str]) -> bool:
-    """Whether a file is a policy checkpoint of this module (read without the weights)."""
-    import torch
-
-    try:
-        doc = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception:  # noqa: BLE001  (any unreadable file is "not a policy")
-        return False
-    return isinstance(doc, dict) and doc.get("metadata", {}).get("format") == FORMAT
-
-
 def resolve_policy(path: str | os.PathLike[str]) -> Path:
     """A policy checkpoint file, or a run directory's ``selected.pt`` (else its last
     ``ckpt_step*.pt``)."""
@@ -386,12 +374,6 @@ def evaluate_policy(policy: Policy | Callable[[np.ndarray], np.ndarray],
 
 def walks(rows: Sequence[dict[str, Any]]) -> int:
     return int(sum(int(r["success"]) for r in rows))
-
-
-def two_legged(row: dict[str, Any], least: int = MIN_TOUCHDOWNS) -> bool:
-    """Whether a result row's run came down on both feet at least ``least`` times each
-    after the first second (the CPG's walk: about 9 touchdowns per foot in 9 s)."""
-    return min(row.get("touchdowns_r", 0), row.get("touchdowns_l", 0)) >= least
 
 
 # ----------------------------------------------------------------------------- training

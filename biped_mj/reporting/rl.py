@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from biped_mj.experiments.success import MIN_TOUCHDOWNS, two_legged
 from biped_mj.files import read_json
 from biped_mj.reporting.sources import config_key
 
@@ -26,8 +27,6 @@ IMITATION = {"torque": "torque", "nn+pid": "nn_pid", "nn+nn": "nn_nn"}
 CELL_FOLDER = {"cpg": "cpg", "torque": "torque", "nn+pid": "nn_pid", "nn+nn": "nn_nn"}
 ROUGH = (0.01, 0.02)
 MASS = 1.2
-#: a foot's touchdowns after the first second that make a run two-legged (biped_mj.gym.ppo)
-MIN_TOUCHDOWNS = 3
 
 
 def _rows(path: Path) -> list[dict[str, Any]] | None:
@@ -61,8 +60,7 @@ def _on_same(rows: list[dict[str, Any]], other: list[dict[str, Any]] | None) -> 
 def _two_legged(rows: list[dict[str, Any]]) -> int | None:
     if not rows or "touchdowns_r" not in rows[0]:
         return None
-    return int(sum(1 for r in rows if int(r["success"]) and
-                   min(r["touchdowns_r"], r["touchdowns_l"]) >= MIN_TOUCHDOWNS))
+    return int(sum(1 for r in rows if int(r["success"]) and two_legged(r)))
 
 
 def _cell(results: Path, table: str, ctrl: str, name: str) -> list[dict[str, Any]] | None:
