@@ -172,6 +172,21 @@ def read_json(path: str | Path, what: str = "JSON file") -> Any:
         raise BipedError(f"{what} {path} is not valid JSON ({e})") from None
 
 
+def read_number_csv(path: str | Path, text_columns: tuple[str, ...] = ("checkpoint",),
+                    ) -> list[dict[str, Any]]:
+    """A CSV of numbers (a learning curve: ``curve.csv`` of an RL run, its copies under
+    docs/results/rl/), one dict per row: every column parsed as float, an empty cell as NaN,
+    but the ``text_columns``, kept as written. A missing file is no rows."""
+    import csv
+
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return [{k: (v if k in text_columns else float(v) if v else math.nan)
+                 for k, v in r.items()} for r in csv.DictReader(f)]  # fmt: skip
+
+
 def differences(saved: Any, now: Any, limit: int = 3, width: int = 60) -> str:
     """Where two JSON-like documents differ, for a refused resume: ``"seconds: 3.0 (saved)
     vs 2.0 (now)"``, nested keys dotted (``body.m1``), at most ``limit`` fields and a count of

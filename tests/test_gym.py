@@ -458,6 +458,40 @@ def test_vector_autoreset_next_step_semantics():
     assert not np.array_equal(obs2[1], obs[1])  # env 1 stepped
 
 
+def test_vector_body_state_and_episode_extremes_read_the_run():
+    """The vector env's read-only state is the single env's suite Physics' (q, qd, Fg) after
+    the same steps, and the extremes at a fall are the success test's of simulate()."""
+    vec = TagaBipedVectorEnv(1, physics="fast", cpg="residual")
+    single = TagaBipedEnv("walk", physics="fast", cpg="residual")
+    run = RunConfig(u0=6.0, ramp_deg=2.0)
+    vec.reset(options={"config": [run]})
+    single.reset(options={"config": run})
+    for _ in range(40):
+        vec.step(np.zeros((1, 6)))
+        single.step(np.zeros(6))
+    body = vec.body_state()
+    q, qd = single.physics.generalized()
+    assert np.allclose(body["q"][0], q, atol=1e-12) and np.allclose(body["qd"][0], qd, atol=1e-9)
+    assert np.allclose(body["ground_force"][0], single.physics.ground_forces(), atol=1e-6)
+    body["q"][0, 0] = 99.0  # a copy: the env's state is not the caller's to change
+    assert vec.body_state()["q"][0, 0] != 99.0
+    fall = TagaBipedVectorEnv(1, physics="exact")
+    fall.reset(options={"config": [RunConfig()]})
+    for _ in range(400):
+        *_, term, trunc, _info = fall.step(np.zeros((1, 6)))
+        if term[0] or trunc[0]:
+            break
+    assert term[0]
+    ph = PhysicsMode.named("exact")
+    eng = make_engine("mujoco", [RunConfig()], nthread=1, dt=ph.dt, integrator=ph.integrator)
+    res = simulate(eng, ZeroController(), 4.0).success
+    extremes = fall.episode_extremes()
+    assert extremes["min_height"][0] == pytest.approx(float(res.min_height[0]), abs=1e-9)
+    assert extremes["max_jump"][0] == pytest.approx(float(res.max_jump[0]), abs=1e-9)
+    with pytest.raises(BipedError, match="reset"):
+        TagaBipedVectorEnv(1).body_state()
+
+
 # ---------------------------------------------------------------------------- rendering
 
 

@@ -120,34 +120,6 @@ def _summary_args(p: argparse.ArgumentParser) -> None:
                    help="the learning-curve PNG ('none' to skip)")
 
 
-#: the imitation networks' checkpoints and the data sets they were trained on
-_IMITATION_COST = {"torque": ("checkpoints/torque.pt", "torque.h5 + position.h5"),
-                   "position (NN + PID)": ("checkpoints/position.pt", "torque.h5 + position.h5"),
-                   "PID replacement (NN + NN)": ("checkpoints/pid_replacement.pt", "pid.h5")}
-
-
-def _imitation_cost(results: Path) -> dict:
-    """Training time of each shipped imitation network to its selected epoch (its
-    checkpoint's history) and the data sets' simulation cost (the exact CPG on the training
-    grid, ``grid_speed_exact_train.json``)."""
-    import torch
-
-    from biped_mj.files import read_json, shown_path
-
-    out: dict = {"networks": {}}
-    speed = results / "grid_speed_exact_train.json"
-    if speed.is_file():
-        row = read_json(speed, "grid speed")["rows"][0]
-        out["cpg_rollouts_train_exact"] = {"configs": row["configs"], "cpu_s": row["cpu_s"],
-                                           "source": shown_path(speed)}  # fmt: skip
-    for name, (ckpt, data) in _IMITATION_COST.items():
-        doc = torch.load(ckpt, map_location="cpu", weights_only=False)
-        last = doc["history"][-1]
-        out["networks"][name] = {"checkpoint": ckpt, "epoch": int(doc["epoch"]),
-                                 "training_s": float(last["elapsed_s"]), "data": data}
-    return out
-
-
 @register("rl-summary", _summary_args)
 def cmd_rl_summary(args) -> int:
     """The RL baseline's summary (docs/results/rl.md, .json) and learning-curve figure."""
@@ -161,7 +133,9 @@ def cmd_rl_summary(args) -> int:
     s = rl.summary(results)
     if s is None:
         raise UsageError(f"{results / 'rl'}: no RL results (train/rl_ppo.sh, eval/rl_ppo.sh)")
-    cost = _imitation_cost(results)
+    from biped_mj.learning.shipped import imitation_cost
+
+    cost = imitation_cost(results)
     atomic_write_text(results / "rl" / "imitation_cost.json",
                       json.dumps(plain(cost), indent=1) + "\n")
     s["imitation_cost"] = cost

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import math
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -199,8 +198,12 @@ class Policy:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         import torch
 
+        from biped_mj.control.network import INFERENCE_THREADS, intra_op_threads
+
         x = torch.as_tensor(self.normalise(np.asarray(obs, np.float64)), dtype=torch.float32)
-        with torch.no_grad():
+        # one intra-op thread, as the imitation networks' control steps: a 64-64 MLP over a
+        # batch of at most a few hundred rows is slower on torch's spinning thread pool
+        with torch.no_grad(), intra_op_threads(INFERENCE_THREADS):
             a = self.net._predict(x, deterministic=True).numpy().astype(np.float64)
         return np.clip(a, -1.0, 1.0)
 
@@ -355,12 +358,13 @@ def evaluate_policy(policy: Policy | Callable[[np.ndarray], np.ndarray],
                 downs[~done] += (now & ~contact)[~done]
             contact = now
             ended = (term | trunc) & ~done
+            extremes = env.episode_extremes() if ended.any() else {}
             for i in np.flatnonzero(ended):
                 out[i] = {**chunk[i].to_dict(), "success": int(bool(info["success"][i])),
                           "reason": str(info["reason"][i]),
                           "mean_speed": float(info["mean_speed"][i]),
-                          "min_height": float(env._monitor.min_height[i]),
-                          "max_jump": float(env._monitor.max_jump[i]),
+                          "min_height": float(extremes["min_height"][i]),
+                          "max_jump": float(extremes["max_jump"][i]),
                           "t_fail": float(info["t_fail"][i]) if term[i] else None,
                           "touchdowns_r": int(downs[i, 0]),
                           "touchdowns_l": int(downs[i, 1])}  # fmt: skip
@@ -537,12 +541,9 @@ def _json(doc: Any) -> str:
 
 def curve_rows(run_dir: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """A run's learning curve (``curve.csv``), numbers parsed."""
-    rows = []
-    for r in _read_curve(Path(run_dir) / "curve.csv"):
-        rows.append({k: (v if k == "checkpoint" else (float(v) if v not in ("", None)
-                                                       else math.nan))
-                     for k, v in r.items()})  # fmt: skip
-    return rows
+    from biped_mj.files import read_number_csv
+
+    return read_number_csv(Path(run_dir) / "curve.csv")
 
 
 # ----------------------------------------------------------------------------- result files
@@ -673,12 +674,13 @@ def policy_rollout(policy: Policy, config: RunConfig, physics: Any = None,
                                              "cpg_u", "cpg_v")}  # fmt: skip
 
     def keep(t: float, action: np.ndarray) -> None:
+        body = env.body_state()
         rec["t"].append(t)
-        rec["q"].append(env._q[0].copy())
-        rec["qd"].append(env._qd[0].copy())
-        rec["ground_force"].append(env._fg[0].copy())
+        rec["q"].append(body["q"][0])
+        rec["qd"].append(body["qd"][0])
+        rec["ground_force"].append(body["ground_force"][0])
         rec["torque"].append(core.torques(action, env.settings, 1)[0])
-        if env._cpg is not None:
+        if env.settings.residual:
             rec["cpg_u"].append(obs[0, 27:39].copy())
             rec["cpg_v"].append(obs[0, 39:51].copy())
 
@@ -694,10 +696,11 @@ def policy_rollout(policy: Policy, config: RunConfig, physics: Any = None,
         if term[0] or trunc[0]:
             keep(t, action)
             break
+    extremes = env.episode_extremes()
     verdict = {"success": bool(info["success"][0]), "reason": str(info["reason"][0]),
                "mean_speed": float(info["mean_speed"][0]),
-               "min_height": float(env._monitor.min_height[0]),
-               "max_jump": float(env._monitor.max_jump[0]),
+               "min_height": float(extremes["min_height"][0]),
+               "max_jump": float(extremes["max_jump"][0]),
                "t_fail": float(info["t_fail"][0]) if term[0] else None}  # fmt: skip
     env.close()
     q, qd = np.array(rec["q"]), np.array(rec["qd"])

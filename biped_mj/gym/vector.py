@@ -261,6 +261,31 @@ class TagaBipedVectorEnv(VectorEnv):
             obs, info = self._reset_now(obs, info)
         return obs, reward, terminated, truncated, info
 
+    # ------------------------------------------------------------------ read-only state
+    def body_state(self) -> dict[str, np.ndarray]:
+        """Every environment's body at the last observation (env order; copies): ``q`` and
+        ``qd`` (num_envs, 6), the paper's coordinates (x1, y1) of the hip (m, world frame, x
+        forward, y up) and theta1..theta4 (rad, from the vertical) and their rates (m/s,
+        rad/s), and ``ground_force`` (num_envs, 4), the ground's force on the feet Fg1..Fg4
+        (N; right x, y, left x, y). The observation carries them scaled and mixed with the
+        feet; a rollout's trajectory and the success test's bookkeeping want them as they
+        are."""
+        if not self._started:
+            raise BipedError("call reset() before body_state()")
+        return {"q": self._q.copy(), "qd": self._qd.copy(), "ground_force": self._fg.copy()}
+
+    def episode_extremes(self) -> dict[str, np.ndarray]:
+        """The success test's running extremes of every environment's current episode
+        (num_envs,): ``min_height``, the smallest hip height above the terrain under the hip
+        (m), and ``max_jump``, the largest lower-foot clearance in flight (m)
+        (:class:`biped_mj.experiments.success.SuccessMonitor`). Read them in the step that
+        ends an episode, before its autoreset starts the next one (NEXT_STEP mode)."""
+        if not self._started:
+            raise BipedError("call reset() before episode_extremes()")
+        m = self._monitor
+        return {"min_height": np.array(m.min_height, dtype=float),
+                "max_jump": np.array(m.max_jump, dtype=float)}  # fmt: skip
+
     def _reset_now(self, obs: np.ndarray, info: dict[str, Any]) -> tuple[np.ndarray,
                                                                           dict[str, Any]]:
         """SAME_STEP autoreset: the environments whose episode just ended start their next

@@ -10,13 +10,12 @@ full-grid files and the Table 6/8 and 9 cells). :func:`summary` gathers the numb
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 from typing import Any
 
 from biped_mj.experiments.success import MIN_TOUCHDOWNS, two_legged
-from biped_mj.files import read_json
+from biped_mj.files import read_json, read_number_csv
 from biped_mj.reporting.sources import config_key
 
 VARIANTS = ("scratch", "residual")
@@ -37,9 +36,7 @@ def _rows(path: Path) -> list[dict[str, Any]] | None:
         return None
     if not path.name.endswith("_curve.csv"):
         return read_results(path)
-    with open(path, newline="") as f:
-        return [{k: (v if k == "checkpoint" else float(v) if v else math.nan)
-                 for k, v in r.items()} for r in csv.DictReader(f)]
+    return read_number_csv(path)
 
 
 def _walks(rows: list[dict[str, Any]]) -> int:
