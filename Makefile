@@ -5,6 +5,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# pytest-xdist workers: the suite's tests are independent, and CI has 2 cores
+TEST_WORKERS ?= 2
 
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
@@ -23,10 +25,10 @@ demo: $(STAMP)
 	$(VENV)/bin/biped-mj demo --out out
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS)
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -n $(TEST_WORKERS) -m slow
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check biped_mj tests benchmarks train eval

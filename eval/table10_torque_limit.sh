@@ -12,11 +12,13 @@
 #           checkpoints/*.pt and docs/results/robustness/10/readings.json (every reading of the
 #           limit, eval/table10_readings.sh; else it is made: 17 min); optionally the
 #           retrained columns of train/table10_torque_limit.sh (its COLUMNS torque, nn+pid and
-#           nn+nn), each an extra column when there: the shipped copies
-#           checkpoints/torque_limit_l2-<L2>.pt, checkpoints/pid_limit.json (a tune-pid report:
-#           the gains searched under the limit, and the limit) and
-#           checkpoints/pid_replacement_limit.pt, else the runs' runs/torque_limit_l2-*_m199/
-#           selected.pt, runs/pid_limit/pid.json and runs/pid_replacement_limit/selected.pt.
+#           nn+nn), each an extra column when there: the shipped copies for D9's limit
+#           checkpoints/torque_limit_d9_l2-<L2>.pt, checkpoints/pid_limit_d9.json (a tune-pid
+#           report: the gains searched under the limit, and the limit) and
+#           checkpoints/pid_replacement_limit_d9.pt, else the runs' runs/torque_limit_l2-*_m199/
+#           selected.pt, runs/pid_limit/pid.json and runs/pid_replacement_limit_m199/selected.pt.
+#           (checkpoints/torque_limit_l2-<L2>.pt, pid_limit.json and pid_replacement_limit.pt
+#           are the former limits' networks and gains, behind the table's sub4 rows.)
 # Usage:    PHYSICS=fast eval/table10_torque_limit.sh   (resumable: the limits and complete cells are kept)
 # Reduced:  GRIDS=sub8_val eval/table10_torque_limit.sh; the committed table:
 #           GRIDS=sub4_train,sub4_val,sub4_test (the default).
@@ -46,20 +48,20 @@ shipped() {  # shipped() FILE RUN_FILE: the shipped copy under checkpoints/, els
   if [ -f "$1" ]; then echo "$1"; elif [ -f "$2" ]; then echo "$2"; fi
 }
 for l2 in 0 0.005 0.05 0.5; do  # the torque networks retrained on clipped targets
-  ck=$(shipped checkpoints/torque_limit_l2-${l2}.pt runs/torque_limit_l2-${l2}_m199/selected.pt)
+  ck=$(shipped checkpoints/torque_limit_d9_l2-${l2}.pt runs/torque_limit_l2-${l2}_m199/selected.pt)
   if [ -n "$ck" ]; then extra+=(--controller "torque_l2-${l2}=torque:$ck"); controllers+=",torque_l2-${l2}"; fi
 done
 # NN + PID with the gains the paper's search under the limit found (4500, 0, 600), not searched
 extra+=(--controller "nn+pid_paper_gains=nn+pid:checkpoints/position.pt:docs/results/robustness/10/pid_paper_gains.json")
 controllers+=",nn+pid_paper_gains"
 notes=()
-pid_limit=$(shipped checkpoints/pid_limit.json runs/pid_limit/pid.json)
+pid_limit=$(shipped checkpoints/pid_limit_d9.json runs/pid_limit/pid.json)
 if [ -n "$pid_limit" ]; then  # NN + PID with the PID gains searched under the limit
   extra+=(--controller "nn+pid_limit=nn+pid:checkpoints/position.pt:$pid_limit")
   controllers+=",nn+pid_limit"
   notes+=(--note "nn+pid_limit: position.pt with the PID gains eq. 26 searched under the limit ($pid_limit, the tune-pid --limits report of train/table10_torque_limit.sh).")
 fi
-rep_limit=$(shipped checkpoints/pid_replacement_limit.pt runs/pid_replacement_limit/selected.pt)
+rep_limit=$(shipped checkpoints/pid_replacement_limit_d9.pt runs/pid_replacement_limit_m199/selected.pt)
 if [ -n "$rep_limit" ]; then  # the replacement retrained under it
   extra+=(--controller "nn+nn_limit=nn+nn:checkpoints/position.pt:$rep_limit")
   controllers+=",nn+nn_limit"

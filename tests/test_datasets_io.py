@@ -223,11 +223,20 @@ def test_a_recorded_data_set_is_found_where_this_checkout_keeps_it(tmp_path, mon
     from biped_mj.errors import BipedError
     from biped_mj.learning.dataset_files import locate_dataset
 
+    repo, work = tmp_path / "repo", tmp_path / "work"
+    # the repository root is the test's own, not this checkout's (which may keep a data/)
+    monkeypatch.setattr("biped_mj.files.repository_root", lambda: repo)
     monkeypatch.chdir(tmp_path)
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "torque.h5").write_bytes(b"")
     found = locate_dataset("/the/trainers/checkout/data/torque.h5")
     assert found.resolve() == (tmp_path / "data" / "torque.h5").resolve()
+    (repo / "data").mkdir(parents=True)
+    (repo / "data" / "pid.h5").write_bytes(b"")
+    work.mkdir()
+    monkeypatch.chdir(work)  # the repository root is searched too, not only the working folder
+    assert locate_dataset("/elsewhere/data/pid.h5") == repo / "data" / "pid.h5"
+    monkeypatch.chdir(tmp_path)
     assert locate_dataset("data/torque.h5") == Path("data/torque.h5")
     meta = {"attrs": {"command": "biped-mj datasets build --out data --splits train",
                       "wall_seconds": 1110}}  # fmt: skip

@@ -44,7 +44,7 @@ def test_shipped_names() -> None:
             "torque_limit_l2-0.05"} <= set(nets)  # fmt: skip
     assert set(nets) == {p.relative_to(CKPT).with_suffix("").as_posix()
                          for p in [*CKPT.glob("*.pt"), *CKPT.glob("candidates/*.pt")]}
-    assert shipped_names("pid") == ["pid", "pid_limit"]  # not the networks' selection records
+    assert shipped_names("pid") == ["pid", "pid_limit", "pid_limit_d9"]  # not selection records
     with pytest.raises(ValueError, match="kind"):
         shipped_names("data")
 

@@ -51,6 +51,7 @@ import json
 import math
 import shutil
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -402,6 +403,21 @@ class SelectionSpec:
     fixed: dict[str, Any] = field(default_factory=dict)
 
 
+
+def selection_criterion(unit: str) -> str:
+    """The selection rule, as the records state it; ``unit`` names what is selected (``epoch``
+    for a network's run, ``checkpoint`` for a policy's)."""
+    return f"most walks summed over the selection sets; ties: earliest {unit}"
+
+
+def most_walks(rows: Sequence[dict[str, Any]], labels: Sequence[str],
+               order: str) -> dict[str, Any]:  # fmt: skip
+    """The row of the selected checkpoint (:func:`selection_criterion`): the most walks summed
+    over the sets ``labels`` (each row's ``<label>_walks``), ties to the smallest ``order``
+    (``epoch``, ``env_steps``)."""
+    return max(rows, key=lambda r: (sum(r[f"{lb}_walks"] for lb in labels), -r[order]))
+
+
 def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
     """Evaluate every checkpoint of ``spec.run_dir`` on the selection sets, select the one that
     walks the most configurations (summed over the sets; ties go to the earliest epoch),
@@ -485,7 +501,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         rows_out.append(row)
     labels = [lb for lb, _ in sel_sets]
     track_labels = [lb for lb, _ in track_sets]
-    best = max(rows_out, key=lambda r: (sum(r[f"{lb}_walks"] for lb in labels), -r["epoch"]))
+    best = most_walks(rows_out, labels, "epoch")
     b_epoch = best["epoch"]
     b_net = nets[b_epoch]
     factory = factory_for(b_net)
@@ -518,7 +534,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         "run": str(run_dir), "pipeline": spec.pipeline, "selection_sets": labels,
         "tracked_sets": track_labels,
         "final_sets": [lb for lb, _ in final_sets], "seconds": spec.sweep.seconds,
-        "criterion": "most walks summed over the selection sets; ties: earliest epoch",
+        "criterion": selection_criterion("epoch"),
         "selected_epoch": b_epoch})  # fmt: skip
     from biped_mj.viz.maps import selection_plot
 
@@ -538,7 +554,7 @@ def select_checkpoint(spec: SelectionSpec, log=print) -> dict[str, Any]:
         "pid": pid,
         "selection_sets": labels,
         "tracked_sets": track_labels,
-        "criterion": "most walks summed over the selection sets; ties: earliest epoch",
+        "criterion": selection_criterion("epoch"),
         "scores": final_scores,
         "mse": mse,
         "seconds": spec.sweep.seconds,

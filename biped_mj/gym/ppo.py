@@ -597,6 +597,8 @@ def select_policy(run_dir: str | os.PathLike[str], sets: Sequence[tuple[str, lis
     selected policy on ``final_sets``. Returns the record."""
     import shutil
 
+    from biped_mj.experiments.evaluation import most_walks, selection_criterion
+
     run_dir = Path(run_dir)
     found = [(n, p) for n, p in list_policy_checkpoints(run_dir) if n >= first]
     if not found:
@@ -614,7 +616,7 @@ def select_policy(run_dir: str | os.PathLike[str], sets: Sequence[tuple[str, lis
         log(f"  {path.name}: " + ", ".join(f"{lb} {row[f'{lb}_walks']}/{row[f'{lb}_n']}"
                                            for lb in labels))  # fmt: skip
         out_rows.append(row)
-    best = max(out_rows, key=lambda r: (sum(r[f"{lb}_walks"] for lb in labels), -r["env_steps"]))
+    best = most_walks(out_rows, labels, "env_steps")
     cols = ["env_steps", "checkpoint"] + [f"{lb}_{k}" for lb in labels for k in ("walks", "n")]
     with atomic_path(table) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols)
@@ -627,7 +629,7 @@ def select_policy(run_dir: str | os.PathLike[str], sets: Sequence[tuple[str, lis
     mode = physics.to_dict() if hasattr(physics, "to_dict") else {"mode": str(physics)}
     record: dict[str, Any] = {
         "kind": "rl_policy_selection", "variant": pol.settings.variant,
-        "criterion": "most walks summed over the selection sets; ties: earliest checkpoint",
+        "criterion": selection_criterion("checkpoint"),
         "env_steps": best["env_steps"], "checkpoint": best["checkpoint"],
         "selection": {lb: {"walks": best[f"{lb}_walks"], "n": best[f"{lb}_n"]} for lb in labels},
         "physics": mode, "seconds": float(seconds), "candidates": len(out_rows),

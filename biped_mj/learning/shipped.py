@@ -3,12 +3,13 @@
 The repository's ``checkpoints/`` folder (in an installed wheel ``biped_mj/checkpoints/``,
 :func:`biped_mj.files.package_data`) holds the selected networks (``NAME.pt``, with their
 selection records ``NAME.json``), the candidates (``candidates/NAME.pt``) and the PID settings
-(``pid.json``, ``pid_limit.json``). Wherever a checkpoint or a PID settings file is asked for
-(``--checkpoint``, ``--replacement``, ``--pid-json``, the Python API), :func:`resolve_shipped`
-takes a path, which stands for itself whenever it exists, or a shipped name::
+(``pid.json``, ``pid_limit.json``, ``pid_limit_d9.json``). Wherever a checkpoint or a PID
+settings file is asked for (``--checkpoint``, ``--replacement``, ``--pid-json``, the Python
+API), :func:`resolve_shipped` takes a path, which stands for itself whenever it exists, or a
+shipped name::
 
     position  torque  pid_replacement  torque_limit_l2-0.05  candidates/torque_c3_...
-    pid  pid_limit                       (PID settings, kind "pid")
+    pid  pid_limit  pid_limit_d9         (PID settings, kind "pid")
 
 A shipped file is returned relative to the working folder when it lies inside it (in the
 repository's root ``position`` is ``checkpoints/position.pt``, the very path a user would type,
