@@ -136,3 +136,41 @@ def cmd_mse(args) -> int:
 
 
 register("mse", _mse_args)(cmd_mse)
+
+
+def _reproduce_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--pair", nargs=2, action="append", required=True,
+                   metavar=("COMMITTED", "RERUN"),
+                   help="a committed results file and the same job run again (repeat)")
+    add_out_arg(p, "Markdown page (its .json beside it); default: print only")
+
+
+@register("reproduce", _reproduce_args)
+def cmd_reproduce(args) -> int:
+    """Committed results files against reruns of the same jobs: verdict agreement, walks,
+    bit-equal rows and the mean speeds' differences."""
+    import json
+
+    from biped_mj.files import atomic_write_text, check_writable, command_line, plain, provenance
+    from biped_mj.reporting.reproduce import compare, markdown
+
+    if args.out:
+        check_writable(args.out, "--out")
+    try:
+        rows = compare([tuple(p) for p in args.pair])
+    except BipedError as e:
+        raise UsageError(str(e)) from None
+    text = markdown(rows, command_line())
+    for r in rows:
+        print(f"{r['controller']} {r['set']}: walks {r['walks']['committed']} committed, "
+              f"{r['walks']['rerun']} rerun; verdicts agree on {r['verdicts_agree']}/"
+              f"{r['configs']}; {r['bit_equal_rows']} rows bit-equal")  # fmt: skip
+    if args.out:
+        from pathlib import Path
+
+        out = Path(args.out)
+        atomic_write_text(out.with_suffix(".json"), json.dumps(
+            plain({"provenance": provenance(), "rows": rows}), indent=1) + "\n")  # fmt: skip
+        atomic_write_text(out, text)
+        print(f"wrote {out}, {out.with_suffix('.json')}")
+    return 0
