@@ -80,7 +80,7 @@ def test_an_unknown_name_lists_the_shipped_ones(monkeypatch, tmp_path) -> None:
     assert str(e.value).startswith("--checkpoint positon: no such file or directory, nor "
                                    "shipped network of that name (shipped: ")  # fmt: skip
     assert "position, torque" in str(e.value)
-    with pytest.raises(FileNotFoundError, match=r"\(shipped: pid, pid_limit\)$"):
+    with pytest.raises(FileNotFoundError, match=r"\(shipped: pid, pid_limit, pid_limit_d9\)$"):
         resolve_shipped("checkpoints/pid.json", "pid")  # a path, not a name, from elsewhere
 
 
@@ -100,7 +100,7 @@ def test_the_python_api_takes_names(monkeypatch, tmp_path) -> None:
       "--grid", "sub16_val"], "--replacement pid_rep: no such file or directory"),
     (["eval", "--pipeline", "nn+pid", "--checkpoint", "position", "--pid-json", "pdi",
       "--grid", "sub16_val"], "--pid-json pdi: no such file or directory, nor shipped PID "
-                              "settings of that name (shipped: pid, pid_limit)"),
+                              "settings of that name (shipped: pid, pid_limit, pid_limit_d9)"),
     (["rollout", "--controller", "torque", "--checkpoint", "torqe", "--seconds", "0.1"],
      "checkpoint torqe: no such file or directory, nor shipped network"),
     (["robustness", "--table", "9", "--controller", "mine=nn+pid:position:pdi", "--list"],

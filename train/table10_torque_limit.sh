@@ -14,7 +14,7 @@
 #           (checkpoints, log.csv, eval/, selection.csv/.png, selected.pt, selected.json);
 #           runs/pid_limit/pid.json (the tune-pid report: gains, rate, reference and the limit);
 #           data/pid_limit.h5 (pid.h5 recorded under the limit, targets within it) and
-#           runs/pid_replacement_limit/ (checkpoints ... selected.pt, as above).
+#           runs/pid_replacement_limit_m<M>/ (checkpoints ... selected.pt, as above).
 # Needs:    data/torque.h5 and data/position.h5 (`biped-mj datasets build --out data`, 41.6 min
 #           here; its data/.build/ chunks let data/pid_limit.h5 reuse the CPG patterns instead of
 #           simulating them again), checkpoints/position.pt, and the limits,
@@ -33,7 +33,10 @@
 #           replaced by limits.json's); a run resumes from its checkpoints, an evaluation from
 #           its results, the data set build from data/.build; SHIP=1 then copies the selected
 #           networks, their records and selection tables to checkpoints/ and
-#           docs/results/robustness/10/, where eval/table10_torque_limit.sh takes them)
+#           docs/results/robustness/10/ under the names of Decision D9's limit,
+#           torque_limit_d9_l2-<L2>.pt, pid_limit_d9.json and pid_replacement_limit_d9.pt,
+#           where eval/table10_torque_limit.sh takes them; the shipped torque_limit_l2-<L2>.pt,
+#           pid_limit.json and pid_replacement_limit.pt are those of the former limits)
 # Reduced:  LIMITS=... L2S="0.05" EPOCHS=400 SELECT=sub2_val FINAL=none PID_PATTERNS=20 \
 #             PID_SECONDS=5 PID_EVALUATIONS=12 train/table10_torque_limit.sh
 # Time here (2 CPU cores, no GPU; estimates): training ~3 s/epoch at M = 199, so 400 epochs
@@ -43,6 +46,15 @@
 #   data/pid_limit.h5 from data/.build (the PID runs only, exact mode) at most the PID part of
 #   the full build's 41.6 min. Measured on tiny sizes (2 patterns, 1 s, 2 epochs): tune-pid
 #   10 s, the pid.h5 build 4 s, training 11 s, the replacement's selection 12 s.
+# Committed: D9's limits (docs/results/robustness/10/limits.json): `LIMITS=<its limits>
+#   COLUMNS=torque TORQUE_M=199 EPOCHS=200 SAVE_EVERY=50 SELECT=sub2_val FINAL=none`, then
+#   `COLUMNS=nn+nn REPLACEMENT_M=199 REPLACEMENT_EPOCHS=1000 REPLACEMENT_EVERY=100
+#   SELECT=sub2_val FINAL=none PID_JSON=docs/results/robustness/10/pid_limit_d9.json` (its
+#   copy is checkpoints/pid_limit_d9.json; the former limits' runs used the same knobs),
+#   then the cp lines of SHIP=1 (run by hand there). Measured here with two other jobs on the
+#   2 cores: a torque network 348 s of training (200 epochs) and 30-50 s of selection, 27 min
+#   for the four; the PID data under the limit 460 s (221 of 332 patterns walk), the
+#   replacement 937 s of training and about 1 min of selection.
 # Dry run:  DRY_RUN=1 train/table10_torque_limit.sh   (or --dry-run first): prints the commands.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../eval/_lib.sh"
@@ -103,18 +115,18 @@ if [ "${SHIP:-0}" = 1 ]; then  # the selected networks and the PID become the sh
   if [[ $columns == *" torque "* ]]; then
     for l2 in ${L2S:-0 0.005 0.05 0.5}; do
       dir="runs/torque_limit_l2-${l2}_m${torque_m}"
-      run cp "$dir/selected.pt" "checkpoints/torque_limit_l2-${l2}.pt"
-      run cp "$dir/selected.json" "checkpoints/torque_limit_l2-${l2}.json"
-      run cp "$dir/selection.csv" "$res/selection_torque_limit_l2-${l2}.csv"
+      run cp "$dir/selected.pt" "checkpoints/torque_limit_d9_l2-${l2}.pt"
+      run cp "$dir/selected.json" "checkpoints/torque_limit_d9_l2-${l2}.json"
+      run cp "$dir/selection.csv" "$res/selection_torque_limit_d9_l2-${l2}.csv"
     done
   fi
   if [[ $columns == *" nn+pid "* ]]; then
-    run cp runs/pid_limit/pid.json checkpoints/pid_limit.json
+    run cp runs/pid_limit/pid.json checkpoints/pid_limit_d9.json
   fi
   if [[ $columns == *" nn+nn "* ]]; then
     dir=runs/pid_replacement_limit_m${replacement_m}
-    run cp "$dir/selected.pt" checkpoints/pid_replacement_limit.pt
-    run cp "$dir/selected.json" checkpoints/pid_replacement_limit.json
-    run cp "$dir/selection.csv" "$res/selection_pid_replacement_limit.csv"
+    run cp "$dir/selected.pt" checkpoints/pid_replacement_limit_d9.pt
+    run cp "$dir/selected.json" checkpoints/pid_replacement_limit_d9.json
+    run cp "$dir/selection.csv" "$res/selection_pid_replacement_limit_d9.csv"
   fi
 fi
