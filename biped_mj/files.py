@@ -8,6 +8,7 @@ half-written file, and an interrupted job leaves the old file (or none).
 from __future__ import annotations
 
 import contextlib
+import csv
 import datetime as _dt
 import hashlib
 import json
@@ -177,8 +178,6 @@ def read_number_csv(path: str | Path, text_columns: tuple[str, ...] = ("checkpoi
     """A CSV of numbers (a learning curve: ``curve.csv`` of an RL run, its copies under
     docs/results/rl/), one dict per row: every column parsed as float, an empty cell as NaN,
     but the ``text_columns``, kept as written. A missing file is no rows."""
-    import csv
-
     path = Path(path)
     if not path.is_file():
         return []

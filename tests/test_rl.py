@@ -14,6 +14,7 @@ pytest.importorskip("stable_baselines3")
 from gymnasium.vector import AutoresetMode  # noqa: E402
 
 from biped_mj.experiments.grid import SweepSettings, cpg_factory, grid_configs, run_grid  # noqa: E402
+from biped_mj.experiments.success import two_legged  # noqa: E402
 from biped_mj.gym import ppo  # noqa: E402
 from biped_mj.gym.sb3 import Sb3VecEnv  # noqa: E402
 from biped_mj.gym.vector import TagaBipedVectorEnv  # noqa: E402
@@ -200,7 +201,7 @@ def test_the_report_section_counts_the_result_files(tmp_path) -> None:
                        PhysicsMode.named("fast"))
         write_results(res / f"cpg_mujoco_{g}_fast.csv", cpg, {"job": "test"})
         counts[g] = (ppo.walks(rows), len(rows), int(sum(r["success"] for r in cpg.rows)),
-                     sum(ppo.two_legged(r) and r["success"] for r in rows))
+                     sum(two_legged(r) and r["success"] for r in rows))
     s = rl.summary(res)
     d = s["variants"]["residual"]
     for g, (w, n, c, two) in counts.items():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from biped_mj.cli.common import add_out_arg
 from biped_mj.cli.registry import register
@@ -166,8 +167,6 @@ def cmd_reproduce(args) -> int:
               f"{r['walks']['rerun']} rerun; verdicts agree on {r['verdicts_agree']}/"
               f"{r['configs']}; {r['bit_equal_rows']} rows bit-equal")  # fmt: skip
     if args.out:
-        from pathlib import Path
-
         out = Path(args.out)
         atomic_write_text(out.with_suffix(".json"), json.dumps(
             plain({"provenance": provenance(), "rows": rows}), indent=1) + "\n")  # fmt: skip

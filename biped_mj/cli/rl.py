@@ -133,7 +133,7 @@ def cmd_rl_summary(args) -> int:
     s = rl.summary(results)
     if s is None:
         raise UsageError(f"{results / 'rl'}: no RL results (train/rl_ppo.sh, eval/rl_ppo.sh)")
-    from biped_mj.learning.shipped import imitation_cost
+    from biped_mj.learning.training import imitation_cost
 
     cost = imitation_cost(results)
     atomic_write_text(results / "rl" / "imitation_cost.json",

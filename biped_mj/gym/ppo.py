@@ -45,7 +45,6 @@ import numpy as np
 
 from biped_mj.errors import BipedError
 from biped_mj.experiments.grid import grid_configs, is_grid_name
-from biped_mj.experiments.success import two_legged  # noqa: F401  (the gait rule of these rows)
 from biped_mj.files import atomic_path, atomic_write_text, plain, provenance, read_json
 from biped_mj.gym import core
 from biped_mj.physics.config import RunConfig

@@ -99,36 +99,3 @@ def _as_shown(path: Path) -> Path:
     except ValueError:
         return path
 
-
-#: the shipped imitation networks (checkpoints/ of the repository) and the data sets they
-#: were trained on
-IMITATION_NETWORKS = {
-    "torque": ("checkpoints/torque.pt", "torque.h5 + position.h5"),
-    "position (NN + PID)": ("checkpoints/position.pt", "torque.h5 + position.h5"),
-    "PID replacement (NN + NN)": ("checkpoints/pid_replacement.pt", "pid.h5"),
-}
-
-
-def imitation_cost(results: str | os.PathLike[str]) -> dict:
-    """What the shipped imitation networks cost, for comparison with an RL run's: each
-    network's training time to its selected epoch (``training_s``, wall s, the last entry of
-    its checkpoint's history) and the data sets' simulation cost (``cpu_s`` of the exact CPG
-    on the training grid, the results folder's ``grid_speed_exact_train.json``, when there).
-    The checkpoints are read from ``checkpoints/`` of the working folder (the repository's
-    root)."""
-    import torch
-
-    from biped_mj.files import read_json, shown_path
-
-    out: dict = {"networks": {}}
-    speed = Path(results) / "grid_speed_exact_train.json"
-    if speed.is_file():
-        row = read_json(speed, "grid speed")["rows"][0]
-        out["cpg_rollouts_train_exact"] = {"configs": row["configs"], "cpu_s": row["cpu_s"],
-                                           "source": shown_path(speed)}  # fmt: skip
-    for name, (ckpt, data) in IMITATION_NETWORKS.items():
-        doc = torch.load(ckpt, map_location="cpu", weights_only=False)
-        last = doc["history"][-1]
-        out["networks"][name] = {"checkpoint": ckpt, "epoch": int(doc["epoch"]),
-                                 "training_s": float(last["elapsed_s"]), "data": data}
-    return out

@@ -20,9 +20,7 @@ import numpy as np
 from biped_mj.errors import BipedError
 from biped_mj.experiments.grid import read_header, read_results
 from biped_mj.files import shown_path
-
-#: the row fields that identify a configuration (the rest are the run's outcome)
-_KEY = ("u0", "ramp_deg")
+from biped_mj.reporting.sources import config_key
 
 
 def _job_without_cell(header: dict[str, Any]) -> dict[str, Any]:
@@ -54,8 +52,8 @@ def compare_pair(committed: str | Path, rerun: str | Path) -> dict[str, Any]:
         keys = sorted(k for k in set(ja) | set(jb) if ja.get(k) != jb.get(k))
         raise BipedError(f"{rerun} is not a rerun of {committed}: the jobs differ in "
                          f"{', '.join(keys)}")  # fmt: skip
-    a = {tuple(r[k] for k in _KEY): r for r in read_results(committed)}
-    b = {tuple(r[k] for k in _KEY): r for r in read_results(rerun)}
+    a = {config_key(r): r for r in read_results(committed)}
+    b = {config_key(r): r for r in read_results(rerun)}
     common = [k for k in a if k in b]
     if not common:
         raise BipedError(f"{committed} and {rerun} share no configuration")
